@@ -1,0 +1,93 @@
+"""Control allocation: body wrench -> rotor thrusts within limits (spec Part 2 C.3).
+
+Solves the box-constrained weighted least squares
+
+    T* = argmin_{T_min <= T <= T_max} ||W^(1/2) (B_r T - w_d)||^2 + eps ||T - T_hov||^2
+
+with ``B_r`` the commanded rows of the allocation matrix (``[f_z, M]`` for parallel rotors, all
+six for tilted ones). When the unconstrained minimiser lies inside the box it is the answer
+(and equals ``B^+ w_d`` for a feasible demand); otherwise SciPy's bounded-variable least squares
+(BVLS) finds it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from ..models.multirotor import Multirotor
+
+#: Tikhonov weight toward hover thrusts (spec C.3).
+EPS_REG = 1e-6
+#: An axis whose unallocated wrench exceeds this fraction of its reference is "saturated".
+SATURATION_FRACTION = 1e-3
+#: Priorities (spec C.3): under-actuated (f, Mx, My, Mz); fully actuated (fx, fy, fz, Mx, My, Mz).
+PRIORITY_UNDER = np.array([100.0, 100.0, 100.0, 1.0])
+PRIORITY_FULL = np.array([10.0, 10.0, 100.0, 100.0, 100.0, 1.0])
+
+
+@dataclass(frozen=True)
+class Allocation:
+    """Result of one allocation.
+
+    thrusts : (n,) rotor thrusts [N]
+    applied : (6,) body wrench ``B T`` actually produced [N, N m]
+    unallocated : (6,) ``w_d - B T`` on the commanded rows (0 on the others)
+    saturated : bool, True when a thrust limit is active and the demand is not met
+    axis_saturated : (6,) bool, per axis ``|unallocated| > 1e-3 w_ref``
+    """
+
+    thrusts: np.ndarray
+    applied: np.ndarray
+    unallocated: np.ndarray
+    saturated: bool
+    axis_saturated: np.ndarray
+
+
+class Allocator:
+    """Wrench to rotor thrusts for a :class:`Multirotor` (immutable after construction)."""
+
+    def __init__(self, uav: Multirotor, *, hover_thrusts: np.ndarray | None = None):
+        self.uav = uav
+        self.rows = uav.wrench_rows
+        B = uav.B
+        self.Br = B[self.rows]
+        # Reference magnitude per axis: half the sum of |B_ki| T_max (a hover-authority scale).
+        w_ref = 0.5 * np.abs(B) @ uav.T_max
+        w_ref = np.where(w_ref > 1e-12, w_ref, 1.0)
+        self.w_ref = w_ref
+        prio = PRIORITY_FULL if uav.fully_actuated else PRIORITY_UNDER
+        self.sqrtW = np.sqrt(prio / w_ref[self.rows] ** 2)
+        n = uav.n_rotors
+        if hover_thrusts is None:
+            hover_thrusts = np.full(n, 0.5 * (uav.T_min + uav.T_max).mean())
+        self.T_hov = np.clip(np.asarray(hover_thrusts, dtype=float), uav.T_min, uav.T_max)
+        A = self.sqrtW[:, None] * self.Br
+        self._A = np.vstack([A, np.sqrt(EPS_REG) * np.eye(n)])
+        # Unconstrained minimiser: T = K w + k0.
+        N = A.T @ A + EPS_REG * np.eye(n)
+        Ninv = np.linalg.inv(N)
+        self._K = Ninv @ (A.T * self.sqrtW)
+        self._k0 = Ninv @ (EPS_REG * self.T_hov)
+        self._last = self.T_hov.copy()
+
+    def with_hover(self, hover_thrusts: np.ndarray) -> "Allocator":
+        return Allocator(self.uav, hover_thrusts=hover_thrusts)
+
+    def solve(self, w_d: np.ndarray) -> Allocation:
+        """Allocate a desired body wrench ``w_d`` (6,) ``[f_x, f_y, f_z, M_x, M_y, M_z]``."""
+        uav = self.uav
+        wr = w_d[self.rows]
+        T = self._K @ wr + self._k0
+        active = bool(np.any(T < uav.T_min - 1e-12) or np.any(T > uav.T_max + 1e-12))
+        if active:
+            b = np.concatenate([self.sqrtW * wr, np.sqrt(EPS_REG) * self.T_hov])
+            res = lsq_linear(self._A, b, bounds=(uav.T_min, uav.T_max), method="bvls", tol=1e-12)
+            T = np.clip(res.x, uav.T_min, uav.T_max)
+        applied = uav.B @ T
+        unalloc = np.zeros(6)
+        unalloc[self.rows] = wr - applied[self.rows]
+        axis_sat = np.abs(unalloc) > SATURATION_FRACTION * self.w_ref
+        return Allocation(T, applied, unalloc, bool(active and np.any(axis_sat)), axis_sat)

@@ -1,0 +1,140 @@
+"""Rotations: hat/vee, SO(3) exp/log, ZYX Euler angles, quaternions (spec Part 1 A).
+
+Quaternions are ``(x, y, z, w)`` (Pinocchio and SciPy order) unless a name says ``wxyz``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+def hat(a: np.ndarray) -> np.ndarray:
+    """Skew matrix of a 3-vector: ``hat(a) @ b == a x b`` (P14)."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def vee(S: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`hat` (takes the skew part of ``S``)."""
+    return np.array([0.5 * (S[2, 1] - S[1, 2]), 0.5 * (S[0, 2] - S[2, 0]), 0.5 * (S[1, 0] - S[0, 1])])
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (several times faster than ``np.cross`` on 3-vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def so3_exp(w: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula: ``exp(hat(w))``."""
+    th = math.sqrt(float(w @ w))
+    W = hat(w)
+    if th < 1e-8:
+        return np.eye(3) + W + 0.5 * W @ W
+    return np.eye(3) + (math.sin(th) / th) * W + ((1.0 - math.cos(th)) / th**2) * (W @ W)
+
+
+def so3_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vector ``w`` with ``so3_exp(w) == R`` (angle in [0, pi])."""
+    c = max(-1.0, min(1.0, 0.5 * (np.trace(R) - 1.0)))
+    th = math.acos(c)
+    if th < 1e-8:
+        return vee(R)
+    if math.pi - th < 1e-6:
+        # Near pi: axis from the symmetric part.
+        B = 0.5 * (R + np.eye(3))
+        k = int(np.argmax(np.diag(B)))
+        axis = B[:, k] / math.sqrt(max(B[k, k], 1e-300))
+        return th * axis / np.linalg.norm(axis)
+    return th / math.sin(th) * vee(R)
+
+
+def Rx(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def Ry(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def Rz(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def euler_zyx_to_R(phi: float, theta: float, psi: float) -> np.ndarray:
+    """``R = Rz(psi) Ry(theta) Rx(phi)`` (P1), body to inertial."""
+    return Rz(psi) @ Ry(theta) @ Rx(phi)
+
+
+def R_to_euler_zyx(R: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw ``[phi, theta, psi]`` of ``R`` (inverse of P1, valid for ``|theta| < pi/2``)."""
+    phi = math.atan2(R[2, 1], R[2, 2])
+    theta = -math.asin(max(-1.0, min(1.0, R[2, 0])))
+    psi = math.atan2(R[1, 0], R[0, 0])
+    return np.array([phi, theta, psi])
+
+
+def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
+    """``W`` with ``w_B = W(phi, theta) @ eta_dot`` for ZYX Euler angles (spec Part 2 A.5)."""
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    return np.array([[1.0, 0.0, -st], [0.0, cf, sf * ct], [0.0, -sf, cf * ct]])
+
+
+def quat_to_R(q_xyzw: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a quaternion ``(x, y, z, w)``; the quaternion is normalised first."""
+    x, y, z, w = q_xyzw / math.sqrt(float(q_xyzw @ q_xyzw))
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def R_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion ``(x, y, z, w)`` of ``R``, with ``w >= 0`` (Shepperd's method)."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = np.array([(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s])
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = np.array([0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s])
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q = np.array([(R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s])
+    else:
+        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q = np.array([(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s, (R[1, 0] - R[0, 1]) / s])
+    q = q / np.linalg.norm(q)
+    return -q if q[3] < 0 else q
+
+
+def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
+    """Quaternion order ``(x, y, z, w)`` (Pinocchio, SciPy) to ``(w, x, y, z)`` (MuJoCo)."""
+    return np.array([q[3], q[0], q[1], q[2]])
+
+
+def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    """Quaternion order ``(w, x, y, z)`` (MuJoCo) to ``(x, y, z, w)`` (Pinocchio, SciPy)."""
+    return np.array([q[1], q[2], q[3], q[0]])
+
+
+def wrap_angle(a):
+    """Wrap angles to ``(-pi, pi]``."""
+    out = np.mod(np.asarray(a, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+    out = np.where(out == -np.pi, np.pi, out)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def orthonormalize(R: np.ndarray) -> np.ndarray:
+    """Nearest rotation matrix (SVD projection onto SO(3))."""
+    U, _, Vt = np.linalg.svd(R)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    return U @ D @ Vt

@@ -1,0 +1,264 @@
+"""The arm: a serial manipulator from a DH table or a URDF, backed by Pinocchio (spec Part 1 B, C.2).
+
+The fixed-base model's root frame is the UAV body frame B (FLU, origin at the UAV CoM); the arm
+hangs from it through the mount transform ``B_T_0``. All kinematic outputs of :class:`ArmModel`
+are in B unless a name says ``_W``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ConfigError
+from ..geometry import E3, euler_zyx_to_R
+from .dh import dh_transform
+from .schema import ArmSpec, BodySpec, Pose, inertia_matrix
+
+EE_FRAME = "ee"
+
+
+def pose_to_se3(pose: Pose) -> pin.SE3:
+    r = [math.radians(x) for x in pose.rpy_deg]
+    return pin.SE3(euler_zyx_to_R(r[0], r[1], r[2]), np.array(pose.position, dtype=float))
+
+
+def _se3_from_matrix(T: np.ndarray) -> pin.SE3:
+    return pin.SE3(T[:3, :3].copy(), T[:3, 3].copy())
+
+
+def _inertia(body: BodySpec, com: list[float] | None = None) -> pin.Inertia:
+    c = np.array(body.com if com is None else com, dtype=float)
+    return pin.Inertia(float(body.mass), c, inertia_matrix(body.inertia))
+
+
+@dataclass(frozen=True)
+class ArmInfo:
+    """What the builders return about an arm attached to a Pinocchio model."""
+
+    joint_ids: tuple[int, ...]
+    ee_frame: int
+    dh_frames: tuple[int, ...]  # frame ids of DH frames 0..n (DH arms only; empty for URDF)
+
+
+def attach_arm(
+    model: pin.Model, spec: ArmSpec, parent_joint: int, *, base_dir: Path | None = None
+) -> tuple[pin.Model, ArmInfo]:
+    """Add the arm of ``spec`` under ``parent_joint`` (whose frame is the UAV body frame B).
+
+    Returns the model with the arm (the same object for a DH arm, a new one for a URDF arm) and
+    the ids of its joints and frames. Motors on link 0 are not added: they are rigid with the
+    UAV and their mass is part of ``uav.mass`` (spec Part 2 Table D).
+    """
+    X_B0 = pose_to_se3(spec.mount)
+    if spec.urdf is not None:
+        return _attach_urdf(model, spec, parent_joint, X_B0, base_dir)
+    scale = math.pi / 180.0 if spec.angles_in == "deg" else 1.0
+    types = spec.joint_types or ["revolute"] * len(spec.dh)
+    dh_frames = [model.addFrame(pin.Frame("arm_dh0", parent_joint, X_B0, pin.FrameType.OP_FRAME))]
+    joint_ids: list[int] = []
+    parent = parent_joint
+    placement = X_B0
+    L = pin.SE3.Identity()
+    for i, (a, alpha, d, theta) in enumerate(spec.dh):
+        # i-1_T_i = Joint_z(q_i) * L_i with L_i = Rot_z(theta0) Trans_z(d0) Trans_x(a) Rot_x(alpha) (P6).
+        jm = pin.JointModelRZ() if types[i] == "revolute" else pin.JointModelPZ()
+        jid = model.addJoint(parent, jm, placement, f"arm_joint{i + 1}")
+        joint_ids.append(jid)
+        L = _se3_from_matrix(dh_transform(a, alpha * scale, d, theta * scale))
+        link = spec.links[i]
+        if link.mass > 0:
+            model.appendBodyToJoint(jid, L.act(_inertia(link)), pin.SE3.Identity())
+        for m in spec.motors:
+            if m.link == i + 1 and m.mass > 0:
+                c = np.array(m.position) + np.array(m.com)
+                model.appendBodyToJoint(jid, L.act(_inertia(m, list(c))), pin.SE3.Identity())
+        dh_frames.append(model.addFrame(pin.Frame(f"arm_dh{i + 1}", jid, L, pin.FrameType.OP_FRAME)))
+        parent = jid
+        placement = L
+    X_tool = L * pose_to_se3(spec.tool.offset)
+    if spec.tool.body is not None and spec.tool.body.mass > 0:
+        model.appendBodyToJoint(parent, X_tool.act(_inertia(spec.tool.body)), pin.SE3.Identity())
+    ee = model.addFrame(pin.Frame(EE_FRAME, parent, X_tool, pin.FrameType.OP_FRAME))
+    for m in spec.motors:
+        # A motor on link k drives joint k+1: its reflected rotor inertia adds to that joint.
+        if m.rotor_inertia > 0 and m.link < len(joint_ids):
+            model.armature[model.joints[joint_ids[m.link]].idx_v] += m.gear_ratio**2 * m.rotor_inertia
+    _set_limits(model, spec, joint_ids, scale, types)
+    return model, ArmInfo(tuple(joint_ids), ee, tuple(dh_frames))
+
+
+def _set_limits(model: pin.Model, spec: ArmSpec, joint_ids, scale: float, types) -> None:
+    for i, jid in enumerate(joint_ids):
+        iq = model.joints[jid].idx_q
+        iv = model.joints[jid].idx_v
+        s = scale if types[i] == "revolute" else 1.0
+        if spec.joint_limits is not None:
+            model.lowerPositionLimit[iq] = spec.joint_limits[i][0] * s
+            model.upperPositionLimit[iq] = spec.joint_limits[i][1] * s
+        model.effortLimit[iv] = spec.tau_max[i]
+        if spec.qd_max is not None:
+            model.velocityLimit[iv] = spec.qd_max[i] * s
+
+
+def load_urdf_arm(spec: ArmSpec, base_dir: Path | None = None) -> pin.Model:
+    """Parse the arm's URDF; every failure is a ConfigError on ``arm.urdf``."""
+    path = Path(spec.urdf)
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    if not path.is_file():
+        raise ConfigError("arm.urdf", str(path), "an existing URDF file")
+    try:
+        arm = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # Pinocchio raises ValueError or RuntimeError depending on the fault
+        text = str(exc).strip()
+        first = text.splitlines()[0] if text else type(exc).__name__
+        raise ConfigError("arm.urdf", str(path), f"a URDF file that parses ({first})") from None
+    if arm.nq != arm.nv or arm.nv == 0:
+        raise ConfigError("arm.urdf", str(path), "a serial arm of 1-DOF revolute or prismatic joints")
+    n = arm.nv
+    for key, seq in (("q_home", spec.q_home), ("tau_max", spec.tau_max)):
+        if len(seq) != n:
+            raise ConfigError(f"arm.{key}", seq, f"{n} entries (the URDF has {n} joints)")
+    for key, seq in (("joint_limits", spec.joint_limits), ("qd_max", spec.qd_max)):
+        if seq is not None and len(seq) != n:
+            raise ConfigError(f"arm.{key}", seq, f"{n} entries (the URDF has {n} joints)")
+    ee_name = spec.urdf_ee_frame or arm.frames[len(arm.frames) - 1].name
+    if not arm.existFrame(ee_name):
+        raise ConfigError("arm.urdf_ee_frame", ee_name, "the name of a frame of the URDF")
+    return arm
+
+
+def _attach_urdf(model, spec, parent_joint, X_B0, base_dir):
+    arm = load_urdf_arm(spec, base_dir)
+    ee_name = spec.urdf_ee_frame or arm.frames[len(arm.frames) - 1].name
+    mount = model.addFrame(pin.Frame("arm_mount", parent_joint, X_B0, pin.FrameType.OP_FRAME))
+    njoints_before = model.njoints
+    model = pin.appendModel(model, arm, mount, pin.SE3.Identity())
+    joint_ids = tuple(range(njoints_before, model.njoints))
+    f = model.frames[model.getFrameId(ee_name)]
+    X_tool = f.placement * pose_to_se3(spec.tool.offset)
+    if spec.tool.body is not None and spec.tool.body.mass > 0:
+        model.appendBodyToJoint(f.parentJoint, X_tool.act(_inertia(spec.tool.body)), pin.SE3.Identity())
+    ee = model.addFrame(pin.Frame(EE_FRAME, f.parentJoint, X_tool, pin.FrameType.OP_FRAME))
+    scale = math.pi / 180.0 if spec.angles_in == "deg" else 1.0
+    types = ["revolute" if "R" in model.joints[j].shortname() else "prismatic" for j in joint_ids]
+    _set_limits(model, spec, joint_ids, scale, types)
+    return model, ArmInfo(joint_ids, ee, ())
+
+
+def build_fixed_base(spec: ArmSpec, *, base_dir: Path | None = None) -> tuple[pin.Model, ArmInfo]:
+    """The arm on a fixed base whose root frame is the UAV body frame."""
+    model = pin.Model()
+    model.name = "arm"
+    return attach_arm(model, spec, 0, base_dir=base_dir)
+
+
+class ArmModel:
+    """Fixed-base arm dynamics and kinematics in the UAV body frame (spec Part 1 B, C.2).
+
+    Parameters
+    ----------
+    spec : ArmSpec
+        The arm's description.
+    g : float
+        Gravity [m/s^2].
+    """
+
+    def __init__(self, spec: ArmSpec, *, g: float = 9.81, base_dir: Path | None = None):
+        self.spec = spec
+        self.g = float(g)
+        self.model, self.info = build_fixed_base(spec, base_dir=base_dir)
+        self.data = self.model.createData()
+        self.n = self.model.nv
+        self.ee_frame = self.info.ee_frame
+        scale = math.pi / 180.0 if spec.angles_in == "deg" else 1.0
+        types = self.joint_types
+        self.q_home = np.array(
+            [x * (scale if types[i] == "revolute" else 1.0) for i, x in enumerate(spec.q_home)], dtype=float
+        )
+        self.tau_max = np.array(spec.tau_max, dtype=float)
+        self._gravity = self.model.gravity.copy()
+
+    @property
+    def joint_types(self) -> list[str]:
+        """``"revolute"`` or ``"prismatic"`` for each joint."""
+        return ["revolute" if "R" in self.model.joints[j].shortname() else "prismatic" for j in self.info.joint_ids]
+
+    # -- kinematics (body frame) ---------------------------------------------------------------
+    def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position ``p_ee_B`` [m] and orientation ``R_B_ee`` (P4-P5)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        M = self.data.oMf[self.ee_frame]
+        return M.translation.copy(), M.rotation.copy()
+
+    def jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Geometric Jacobian of the end-effector in B (P9-P11): ``(J_p, J_o)``, each 3 x n."""
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.ee_frame, pin.LOCAL_WORLD_ALIGNED)
+        return J[:3].copy(), J[3:].copy()
+
+    def ee_world(self, p_W, R_WB, v_W, w_B, q, qd):
+        """Inertial end-effector position and velocities (P2-P3, P12-P13 as corrected).
+
+        Returns ``p_ee_W``, ``R_W_ee``, ``v_ee_W`` and ``w_ee_W`` where
+        ``v_ee_W = v + R (w x p_ee_B) + R J_p qd`` and ``w_ee_W = R (w + J_o qd)``.
+        """
+        p_B, R_Bee = self.fk(q)
+        Jp, Jo = self.jacobian(q)
+        p_ee = p_W + R_WB @ p_B
+        v_ee = v_W + R_WB @ (np.cross(w_B, p_B) + Jp @ qd)
+        w_ee = R_WB @ (w_B + Jo @ qd)
+        return p_ee, R_WB @ R_Bee, v_ee, w_ee
+
+    # -- dynamics ---------------------------------------------------------------------------------
+    def H(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia matrix ``H(q)`` [kg m^2] (P16), symmetric."""
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def C(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Christoffel-consistent Coriolis matrix (P19): ``H_dot - 2 C`` is skew-symmetric."""
+        return pin.computeCoriolisMatrix(self.model, self.data, q, qd).copy()
+
+    def G(self, q: np.ndarray, R_WB: np.ndarray | None = None) -> np.ndarray:
+        """Gravity torques ``G = sum m_k g J_pck^T R^T e3`` [N m] (P17, z-up) for UAV attitude ``R_WB``."""
+        if R_WB is None:
+            self.model.gravity = self._gravity
+        else:
+            self.model.gravity = pin.Motion(-self.g * (R_WB.T @ E3), np.zeros(3))
+        try:
+            return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+        finally:
+            self.model.gravity = self._gravity
+
+    def potential(self, q: np.ndarray, R_WB: np.ndarray | None = None) -> float:
+        """``U = sum m_k g e3^T R p_ck`` [J] (P17, z-up, UAV position at the origin)."""
+        R = np.eye(3) if R_WB is None else R_WB
+        pin.centerOfMass(self.model, self.data, q)
+        return float(self.moving_mass * self.g * (E3 @ (R @ self.data.com[0])))
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        """RNEA: ``H qdd + C qd + G`` with level gravity."""
+        return pin.rnea(self.model, self.data, q, qd, qdd).copy()
+
+    @property
+    def moving_mass(self) -> float:
+        """Mass of everything that moves with the joints [kg]."""
+        return float(sum(self.model.inertias[j].mass for j in range(1, self.model.njoints)))
+
+    def reach(self) -> float:
+        """Largest distance from the arm base to the end-effector over a grid of joint values [m]."""
+        rng = np.random.default_rng(0)
+        lo = np.where(np.isfinite(self.model.lowerPositionLimit), self.model.lowerPositionLimit, -np.pi)
+        hi = np.where(np.isfinite(self.model.upperPositionLimit), self.model.upperPositionLimit, np.pi)
+        lo = np.maximum(lo, -np.pi)
+        hi = np.minimum(hi, np.pi)
+        base = pose_to_se3(self.spec.mount).translation
+        best = 0.0
+        for q in rng.uniform(lo, hi, size=(2000, self.n)):
+            best = max(best, float(np.linalg.norm(self.fk(q)[0] - base)))
+        return best

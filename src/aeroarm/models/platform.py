@@ -1,0 +1,116 @@
+"""A platform: the multirotor, its arm, and the Pinocchio models of both plants."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..config import read_yaml, validate
+from ..errors import ConfigError
+from .arm import ArmInfo, ArmModel, attach_arm
+from .multirotor import Multirotor
+from .schema import PlatformSpec
+
+PRESET_DIR = Path(__file__).resolve().parent.parent / "presets"
+PRESETS = {"octo": "octo_s1000.yaml", "hexa": "hexa_tilted.yaml"}
+
+
+class Platform:
+    """UAV + arm, built from a :class:`PlatformSpec`.
+
+    ``base_dir`` resolves relative paths (a URDF) against the folder of the platform file.
+    """
+
+    def __init__(self, spec: PlatformSpec, *, base_dir: Path | None = None, source: str = "<inline>"):
+        self.spec = spec
+        self.source = source
+        self.base_dir = base_dir
+        self.g = float(spec.g)
+        self.uav = Multirotor(spec.uav)
+        self.arm = ArmModel(spec.arm, g=self.g, base_dir=base_dir) if spec.arm is not None else None
+        self.n_joints = 0 if self.arm is None else self.arm.n
+        self._check_hover()
+
+    # -- construction ---------------------------------------------------------------------------
+    @classmethod
+    def from_file(cls, path: str | Path) -> "Platform":
+        """Load a platform file, or a preset by name (``octo``, ``hexa``)."""
+        p = resolve_platform_path(path)
+        data = read_yaml(p)
+        spec = validate(PlatformSpec, data)
+        return cls(spec, base_dir=p.parent, source=str(p))
+
+    @classmethod
+    def from_data(cls, data: dict, *, base_dir: Path | None = None) -> "Platform":
+        return cls(validate(PlatformSpec, data), base_dir=base_dir)
+
+    @property
+    def total_mass(self) -> float:
+        """UAV plus the moving arm [kg]."""
+        return self.uav.mass + (0.0 if self.arm is None else self.arm.moving_mass)
+
+    def hover_thrusts(self) -> np.ndarray:
+        """Rotor thrusts that hold the whole platform (arm at home) level: least-norm solution [N]."""
+        w = self.static_hover_wrench()
+        rows = self.uav.wrench_rows
+        return np.linalg.pinv(self.uav.B[rows]) @ w[rows]
+
+    def allocator(self):
+        """The rotor allocator of this platform, regularised toward its hover thrusts."""
+        from ..controllers.allocation import Allocator
+
+        return Allocator(self.uav, hover_thrusts=self.hover_thrusts())
+
+    def static_hover_wrench(self, q: np.ndarray | None = None) -> np.ndarray:
+        """Body wrench ``[f; M]`` (6,) whose force is the total weight through the system CoM."""
+        W = self.total_mass * self.g
+        c = self.system_com_B(q)
+        f = np.array([0.0, 0.0, W])
+        return np.concatenate([f, np.cross(c, f)])
+
+    def system_com_B(self, q: np.ndarray | None = None) -> np.ndarray:
+        """Centre of mass of UAV + arm in the body frame [m] (UAV CoM is the origin)."""
+        if self.arm is None:
+            return np.zeros(3)
+        q = self.arm.q_home if q is None else q
+        pin.centerOfMass(self.arm.model, self.arm.data, q)
+        m_arm = self.arm.moving_mass
+        return m_arm * self.arm.data.com[0] / self.total_mass
+
+    def _check_hover(self) -> None:
+        W = self.total_mass * self.g
+        T = self.hover_thrusts()
+        feasible = bool(np.all(T >= self.uav.T_min - 1e-9) and np.all(T <= self.uav.T_max + 1e-9))
+        if not feasible:
+            sol = self.allocator().solve(self.static_hover_wrench())
+            feasible = not bool(np.any(sol.axis_saturated))
+        if not feasible:
+            raise ConfigError(
+                "uav.rotors",
+                f"max total thrust {float(np.sum(self.uav.T_max * self.uav.axes[:, 2])):.2f} N",
+                f"a rotor layout that can hover the platform's weight {W:.2f} N "
+                f"({self.total_mass:.3f} kg) with zero moment",
+            )
+
+    # -- Pinocchio models -----------------------------------------------------------------------
+    def coupled_model(self) -> tuple[pin.Model, ArmInfo | None]:
+        """Floating-base model (spec Part 1 C.3): free-flyer root = UAV (m, J) at its CoM, FLU axes."""
+        model = pin.Model()
+        model.name = self.spec.name
+        root = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "uav_root")
+        model.appendBodyToJoint(root, pin.Inertia(self.uav.mass, np.zeros(3), self.uav.J), pin.SE3.Identity())
+        model.addFrame(pin.Frame("uav", root, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+        info = None
+        if self.spec.arm is not None:
+            model, info = attach_arm(model, self.spec.arm, root, base_dir=self.base_dir)
+        model.gravity = pin.Motion(np.array([0.0, 0.0, -self.g]), np.zeros(3))
+        return model, info
+
+
+def resolve_platform_path(path: str | Path) -> Path:
+    name = str(path)
+    if name in PRESETS:
+        return PRESET_DIR / PRESETS[name]
+    return Path(path)

@@ -1,0 +1,278 @@
+"""Typed description of a platform: multirotor (mass, inertia, rotor layout) and arm (DH or URDF).
+
+Angles in files are in degrees (keys end in ``_deg``); lengths in m, masses in kg, inertias in
+kg m^2, thrusts in N, torques in N m. Frames: body frame FLU at the UAV centre of mass.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal, Optional, Union
+
+import numpy as np
+from pydantic import Discriminator, Field, Tag, field_validator, model_validator
+
+from ..config import Strict
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+
+
+def inertia_matrix(value) -> np.ndarray:
+    """Inertia from a scalar (isotropic), a 3-list (principal) or a 3x3 nested list."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        return float(a) * np.eye(3)
+    if a.shape == (3,):
+        return np.diag(a)
+    return a
+
+
+def _check_inertia(value, *, allow_zero: bool = False):
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        if not (a > 0 or (allow_zero and a == 0)):
+            raise ValueError("a positive moment of inertia [kg m^2]")
+        return value
+    if a.shape not in ((3,), (3, 3)):
+        raise ValueError("a scalar, 3 principal moments or a 3x3 matrix [kg m^2]")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("finite numbers")
+    J = inertia_matrix(a)
+    if not np.allclose(J, J.T, atol=1e-12 * max(1.0, np.abs(J).max())):
+        raise ValueError("a symmetric 3x3 matrix [kg m^2]")
+    ev = np.linalg.eigvalsh(J)
+    if allow_zero and np.all(np.abs(ev) <= 1e-15):
+        return value
+    if ev[0] <= 0:
+        raise ValueError("a positive definite inertia (eigenvalues > 0) [kg m^2]")
+    tol = 1e-9 * ev[-1]
+    if ev[0] + ev[1] < ev[2] - tol:
+        raise ValueError(
+            "principal moments that satisfy the triangle inequality (I1 + I2 >= I3), "
+            f"got principal moments {np.round(ev, 9).tolist()}"
+        )
+    return value
+
+
+InertiaSpec = Union[Finite, Vec3, Annotated[list[Vec3], Field(min_length=3, max_length=3)]]
+
+
+class Pose(Strict):
+    """A rigid transform: position [m] and roll-pitch-yaw (ZYX) in degrees."""
+
+    position: Vec3 = [0.0, 0.0, 0.0]
+    rpy_deg: Vec3 = [0.0, 0.0, 0.0]
+
+
+class RotorSpec(Strict):
+    """One rotor: centre [m] in the body frame, unit thrust axis, spin, drag/thrust ratio, limits."""
+
+    position: Vec3
+    axis: Vec3 = [0.0, 0.0, 1.0]
+    spin: Literal["cw", "ccw"]
+    c_tau: NonNeg = 0.02
+    thrust_min: NonNeg = 0.0
+    thrust_max: Positive
+
+    @field_validator("axis")
+    @classmethod
+    def _unit(cls, v):
+        n = math.sqrt(sum(x * x for x in v))
+        if n < 1e-9:
+            raise ValueError("a non-zero thrust axis")
+        return v
+
+    @model_validator(mode="after")
+    def _limits(self):
+        if self.thrust_min >= self.thrust_max:
+            raise ValueError(f"thrust_min < thrust_max, got {self.thrust_min} >= {self.thrust_max}")
+        return self
+
+
+class RingSpec(Strict):
+    """A ring of identical rotors (spec Part 2 C): arm azimuth gamma_i = first + i*360/count.
+
+    ``cant_deg`` rotates each rotor about its own outward arm axis (alternating sign when
+    ``alternate_cant``); spins alternate starting with ``first_spin``.
+    """
+
+    count: Annotated[int, Field(ge=3, le=24)]
+    radius: Positive
+    first_azimuth_deg: Finite = 0.0
+    cant_deg: Annotated[float, Field(ge=-60.0, le=60.0, allow_inf_nan=False)] = 0.0
+    alternate_cant: bool = True
+    first_spin: Literal["cw", "ccw"] = "cw"
+    c_tau: NonNeg = 0.02
+    thrust_min: NonNeg = 0.0
+    thrust_max: Positive
+    height: Finite = 0.0
+
+    @model_validator(mode="after")
+    def _limits(self):
+        if self.thrust_min >= self.thrust_max:
+            raise ValueError(f"thrust_min < thrust_max, got {self.thrust_min} >= {self.thrust_max}")
+        return self
+
+    def expand(self) -> list[RotorSpec]:
+        out = []
+        for i in range(self.count):
+            g = math.radians(self.first_azimuth_deg) + 2.0 * math.pi * i / self.count
+            alpha = math.radians(self.cant_deg) * ((-1) ** i if self.alternate_cant else 1.0)
+            a = np.array([math.cos(g), math.sin(g), 0.0])
+            t = np.array([-math.sin(g), math.cos(g), 0.0])  # e3 x a
+            u = math.cos(alpha) * np.array([0.0, 0.0, 1.0]) - math.sin(alpha) * t
+            spin = self.first_spin if i % 2 == 0 else ("ccw" if self.first_spin == "cw" else "cw")
+            out.append(
+                RotorSpec(
+                    position=[float(self.radius * a[0]), float(self.radius * a[1]), self.height],
+                    axis=[float(x) for x in u],
+                    spin=spin,
+                    c_tau=self.c_tau,
+                    thrust_min=self.thrust_min,
+                    thrust_max=self.thrust_max,
+                )
+            )
+        return out
+
+
+class RotorRing(Strict):
+    """``rotors: {ring: {...}}``: a generated ring of identical rotors."""
+
+    ring: RingSpec
+
+
+def _rotor_kind(v) -> str:
+    return "ring" if isinstance(v, dict) else "list"
+
+
+RotorsSpec = Annotated[
+    Union[Annotated[RotorRing, Tag("ring")], Annotated[list[RotorSpec], Field(min_length=1), Tag("list")]],
+    Discriminator(_rotor_kind),
+]
+
+
+class UAVSpec(Strict):
+    """The multirotor alone (paper m_q, J_q): mass [kg], inertia about its CoM [kg m^2], rotors."""
+
+    mass: Positive
+    inertia: InertiaSpec
+    rotors: RotorsSpec
+    lateral_force_max: Optional[Positive] = None
+
+    @field_validator("inertia")
+    @classmethod
+    def _inertia(cls, v):
+        return _check_inertia(v)
+
+    def rotor_list(self) -> list[RotorSpec]:
+        return self.rotors.ring.expand() if isinstance(self.rotors, RotorRing) else list(self.rotors)
+
+
+class BodySpec(Strict):
+    """A rigid body on a link: mass [kg], CoM [m] and inertia about the CoM [kg m^2], in the link's frame."""
+
+    mass: NonNeg
+    com: Vec3 = [0.0, 0.0, 0.0]
+    inertia: InertiaSpec = 0.0
+
+    @field_validator("inertia")
+    @classmethod
+    def _inertia(cls, v):
+        return _check_inertia(v, allow_zero=True)
+
+
+class MotorSpec(BodySpec):
+    """A joint motor: a body on link ``link`` (0 = the UAV body, whose mass already counts it).
+
+    ``position`` is in DH frame ``link``. ``rotor_inertia`` [kg m^2] and ``gear_ratio`` add the
+    reflected inertia ``gear_ratio**2 * rotor_inertia`` to the driven joint (Siciliano 7.2).
+    """
+
+    link: Annotated[int, Field(ge=0)]
+    position: Vec3 = [0.0, 0.0, 0.0]
+    com: Vec3 = [0.0, 0.0, 0.0]
+    rotor_inertia: NonNeg = 0.0
+    gear_ratio: Positive = 1.0
+
+
+class ToolSpec(Strict):
+    """End-effector: the tool frame in the last DH frame, and the tool's rigid body (if any)."""
+
+    offset: Pose = Pose()
+    body: Optional[BodySpec] = None
+
+
+class ArmSpec(Strict):
+    """A serial arm: a standard DH table (P6) or a URDF file, mounted on the UAV by ``mount``.
+
+    ``dh`` rows are ``[a (m), alpha, d (m), theta]``; ``theta`` (revolute) or ``d`` (prismatic) is
+    the offset added to the joint variable. Every angle of the arm (``alpha``, ``theta``,
+    ``q_home``, ``joint_limits``, ``qd_max`` per second) is in the unit ``angles_in`` (default
+    degrees); prismatic joint values are in m.
+    """
+
+    mount: Pose = Pose()
+    dh: Optional[list[list[Finite]]] = None
+    joint_types: Optional[list[Literal["revolute", "prismatic"]]] = None
+    links: Optional[list[BodySpec]] = None
+    motors: list[MotorSpec] = []
+    tool: ToolSpec = ToolSpec()
+    urdf: Optional[str] = None
+    urdf_ee_frame: Optional[str] = None
+    q_home: list[Finite]
+    angles_in: Literal["deg", "rad"] = "deg"
+    joint_limits: Optional[list[Annotated[list[Finite], Field(min_length=2, max_length=2)]]] = None
+    tau_max: list[Positive]
+    qd_max: Optional[list[Positive]] = None
+
+    @model_validator(mode="after")
+    def _shape(self):
+        if (self.dh is None) == (self.urdf is None):
+            raise ValueError("exactly one of 'dh' (a DH table) or 'urdf' (a file path)")
+        if self.dh is not None:
+            n = len(self.dh)
+            if n == 0:
+                raise ValueError("a DH table with at least one row")
+            for i, row in enumerate(self.dh):
+                if len(row) != 4:
+                    raise ValueError(
+                        f"DH row {i} with 4 entries [a, alpha, d, theta], got {len(row)} entries"
+                    )
+            if self.links is None or len(self.links) != n:
+                got = None if self.links is None else len(self.links)
+                raise ValueError(f"'links' with one body per DH row ({n}), got {got}")
+            if self.joint_types is not None and len(self.joint_types) != n:
+                raise ValueError(f"'joint_types' with {n} entries, got {len(self.joint_types)}")
+            for m in self.motors:
+                if m.link >= n:
+                    raise ValueError(f"motor on a link 0..{n - 1}, got link {m.link}")
+            self._check_len("q_home", self.q_home, n)
+            self._check_len("tau_max", self.tau_max, n)
+            if self.joint_limits is not None:
+                self._check_len("joint_limits", self.joint_limits, n)
+            if self.qd_max is not None:
+                self._check_len("qd_max", self.qd_max, n)
+        if self.joint_limits is not None:
+            for i, (lo, hi) in enumerate(self.joint_limits):
+                if lo >= hi:
+                    raise ValueError(f"joint_limits[{i}] with lower < upper, got [{lo}, {hi}]")
+                if not lo <= self.q_home[i] <= hi:
+                    raise ValueError(f"q_home[{i}] = {self.q_home[i]} inside joint_limits[{i}] = [{lo}, {hi}]")
+        return self
+
+    @staticmethod
+    def _check_len(name, seq, n):
+        if len(seq) != n:
+            raise ValueError(f"'{name}' with {n} entries (one per joint), got {len(seq)}")
+
+
+class PlatformSpec(Strict):
+    """A platform: the multirotor and (optionally) its arm."""
+
+    name: str = "platform"
+    g: Positive = 9.81
+    uav: UAVSpec
+    arm: Optional[ArmSpec] = None
