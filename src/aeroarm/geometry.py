@@ -87,7 +87,11 @@ def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
 
 def quat_to_R(q_xyzw: np.ndarray) -> np.ndarray:
     """Rotation matrix of a quaternion ``(x, y, z, w)``; the quaternion is normalised first."""
-    x, y, z, w = q_xyzw / math.sqrt(float(q_xyzw @ q_xyzw))
+    x, y, z, w = q_xyzw.tolist()
+    n = x * x + y * y + z * z + w * w
+    if n != 1.0:
+        s = 1.0 / math.sqrt(n)
+        x, y, z, w = x * s, y * s, z * s, w * s
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],

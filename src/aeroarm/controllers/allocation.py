@@ -5,9 +5,10 @@ Solves the box-constrained weighted least squares
     T* = argmin_{T_min <= T <= T_max} ||W^(1/2) (B_r T - w_d)||^2 + eps ||T - T_hov||^2
 
 with ``B_r`` the commanded rows of the allocation matrix (``[f_z, M]`` for parallel rotors, all
-six for tilted ones). When the unconstrained minimiser lies inside the box it is the answer
-(and equals ``B^+ w_d`` for a feasible demand); otherwise SciPy's bounded-variable least squares
-(BVLS) finds it.
+six for tilted ones). First the eps -> 0 limit is tried: the thrusts nearest ``T_hov`` that meet
+the demand exactly (``B^+ w_d`` for a feasible demand, as spec C.3 asks); if they lie inside the
+box they are the answer. Otherwise SciPy's bounded-variable least squares (BVLS) solves the
+weighted problem above.
 """
 
 from __future__ import annotations
@@ -66,12 +67,10 @@ class Allocator:
         self.T_hov = np.clip(np.asarray(hover_thrusts, dtype=float), uav.T_min, uav.T_max)
         A = self.sqrtW[:, None] * self.Br
         self._A = np.vstack([A, np.sqrt(EPS_REG) * np.eye(n)])
-        # Unconstrained minimiser: T = K w + k0.
-        N = A.T @ A + EPS_REG * np.eye(n)
-        Ninv = np.linalg.inv(N)
-        self._K = Ninv @ (A.T * self.sqrtW)
-        self._k0 = Ninv @ (EPS_REG * self.T_hov)
-        self._last = self.T_hov.copy()
+        # Interior solution (eps -> 0): the thrusts closest to T_hov that meet the demand exactly,
+        # T = T_hov + B_r^+ (w - B_r T_hov) = K w + k0; equals B^+ w when T_hov is in B's row space.
+        self._K = np.linalg.pinv(self.Br)
+        self._k0 = self.T_hov - self._K @ (self.Br @ self.T_hov)
 
     def with_hover(self, hover_thrusts: np.ndarray) -> "Allocator":
         return Allocator(self.uav, hover_thrusts=hover_thrusts)

@@ -1,0 +1,125 @@
+"""Command line: ``aeroarm run | check | model export | scenarios``. Thin: parse, call, print.
+
+Bad input exits with status 2 and one line naming the field, the value and what was expected.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import AeroarmError, ConfigError
+
+EXIT_BAD_INPUT = 2
+
+
+def _cmd_run(args) -> int:
+    from .scenarios.build import run_to_dir
+
+    res, summary = run_to_dir(args.scenario, args.out, args.set or [])
+    out = Path(args.out)
+    print(f"{summary['scenario']}: {res.status} ({res.message})")
+    print(f"  plant {summary['plant']}, {summary['samples']} samples, wall {summary['wall_time_s']:.2f} s, "
+          f"real-time factor {summary['real_time_factor']}")
+    m = summary["metrics"]
+    print(f"  position error mean {m['position_error_mean_m']:.4f} m, max {m['position_error_max_m']:.4f} m; "
+          f"max tilt {m['tilt_max_deg']:.2f} deg")
+    print(f"  wrote {out / 'log.parquet'}, {out / 'scenario.yaml'}, {out / 'summary.json'}")
+    return 0 if res.status == "completed" else 1
+
+
+def _cmd_check(args) -> int:
+    from .models.platform import Platform
+    from .models.report import platform_summary
+
+    p = Platform.from_file(args.file)
+    print(platform_summary(p))
+    return 0
+
+
+def _cmd_export(args) -> int:
+    from .models.platform import Platform
+    from .models.urdf_export import export_urdf
+
+    if args.format != "urdf":
+        raise ConfigError("--format", args.format, "urdf")
+    p = Platform.from_file(args.file)
+    export_urdf(p, args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_scenarios(args) -> int:
+    from .scenarios.build import LIBRARY_DIR, library_path
+
+    if args.action == "list":
+        for f in sorted(LIBRARY_DIR.glob("*.yaml")):
+            first = ""
+            for line in f.read_text(encoding="utf-8").splitlines():
+                if line.startswith("description:"):
+                    first = line.split(":", 1)[1].strip().strip('"')
+                    break
+            print(f"{f.stem:28s} {first}")
+        return 0
+    p = library_path(args.name or "")
+    if p is None:
+        names = ", ".join(sorted(f.stem for f in LIBRARY_DIR.glob("*.yaml")))
+        raise ConfigError("scenario", args.name, f"a library scenario ({names})")
+    print(p.read_text(encoding="utf-8"), end="")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="aeroarm", description="Aerial manipulator modelling, simulation and control.")
+    ap.add_argument("--version", action="version", version=f"aeroarm {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a scenario and write log.parquet, scenario.yaml, summary.json")
+    r.add_argument("scenario", help="scenario YAML file, or the name of a library scenario")
+    r.add_argument("--out", required=True, help="output folder")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set sim.plant=decoupled (repeatable)")
+    r.set_defaults(func=_cmd_run)
+
+    c = sub.add_parser("check", help="validate a platform file and print its summary")
+    c.add_argument("file", help="platform YAML file, or a preset name (octo, hexa)")
+    c.set_defaults(func=_cmd_check)
+
+    m = sub.add_parser("model", help="platform model tools")
+    msub = m.add_subparsers(dest="model_command", required=True)
+    e = msub.add_parser("export", help="write the UAV and arm as one URDF")
+    e.add_argument("file", help="platform YAML file, or a preset name")
+    e.add_argument("--format", default="urdf", help="output format (default: urdf)")
+    e.add_argument("--out", required=True, help="output file")
+    e.set_defaults(func=_cmd_export)
+
+    s = sub.add_parser("scenarios", help="the scenario library")
+    s.add_argument("action", choices=["list", "show"])
+    s.add_argument("name", nargs="?")
+    s.set_defaults(func=_cmd_scenarios)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    np.set_printoptions(precision=4, suppress=True)
+    try:
+        return int(args.func(args))
+    except ConfigError as exc:
+        print(f"aeroarm: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except AeroarmError as exc:
+        print(f"aeroarm: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("aeroarm: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

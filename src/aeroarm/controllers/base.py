@@ -1,0 +1,74 @@
+"""What a controller is (spec Part 2, issue 3): ``reset()`` and ``update(t, measurement, reference)``.
+
+The simulation loop calls :meth:`Controller.update` at ``sim.ctrl_rate`` and holds the command
+between updates (zero-order hold). The measurement carries the wrench that was *applied* at the
+previous update (after allocation and saturation), which observers must use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from ..references.base import Reference
+
+
+@dataclass
+class Measurement:
+    """What the controller sees at time ``t``.
+
+    p_W, R_WB, v_W, w_B, q, qd : as :class:`~aeroarm.plants.base.PlantState`
+    applied_f_B, applied_M_B, applied_tau : the command that was actually applied over the last
+        control period (after allocation and saturation) [N, N m, N m]
+    axis_saturated : (6,) bool, allocation could not meet that axis last period
+    joint_saturated : (n,) bool, that joint's torque was clipped last period
+    """
+
+    t: float
+    p_W: np.ndarray
+    R_WB: np.ndarray
+    v_W: np.ndarray
+    w_B: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    applied_f_B: np.ndarray
+    applied_M_B: np.ndarray
+    applied_tau: np.ndarray
+    axis_saturated: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=bool))
+    joint_saturated: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+
+@dataclass
+class Command:
+    """Body wrench demand and joint torques.
+
+    f_B : (3,) body force [N] (``[0, 0, f]`` for parallel rotors)
+    M_B : (3,) body moment about the UAV CoM [N m]
+    tau : (n,) joint torques [N m]
+    """
+
+    f_B: np.ndarray
+    M_B: np.ndarray
+    tau: np.ndarray
+
+    @property
+    def wrench(self) -> np.ndarray:
+        return np.concatenate([self.f_B, self.M_B])
+
+
+class Controller(Protocol):
+    """A controller of the whole platform (UAV and arm)."""
+
+    name: str
+
+    def reset(self) -> None:
+        """Restore every internal state (observers, adaptive estimates, integrators, filters)."""
+        ...
+
+    def update(self, t: float, meas: Measurement, ref: Reference) -> Command: ...
+
+    def log_values(self) -> dict[str, np.ndarray]:
+        """Internal state for the log: ``{column_prefix: array}`` (estimates, surfaces, ...)."""
+        ...

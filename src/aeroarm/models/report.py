@@ -1,0 +1,42 @@
+"""The one-screen platform summary printed by ``aeroarm check``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .authority import wrench_authority
+from .platform import Platform
+
+
+def platform_summary(p: Platform) -> str:
+    uav = p.uav
+    lines = [f"platform {p.spec.name}  ({p.source})"]
+    kind = "fully actuated (tilted rotors)" if uav.fully_actuated else "under-actuated (parallel rotors)"
+    lines.append(f"  multirotor: {uav.n_rotors} rotors, {kind}")
+    arm_mass = 0.0 if p.arm is None else p.arm.moving_mass
+    lines.append(f"  mass: UAV {uav.mass:.3f} kg + arm (moving) {arm_mass:.3f} kg = total {p.total_mass:.3f} kg")
+    T = p.hover_thrusts()
+    W = p.total_mass * p.g
+    lines.append(f"  hover thrust per rotor [N]: {np.array2string(T, precision=2, separator=', ')}")
+    margin = float(np.min(uav.T_max - T))
+    lines.append(f"  thrust margin: min (T_max - T_hover) = {margin:.2f} N; total T_max/weight = "
+                 f"{float(np.sum(uav.T_max * np.maximum(uav.axes[:, 2], 0))) / W:.2f}")
+    auth = wrench_authority(uav, p.static_hover_wrench())
+    lines.append("  wrench authority at hover (other commanded axes held):")
+    for k, (lo, hi) in auth.items():
+        unit = "N" if k.startswith("f") else "N m"
+        lines.append(f"    {k:4s} {lo:+9.2f} .. {hi:+9.2f} {unit}")
+    if p.arm is not None:
+        a = p.arm
+        q = a.q_home
+        p_ee, _ = a.fk(q)
+        lines.append(f"  arm: {a.n} joints ({', '.join(a.joint_types)}), reach {a.reach():.3f} m from its base")
+        lines.append(f"    q_home = {np.array2string(q, precision=4, separator=', ')} rad; "
+                     f"p_ee(q_home) in B = {np.array2string(p_ee, precision=4, separator=', ')} m")
+        H = a.H(q)
+        lines.append("    H(q_home) [kg m^2] =")
+        for row in H:
+            lines.append("      " + np.array2string(row, precision=5, separator=', ', suppress_small=True))
+        lines.append(f"    G(q_home) [N m] = {np.array2string(a.G(q), precision=4, separator=', ')}")
+        lines.append(f"    tau_max [N m] = {np.array2string(a.tau_max, precision=2, separator=', ')}")
+    return "\n".join(lines)

@@ -1,0 +1,86 @@
+"""The coupled plant: UAV + arm as one floating-base tree (spec Part 1 C.3), the ground truth.
+
+``M(xi) nu_dot + h(xi, nu) = Q_u + Q_d + J_ee^T w_ext`` with Pinocchio's free-flyer root at the UAV
+CoM (FLU axes): ``q_pin = [p_W, quat_xyzw, q]``, ``v_pin = nu = [v_B, w_B, qd]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..geometry import quat_to_R, R_to_quat
+from ..models.platform import Platform
+from .base import PlantInput, PlantState
+from .integrators import INTEGRATORS
+
+
+class CoupledPlant:
+    """Floating-base multibody plant: the arm's weight, reaction and contact reach the UAV."""
+
+    name = "coupled"
+
+    def __init__(self, platform: Platform, *, integrator: str = "rk4"):
+        self.platform = platform
+        self.model, self.info = platform.coupled_model()
+        self.data = self.model.createData()
+        self.n_joints = self.model.nv - 6
+        self.ee_frame = None if self.info is None else self.info.ee_frame
+        self._step = INTEGRATORS[integrator]
+        self.q = pin.neutral(self.model)
+        self.v = np.zeros(self.model.nv)
+        self._Q = np.zeros(self.model.nv)
+
+    # -- state ------------------------------------------------------------------------------------
+    def reset(self, s: PlantState) -> None:
+        R = s.R_WB
+        self.q = np.concatenate([s.p_W, R_to_quat(R), s.q]).astype(float)
+        self.v = np.concatenate([R.T @ s.v_W, s.w_B, s.qd]).astype(float)
+
+    def state(self) -> PlantState:
+        q, v = self.q, self.v
+        R = quat_to_R(q[3:7])
+        return PlantState(q[:3].copy(), R, R @ v[:3], v[3:6].copy(), q[7:].copy(), v[6:].copy())
+
+    # -- dynamics ---------------------------------------------------------------------------------
+    def generalized_force(self, u: PlantInput) -> np.ndarray:
+        """``Q = [f_B + R^T Delta_p; M + Delta_o; tau + Delta_m] + J_ee^T [F_ee; tau_ee]`` at the current state."""
+        R = quat_to_R(self.q[3:7])
+        Q = self._Q
+        Q[:3] = u.f_B + R.T @ u.dist_p_W
+        Q[3:6] = u.M_B + u.dist_o_B
+        if self.n_joints:
+            Q[6:] = u.tau if u.dist_m is None else u.tau + u.dist_m
+            if np.any(u.F_ee_W) or np.any(u.tau_ee_W):
+                J = pin.computeFrameJacobian(self.model, self.data, self.q, self.ee_frame, pin.LOCAL_WORLD_ALIGNED)
+                Q = Q + J.T @ np.concatenate([u.F_ee_W, u.tau_ee_W])
+        return Q.copy()
+
+    def step(self, dt: float, u: PlantInput) -> None:
+        Q = self.generalized_force(u)
+        self.q, self.v = self._step(self.model, self.data, self.q, self.v, Q, dt, True)
+
+    def acceleration(self, u: PlantInput) -> np.ndarray:
+        """``nu_dot`` at the current state (ABA)."""
+        return pin.aba(self.model, self.data, self.q, self.v, self.generalized_force(u)).copy()
+
+    def ee(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """End-effector position, orientation and linear velocity in the inertial frame."""
+        pin.forwardKinematics(self.model, self.data, self.q, self.v)
+        pin.updateFramePlacement(self.model, self.data, self.ee_frame)
+        M = self.data.oMf[self.ee_frame]
+        vel = pin.getFrameVelocity(self.model, self.data, self.ee_frame, pin.LOCAL_WORLD_ALIGNED)
+        return M.translation.copy(), M.rotation.copy(), vel.linear.copy()
+
+    # -- invariants (for tests and diagnostics) ---------------------------------------------------
+    def momentum(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Total linear momentum [kg m/s], angular momentum about the system CoM [kg m^2/s], CoM [m]."""
+        pin.computeCentroidalMomentum(self.model, self.data, self.q, self.v)
+        hg = self.data.hg
+        return hg.linear.copy(), hg.angular.copy(), self.data.com[0].copy()
+
+    def energy(self) -> float:
+        """Kinetic plus gravitational potential energy [J]."""
+        ke = pin.computeKineticEnergy(self.model, self.data, self.q, self.v)
+        pe = pin.computePotentialEnergy(self.model, self.data, self.q)
+        return float(ke + pe)

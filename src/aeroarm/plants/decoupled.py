@@ -1,0 +1,92 @@
+"""The decoupled plant (the paper's simulation, spec Part 1 C.3).
+
+The UAV rigid body (C.1) and the fixed-base arm (C.2) are integrated separately; all coupling
+lives in the disturbance terms Delta_p, Delta_o, Delta_m. The arm's base is inertial and level
+(``G`` with ``R = I``, spec Part 2 B), and end-effector forces reach the arm as
+``Delta_m += J_p^T R^T F_ee`` (spec Part 1 F); with ``reaction=True`` the UAV also feels them.
+The end-effector pose is still composed from both states, ``p_ee = p + R p_ee^B(q)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..geometry import R_to_quat, quat_to_R
+from ..models.platform import Platform
+from .base import PlantInput, PlantState
+from .integrators import INTEGRATORS
+
+
+class DecoupledPlant:
+    """UAV on SE(3) plus a fixed-base arm, coupled only through the disturbances."""
+
+    name = "decoupled"
+
+    def __init__(self, platform: Platform, *, integrator: str = "rk4", reaction: bool = False):
+        self.platform = platform
+        self.reaction = bool(reaction)
+        uav = platform.uav
+        m = pin.Model()
+        m.name = "uav"
+        root = m.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "uav_root")
+        m.appendBodyToJoint(root, pin.Inertia(uav.mass, np.zeros(3), uav.J), pin.SE3.Identity())
+        m.gravity = pin.Motion(np.array([0.0, 0.0, -platform.g]), np.zeros(3))
+        self.uav_model = m
+        self.uav_data = m.createData()
+        self.arm = platform.arm
+        self.n_joints = 0 if self.arm is None else self.arm.n
+        if self.arm is not None:
+            self.arm_model = self.arm.model.copy()
+            self.arm_model.gravity = pin.Motion(np.array([0.0, 0.0, -platform.g]), np.zeros(3))
+            self.arm_data = self.arm_model.createData()
+        self._step = INTEGRATORS[integrator]
+        self.qu = pin.neutral(m)
+        self.vu = np.zeros(6)
+        self.qa = np.zeros(self.n_joints)
+        self.va = np.zeros(self.n_joints)
+
+    def reset(self, s: PlantState) -> None:
+        R = s.R_WB
+        self.qu = np.concatenate([s.p_W, R_to_quat(R)]).astype(float)
+        self.vu = np.concatenate([R.T @ s.v_W, s.w_B]).astype(float)
+        self.qa = np.array(s.q, dtype=float)
+        self.va = np.array(s.qd, dtype=float)
+
+    def state(self) -> PlantState:
+        R = quat_to_R(self.qu[3:7])
+        return PlantState(self.qu[:3].copy(), R, R @ self.vu[:3], self.vu[3:6].copy(), self.qa.copy(), self.va.copy())
+
+    def _forces(self, u: PlantInput) -> tuple[np.ndarray, np.ndarray]:
+        R = quat_to_R(self.qu[3:7])
+        F_W = u.dist_p_W
+        M_B = u.M_B + u.dist_o_B
+        Qa = None
+        if self.n_joints:
+            Qa = u.tau if u.dist_m is None else u.tau + u.dist_m
+            if np.any(u.F_ee_W) or np.any(u.tau_ee_W):
+                J = pin.computeFrameJacobian(self.arm_model, self.arm_data, self.qa, self.arm.ee_frame,
+                                             pin.LOCAL_WORLD_ALIGNED)
+                F_B = R.T @ u.F_ee_W
+                T_B = R.T @ u.tau_ee_W
+                Qa = Qa + J[:3].T @ F_B + J[3:].T @ T_B
+                if self.reaction:
+                    p_ee_B = self.arm_data.oMf[self.arm.ee_frame].translation
+                    F_W = F_W + u.F_ee_W
+                    M_B = M_B + np.cross(p_ee_B, F_B) + T_B
+        Qu = np.concatenate([u.f_B + R.T @ F_W, M_B])
+        return Qu, Qa
+
+    def step(self, dt: float, u: PlantInput) -> None:
+        Qu, Qa = self._forces(u)
+        self.qu, self.vu = self._step(self.uav_model, self.uav_data, self.qu, self.vu, Qu, dt, True)
+        if self.n_joints:
+            self.qa, self.va = self._step(self.arm_model, self.arm_data, self.qa, self.va, Qa, dt, False)
+
+    def ee(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        R = quat_to_R(self.qu[3:7])
+        p_W = self.qu[:3]
+        v_W = R @ self.vu[:3]
+        w_B = self.vu[3:6]
+        p_ee, R_ee, v_ee, _ = self.arm.ee_world(p_W, R, v_W, w_B, self.qa, self.va)
+        return p_ee, R_ee, v_ee

@@ -1,0 +1,107 @@
+"""Fixed-step integrators on the configuration manifold of a Pinocchio model.
+
+RK4 for a model whose root may be a free flyer (SE(3)): Runge-Kutta-Munthe-Kaas with the
+``dexp^-1`` series truncated after the second commutator, which keeps the method fourth order on
+SE(3) (Munthe-Kaas 1998; Iserles et al., Acta Numerica 2000). Pinocchio's free-flyer velocity is
+the body twist, so ``q(t) = q0 * exp(theta(t))`` with
+``theta_dot = v + 1/2 [theta, v] + 1/12 [theta, [theta, v]] + O(theta^3)``.
+Joints other than the root are Euclidean and need no correction.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+
+def _dexpinv_ff(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Apply the truncated ``dexp^-1`` to the free-flyer block (first 6 entries) of ``v``.
+
+    With ``theta = (rho, phi)`` and ``v = (u, w)`` (linear, angular), the se(3) bracket is
+    ``[theta, v] = (phi x u + rho x w, phi x w)``; written out in scalars, which is several times
+    faster than building ``pinocchio.Motion`` objects (the tests compare the two).
+    """
+    r0, r1, r2, p0, p1, p2 = theta[:6].tolist()
+    u0, u1, u2, w0, w1, w2 = v[:6].tolist()
+    b0 = p1 * w2 - p2 * w1  # a1 = [theta, v], angular part
+    b1 = p2 * w0 - p0 * w2
+    b2 = p0 * w1 - p1 * w0
+    a0 = p1 * u2 - p2 * u1 + r1 * w2 - r2 * w1  # a1, linear part
+    a1 = p2 * u0 - p0 * u2 + r2 * w0 - r0 * w2
+    a2 = p0 * u1 - p1 * u0 + r0 * w1 - r1 * w0
+    c0 = p1 * b2 - p2 * b1  # [theta, a1], angular part
+    c1 = p2 * b0 - p0 * b2
+    c2 = p0 * b1 - p1 * b0
+    d0 = p1 * a2 - p2 * a1 + r1 * b2 - r2 * b1  # [theta, a1], linear part
+    d1 = p2 * a0 - p0 * a2 + r2 * b0 - r0 * b2
+    d2 = p0 * a1 - p1 * a0 + r0 * b1 - r1 * b0
+    k = 1.0 / 12.0
+    out = v.copy()
+    out[:6] += (0.5 * a0 + k * d0, 0.5 * a1 + k * d1, 0.5 * a2 + k * d2,
+                0.5 * b0 + k * c0, 0.5 * b1 + k * c1, 0.5 * b2 + k * c2)
+    return out
+
+
+def dexpinv_reference(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The same series with Pinocchio's motion cross product (reference for the tests)."""
+    th = pin.Motion(theta[:6])
+    a1 = th.cross(pin.Motion(v[:6]))
+    a2 = th.cross(a1)
+    out = v.copy()
+    out[:6] += 0.5 * a1.vector + (1.0 / 12.0) * a2.vector
+    return out
+
+
+def rk4_step(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, Q: np.ndarray, h: float,
+             free_flyer: bool) -> tuple[np.ndarray, np.ndarray]:
+    """One RK4 step of ``M(q) v_dot + h(q, v) = Q`` with ``Q`` held over the step.
+
+    Returns the new ``(q, v)``. Accelerations come from Pinocchio's ABA. Stage ``i`` uses the
+    configuration ``q * exp(theta_i)`` and the velocity ``v + c_i h a_{i-1}``; the configuration
+    increments ``k_i`` carry the ``dexp^-1`` correction (module docstring).
+    """
+    aba = pin.aba
+    integrate = pin.integrate
+    hh = 0.5 * h
+    a = aba(model, data, q, v, Q)  # stage 1 (a is Pinocchio's buffer: use it before the next call)
+    a_sum = a.copy()
+    v_i = v + hh * a
+    k_sum = v.copy()
+    th = hh * v
+    a = aba(model, data, integrate(model, q, th), v_i, Q)  # stage 2
+    a_sum += 2.0 * a
+    k = _dexpinv_ff(th, v_i) if free_flyer else v_i
+    k_sum += 2.0 * k
+    v_i = v + hh * a
+    th = hh * k
+    a = aba(model, data, integrate(model, q, th), v_i, Q)  # stage 3
+    a_sum += 2.0 * a
+    k = _dexpinv_ff(th, v_i) if free_flyer else v_i
+    k_sum += 2.0 * k
+    v_i = v + h * a
+    th = h * k
+    a = aba(model, data, integrate(model, q, th), v_i, Q)  # stage 4
+    a_sum += a
+    k_sum += _dexpinv_ff(th, v_i) if free_flyer else v_i
+    h6 = h / 6.0
+    q_new = integrate(model, q, h6 * k_sum)
+    v_new = v + h6 * a_sum
+    if free_flyer:
+        quat = q_new[3:7]
+        q_new[3:7] = quat / math.sqrt(quat @ quat)
+    return q_new, v_new
+
+
+def euler_step(model, data, q, v, Q, h, free_flyer):
+    """Semi-implicit Euler (for comparison and cheap runs): ``v += h a; q = q + h v``."""
+    a = pin.aba(model, data, q, v, Q)
+    v_new = v + h * a
+    q_new = pin.integrate(model, q, h * v_new)
+    if free_flyer:
+        q_new[3:7] /= np.linalg.norm(q_new[3:7])
+    return q_new, v_new
+
+
+INTEGRATORS = {"rk4": rk4_step, "euler": euler_step}

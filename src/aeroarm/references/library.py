@@ -1,0 +1,103 @@
+"""Reference trajectories: hold, the helix of Table D, and a quintic rest-to-rest move.
+
+Each returns a :class:`~aeroarm.references.base.Reference` with position derivatives to snap and
+joint derivatives to the second. Joint references are either held at ``q0`` or, for the helix
+scenario, ``q0 + A sin(2 pi t / T_q)`` (Table D ``helix.arm``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import Reference
+
+_Z3 = np.zeros(3)
+
+
+class JointSine:
+    """``q_d = q0 + A sin(2 pi t / T)`` per joint (Table D ``helix.arm``); A and T per joint."""
+
+    def __init__(self, q0, amplitude, period):
+        self.q0 = np.asarray(q0, dtype=float)
+        self.A = np.broadcast_to(np.asarray(amplitude, dtype=float), self.q0.shape).copy()
+        self.w = 2.0 * math.pi / np.broadcast_to(np.asarray(period, dtype=float), self.q0.shape)
+
+    def __call__(self, t):
+        s, c = np.sin(self.w * t), np.cos(self.w * t)
+        return self.q0 + self.A * s, self.A * self.w * c, -self.A * self.w**2 * s
+
+
+class JointHold:
+    def __init__(self, q0):
+        self.q0 = np.asarray(q0, dtype=float)
+        self._z = np.zeros_like(self.q0)
+
+    def __call__(self, t):
+        return self.q0, self._z, self._z
+
+
+class _Base:
+    def __init__(self, joints, psi: float = 0.0, rpy: tuple[float, float] = (0.0, 0.0)):
+        self.joints = joints
+        self.psi = float(psi)
+        self.roll_pitch = (float(rpy[0]), float(rpy[1]))
+
+    def _ref(self, t, p, v, a, j, s) -> Reference:
+        q, qd, qdd = self.joints(t)
+        rpy = np.array([self.roll_pitch[0], self.roll_pitch[1], self.psi])
+        return Reference(p, v, a, j, s, self.psi, 0.0, 0.0, rpy, np.zeros(3), np.zeros(3), q, qd, qdd)
+
+
+class Hold(_Base):
+    """Hold a position and heading."""
+
+    def __init__(self, position, joints, psi: float = 0.0, rpy=(0.0, 0.0)):
+        super().__init__(joints, psi, rpy)
+        self.p = np.asarray(position, dtype=float)
+
+    def __call__(self, t: float) -> Reference:
+        return self._ref(t, self.p, _Z3, _Z3, _Z3, _Z3)
+
+
+class Helix(_Base):
+    """``x = v t, y = r sin(w t), z = r (1 - cos(w t))`` about ``origin`` (Table D ``helix``)."""
+
+    def __init__(self, joints, *, speed=0.4, radius=1.5, period=10.0, origin=(0.0, 0.0, 0.0), psi=0.0):
+        super().__init__(joints, psi)
+        self.vx, self.r, self.w = float(speed), float(radius), 2.0 * math.pi / float(period)
+        self.origin = np.asarray(origin, dtype=float)
+
+    def __call__(self, t: float) -> Reference:
+        r, w = self.r, self.w
+        s, c = math.sin(w * t), math.cos(w * t)
+        p = self.origin + np.array([self.vx * t, r * s, r * (1.0 - c)])
+        v = np.array([self.vx, r * w * c, r * w * s])
+        a = np.array([0.0, -r * w**2 * s, r * w**2 * c])
+        j = np.array([0.0, -r * w**3 * c, -r * w**3 * s])
+        sn = np.array([0.0, r * w**4 * s, -r * w**4 * c])
+        return self._ref(t, p, v, a, j, sn)
+
+
+class Quintic(_Base):
+    """Rest-to-rest quintic ``p0 -> p1`` over ``[t0, t0 + T]``, then hold (Table D ``hover``)."""
+
+    def __init__(self, joints, *, start, end, duration, t0=0.0, psi=0.0, rpy=(0.0, 0.0)):
+        super().__init__(joints, psi, rpy)
+        self.p0 = np.asarray(start, dtype=float)
+        self.d = np.asarray(end, dtype=float) - self.p0
+        self.T = float(duration)
+        self.t0 = float(t0)
+
+    def __call__(self, t: float) -> Reference:
+        T = self.T
+        tau = min(max((t - self.t0) / T, 0.0), 1.0)
+        inside = 0.0 < (t - self.t0) < T
+        s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T if inside else 0.0
+        dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2 if inside else 0.0
+        ddds = (60 - 360 * tau + 360 * tau**2) / T**3 if inside else 0.0
+        dddds = (-360 + 720 * tau) / T**4 if inside else 0.0
+        d = self.d
+        return self._ref(t, self.p0 + s * d, ds * d, dds * d, ddds * d, dddds * d)

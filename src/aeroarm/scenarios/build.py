@@ -1,0 +1,296 @@
+"""From a scenario file to objects, a run, and its files (``log.parquet``, ``scenario.yaml``,
+``summary.json``)."""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .. import __version__
+from ..config import atomic_write_text, read_yaml, validate
+from ..controllers.actuators import Actuators
+from ..controllers.open_loop import OpenLoop, read_script_csv
+from ..disturbances.schema import build_disturbance
+from ..errors import ConfigError
+from ..geometry import euler_zyx_to_R
+from ..models.platform import Platform, resolve_platform_path
+from ..models.schema import PlatformSpec
+from ..plants.base import PlantState
+from ..plants.coupled import CoupledPlant
+from ..plants.decoupled import DecoupledPlant
+from ..references.library import Helix, Hold, JointHold, JointSine, Quintic
+from ..simulation.loop import Limits, SimConfig, simulate
+from ..simulation.result import SimResult, write_summary
+from .schema import ScenarioSpec
+
+LIBRARY_DIR = Path(__file__).resolve().parent / "library"
+
+
+# -- loading ----------------------------------------------------------------------------------------
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: YAML scalar or list (``2``, ``coupled``, ``[1, 2, 3]``)."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Apply ``key.sub=value`` overrides (list items by index: ``disturbances.0.scale=2``)."""
+    data = copy.deepcopy(data)
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError("--set", item, "key=value, e.g. sim.duration=5")
+        key, _, raw = item.partition("=")
+        parts = key.strip().split(".")
+        if not all(parts):
+            raise ConfigError("--set", item, "a dotted key such as sim.duration")
+        node: Any = data
+        for i, part in enumerate(parts[:-1]):
+            nxt = parts[i + 1]
+            if isinstance(node, list):
+                idx = _index(part, node, key)
+                node = node[idx]
+                continue
+            if part not in node or node[part] is None:
+                node[part] = [] if nxt.isdigit() else {}
+            elif isinstance(node[part], str) and part == "platform":
+                node[part] = read_yaml(resolve_platform_path(node[part]))
+            node = node[part]
+        last = parts[-1]
+        if isinstance(node, list):
+            node[_index(last, node, key)] = parse_value(raw)
+        elif isinstance(node, dict):
+            node[last] = parse_value(raw)
+        else:
+            raise ConfigError(key, node, "a mapping to set a key in")
+    return data
+
+
+def _index(part: str, node: list, key: str) -> int:
+    if not part.isdigit() or int(part) >= len(node):
+        raise ConfigError(key, part, f"an index 0..{len(node) - 1}")
+    return int(part)
+
+
+def library_path(name: str) -> Path | None:
+    p = LIBRARY_DIR / f"{name}.yaml"
+    return p if p.is_file() else None
+
+
+def load_scenario(source: str | Path | dict, overrides: list[str] | None = None) -> tuple[ScenarioSpec, Path]:
+    """Validate a scenario file (or a library name, or a dict); returns the spec and its folder."""
+    if isinstance(source, dict):
+        data, base = source, Path.cwd()
+    else:
+        p = Path(source)
+        if not p.exists() and library_path(str(source)) is not None:
+            p = library_path(str(source))
+        data, base = read_yaml(p), p.resolve().parent
+        if not isinstance(data, dict):
+            raise ConfigError(str(p), type(data).__name__, "a mapping of scenario keys")
+    if overrides:
+        data = apply_overrides(data, overrides)
+    return validate(ScenarioSpec, data), base
+
+
+def load_platform(spec: ScenarioSpec, base: Path) -> Platform:
+    if isinstance(spec.platform, str):
+        p = resolve_platform_path(spec.platform)
+        if not p.is_absolute() and not p.exists():
+            p = base / p
+        try:
+            return Platform.from_file(p)
+        except ConfigError as exc:
+            raise ConfigError(f"platform ({p.name}): {exc.field}", exc.value, exc.expected) from None
+    try:
+        pspec = validate(PlatformSpec, spec.platform)
+    except ConfigError as exc:
+        raise ConfigError(f"platform.{exc.field}", exc.value, exc.expected) from None
+    return Platform(pspec, base_dir=base)
+
+
+# -- building ---------------------------------------------------------------------------------------
+@dataclass
+class Built:
+    spec: ScenarioSpec
+    platform: Platform
+    plant: Any
+    controller: Any
+    reference: Any
+    actuators: Actuators
+    disturbances: list
+    initial: PlantState
+    sim: SimConfig
+    limits: Limits
+    base: Path
+
+
+def _joint_values(platform: Platform, values, field: str) -> np.ndarray:
+    arm = platform.arm
+    n = platform.n_joints
+    if len(values) != n:
+        raise ConfigError(field, list(values), f"{n} entries (one per joint)")
+    unit = arm.spec.angles_in
+    types = arm.joint_types
+    return np.array([math.radians(v) if (unit == "deg" and types[i] == "revolute") else v
+                     for i, v in enumerate(values)], dtype=float)
+
+
+def build(spec: ScenarioSpec, base: Path) -> Built:
+    platform = load_platform(spec, base)
+    n = platform.n_joints
+    sim = spec.sim
+    plant = CoupledPlant(platform, integrator=sim.integrator) if sim.plant == "coupled" else \
+        DecoupledPlant(platform, integrator=sim.integrator, reaction=sim.reaction)
+    ini = spec.initial
+    q0 = platform.arm.q_home.copy() if (n and ini.q is None) else (
+        _joint_values(platform, ini.q, "initial.q") if n else np.zeros(0))
+    qd0 = np.zeros(n) if ini.qd is None else _joint_values(platform, ini.qd, "initial.qd")
+    R0 = euler_zyx_to_R(*[math.radians(a) for a in ini.rpy_deg])
+    initial = PlantState(np.array(ini.position, float), R0, np.array(ini.velocity, float),
+                         np.array(ini.omega, float), q0, qd0)
+    reference = _build_reference(spec, platform, initial)
+    controller = _build_controller(spec, platform, base)
+    disturbances = [build_disturbance(d, n) for d in spec.disturbances]
+    simcfg = SimConfig(sim.dt, sim.duration, sim.ctrl_rate, sim.log_rate)
+    lim = spec.limits
+    limits = Limits(lim.tilt_max_deg, lim.ground_z, lim.position_bound, lim.velocity_bound, lim.rate_bound,
+                    lim.joint_rate_bound)
+    return Built(spec, platform, plant, controller, reference, Actuators(platform, sim.actuator_model),
+                 disturbances, initial, simcfg, limits, base)
+
+
+def _build_reference(spec: ScenarioSpec, platform: Platform, initial: PlantState):
+    r = spec.reference
+    n = platform.n_joints
+    q_home = platform.arm.q_home if n else np.zeros(0)
+    psi = math.radians(r.psi_deg)
+    if r.type == "hold":
+        qref = q_home if r.q is None else _joint_values(platform, r.q, "reference.q")
+        pos = initial.p_W if r.position is None else np.array(r.position, float)
+        return Hold(pos, JointHold(qref), psi=psi)
+    if r.type == "helix":
+        if r.arm_amplitude is not None:
+            amp = _joint_values(platform, r.arm_amplitude, "reference.arm_amplitude")
+            per = r.arm_period if r.arm_period is not None else [10.0] * n
+            if len(per) != n:
+                raise ConfigError("reference.arm_period", per, f"{n} entries")
+            joints = JointSine(q_home, amp, per)
+        else:
+            joints = JointHold(q_home)
+        return Helix(joints, speed=r.speed, radius=r.radius, period=r.period, origin=initial.p_W, psi=psi)
+    return Quintic(JointHold(q_home), start=initial.p_W, end=np.array(r.end, float), duration=r.duration,
+                   t0=r.start_time, psi=psi)
+
+
+def _build_controller(spec: ScenarioSpec, platform: Platform, base: Path):
+    c = spec.controller
+    ol = c.open_loop
+    n = platform.n_joints
+    coupled = spec.sim.plant == "coupled"
+    if ol.wrench == "hover":
+        if coupled:
+            w = platform.static_hover_wrench()
+        else:
+            w = np.array([0.0, 0.0, platform.uav.mass * platform.g, 0.0, 0.0, 0.0])
+    elif ol.wrench == "zero":
+        w = np.zeros(6)
+    else:
+        w = np.array(ol.wrench, float)
+    if ol.tau == "gravity":
+        tau = platform.arm.G(platform.arm.q_home) if n else np.zeros(0)
+    elif ol.tau == "zero":
+        tau = np.zeros(n)
+    else:
+        if len(ol.tau) != n:
+            raise ConfigError("controller.open_loop.tau", ol.tau, f"{n} entries (one per joint)")
+        tau = np.array(ol.tau, float)
+    script = None
+    if ol.csv is not None:
+        path = Path(ol.csv)
+        script = read_script_csv(path if path.is_absolute() else base / path, n)
+    elif ol.script is not None:
+        for i, row in enumerate(ol.script):
+            if len(row) != 7 + n:
+                raise ConfigError(f"controller.open_loop.script[{i}]", row, f"{7 + n} numbers (t, wrench, tau)")
+        script = np.array(ol.script, float)
+        if np.any(np.diff(script[:, 0]) <= 0):
+            raise ConfigError("controller.open_loop.script", script[:, 0].tolist(), "strictly increasing times")
+    return OpenLoop(base_wrench=w, base_tau=tau, script=script, parallel_rotors=not platform.uav.fully_actuated)
+
+
+# -- running and files ------------------------------------------------------------------------------
+def resolved_dict(spec: ScenarioSpec, platform: Platform) -> dict:
+    """The scenario with everything explicit: the platform inlined, version and seed."""
+    d = spec.model_dump(mode="json")
+    pd = platform.spec.model_dump(mode="json")
+    if pd.get("arm") and pd["arm"].get("urdf") and platform.base_dir is not None:
+        up = Path(pd["arm"]["urdf"])
+        if not up.is_absolute():
+            pd["arm"]["urdf"] = str((platform.base_dir / up).resolve())
+    d["platform"] = pd
+    if d["controller"]["open_loop"].get("csv"):
+        cp = Path(d["controller"]["open_loop"]["csv"])
+        if not cp.is_absolute():
+            d["controller"]["open_loop"]["csv"] = str((Path(platform.base_dir or ".") / cp).resolve())
+    d["aeroarm_version"] = __version__
+    return d
+
+
+def run_built(b: Built) -> SimResult:
+    return simulate(b.plant, b.controller, b.reference, actuators=b.actuators, initial=b.initial, sim=b.sim,
+                    limits=b.limits, disturbances=b.disturbances, rng=np.random.default_rng(b.spec.seed),
+                    meta={"scenario": b.spec.name, "seed": b.spec.seed, "plant": b.spec.sim.plant})
+
+
+def run_to_dir(source, out: str | Path, overrides: list[str] | None = None) -> tuple[SimResult, dict]:
+    """Load, build, run and write ``log.parquet``, ``scenario.yaml`` and ``summary.json`` into ``out``."""
+    spec, base = load_scenario(source, overrides)
+    b = build(spec, base)
+    out = Path(out)
+    resolved = resolved_dict(spec, b.platform)
+    t0 = time.perf_counter()
+    res = run_built(b)
+    wall = time.perf_counter() - t0
+    out.mkdir(parents=True, exist_ok=True)
+    res.save_parquet(out / "log.parquet")
+    atomic_write_text(out / "scenario.yaml", yaml.safe_dump(resolved, sort_keys=False))
+    summary = summarize(res, wall, b)
+    write_summary(out / "summary.json", summary)
+    return res, summary
+
+
+def summarize(res: SimResult, wall: float, b: Built) -> dict:
+    c = res.columns
+    e_pos = np.sqrt((c["p_x"] - c["ref_p_x"]) ** 2 + (c["p_y"] - c["ref_p_y"]) ** 2 + (c["p_z"] - c["ref_p_z"]) ** 2) \
+        if len(c["t"]) else np.zeros(1)
+    tilt = np.degrees(np.arccos(np.clip(1 - 2 * (c["quat_x"] ** 2 + c["quat_y"] ** 2), -1, 1))) if len(c["t"]) else [0]
+    return {
+        "status": res.status,
+        "message": res.message,
+        "scenario": b.spec.name,
+        "seed": b.spec.seed,
+        "plant": b.spec.sim.plant,
+        "actuator_model": b.spec.sim.actuator_model,
+        "aeroarm_version": __version__,
+        "t_end": res.t_end,
+        "samples": int(len(c["t"])),
+        "wall_time_s": round(wall, 4),
+        "real_time_factor": round(res.t_end / wall, 3) if wall > 0 else None,
+        "metrics": {
+            "position_error_mean_m": float(np.mean(e_pos)),
+            "position_error_max_m": float(np.max(e_pos)),
+            "tilt_max_deg": float(np.max(tilt)),
+            "saturated_fraction": float(np.mean(c["saturated"])) if len(c["t"]) else 0.0,
+            "max_rotor_thrust_N": float(np.nanmax([np.nanmax(c[k]) for k in c if k.startswith("T_")]))
+            if b.spec.sim.actuator_model == "rotors" and len(c["t"]) else None,
+        },
+    }

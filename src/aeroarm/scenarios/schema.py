@@ -1,0 +1,144 @@
+"""The scenario file: a typed schema (unknown keys refused), defaults from spec Part 2 Table D.
+
+A scenario names its platform (a preset or a file, or inline data), the plant, timing, limits,
+initial state, reference, controller and disturbances, and a seed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal, Optional, Union
+
+from pydantic import Field, model_validator
+
+from ..config import Strict
+from ..disturbances.schema import DisturbanceSpec
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+
+
+class SimSpec(Strict):
+    """Timing and plant (Table D ``sim.*``)."""
+
+    plant: Literal["decoupled", "coupled"] = "coupled"
+    actuator_model: Literal["rotors", "ideal_wrench"] = "rotors"
+    integrator: Literal["rk4", "euler"] = "rk4"
+    dt: Annotated[float, Field(gt=0.0, le=0.1, allow_inf_nan=False)] = 0.001  # s
+    duration: Annotated[float, Field(gt=0.0, le=3600.0, allow_inf_nan=False)] = 10.0  # s
+    ctrl_rate: Positive = 1000.0  # Hz
+    log_rate: Positive = 1000.0  # Hz
+    reaction: bool = False  # decoupled plant: EE forces also reach the UAV (spec Part 1 F)
+
+    @model_validator(mode="after")
+    def _rates(self):
+        for key in ("ctrl_rate", "log_rate"):
+            rate = getattr(self, key)
+            ratio = 1.0 / (rate * self.dt)
+            if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+                raise ValueError(
+                    f"{key} = {rate:g} Hz such that 1/({key} * dt) is a whole number of plant steps "
+                    f"(dt = {self.dt:g} s gives {ratio:.6g})"
+                )
+        n = self.duration / self.dt
+        if abs(n - round(n)) > 1e-6:
+            raise ValueError(f"duration a whole number of plant steps dt = {self.dt:g} s, got {self.duration:g} s")
+        return self
+
+
+class LimitsSpec(Strict):
+    """Thresholds that end a run with a status."""
+
+    tilt_max_deg: Annotated[float, Field(gt=0.0, le=180.0, allow_inf_nan=False)] = 80.0
+    ground_z: Optional[Finite] = None  # m; None: no ground
+    position_bound: Positive = 1.0e3  # m
+    velocity_bound: Positive = 1.0e2  # m/s
+    rate_bound: Positive = 1.0e2  # rad/s
+    joint_rate_bound: Positive = 1.0e3  # rad/s
+
+
+class InitialSpec(Strict):
+    """Initial state; ``q`` in the arm's angle unit (``arm.angles_in``), default ``q_home``."""
+
+    position: Vec3 = [0.0, 0.0, 0.0]  # m, inertial
+    velocity: Vec3 = [0.0, 0.0, 0.0]  # m/s, inertial
+    rpy_deg: Vec3 = [0.0, 0.0, 0.0]  # ZYX Euler angles, deg
+    omega: Vec3 = [0.0, 0.0, 0.0]  # body rates, rad/s
+    q: Optional[list[Finite]] = None
+    qd: Optional[list[Finite]] = None  # per second
+
+
+class HoldRef(Strict):
+    type: Literal["hold"]
+    position: Optional[Vec3] = None  # default: the initial position
+    psi_deg: Finite = 0.0
+    q: Optional[list[Finite]] = None  # default q_home, arm angle unit
+
+
+class HelixRef(Strict):
+    """Table D ``helix``: ``x = v t, y = r sin(w t), z = r (1 - cos(w t))`` from the start point."""
+
+    type: Literal["helix"]
+    speed: Finite = 0.4  # m/s
+    radius: Positive = 1.5  # m
+    period: Positive = 10.0  # s
+    psi_deg: Finite = 0.0
+    arm_amplitude: Optional[list[Finite]] = None  # arm angle unit; Table D: 10 deg each
+    arm_period: Optional[list[Positive]] = None  # s; Table D: [12, 10, 8]
+
+
+class QuinticRef(Strict):
+    """Rest-to-rest quintic from the initial position to ``end`` over ``duration``, then hold."""
+
+    type: Literal["quintic"]
+    end: Vec3
+    duration: Positive
+    start_time: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 0.0
+    psi_deg: Finite = 0.0
+
+
+ReferenceSpec = Annotated[Union[HoldRef, HelixRef, QuinticRef], Field(discriminator="type")]
+
+
+class OpenLoopSpec(Strict):
+    """Scripted command: base wrench and torques plus an optional script (inline rows or CSV)."""
+
+    wrench: Union[Literal["hover", "zero"], Annotated[list[Finite], Field(min_length=6, max_length=6)]] = "hover"
+    tau: Union[Literal["gravity", "zero"], list[Finite]] = "gravity"
+    script: Optional[list[list[Finite]]] = None  # rows t, f_x, f_y, f_z, M_x, M_y, M_z, tau_1..n
+    csv: Optional[str] = None  # same columns, with a header row
+
+    @model_validator(mode="after")
+    def _one(self):
+        if self.script is not None and self.csv is not None:
+            raise ValueError("at most one of 'script' and 'csv'")
+        return self
+
+
+class ControllerSpec(Strict):
+    """UAV and arm controllers, chosen independently (the paper's decoupled architecture)."""
+
+    uav: Literal["open_loop"] = "open_loop"
+    arm: Literal["open_loop"] = "open_loop"
+    open_loop: OpenLoopSpec = OpenLoopSpec()
+
+
+class ScenarioSpec(Strict):
+    """A whole scenario."""
+
+    name: str = "scenario"
+    description: str = ""
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+    platform: Union[str, dict[str, Any]] = "hexa"
+    sim: SimSpec = SimSpec()
+    limits: LimitsSpec = LimitsSpec()
+    initial: InitialSpec = InitialSpec()
+    reference: ReferenceSpec = HoldRef(type="hold")
+    controller: ControllerSpec = ControllerSpec()
+    disturbances: list[DisturbanceSpec] = []
+    aeroarm_version: Optional[str] = None  # written into resolved scenarios; informational
+
+
+def radians_list(values, unit: str):
+    return [math.radians(v) for v in values] if unit == "deg" else list(values)

@@ -1,0 +1,191 @@
+"""The sampled-data simulation loop: where plant, actuators, controller, reference and
+disturbances meet (one place, as in RotorPy's ``simulate``).
+
+Fixed plant step ``dt`` (RK4 on the manifold by default); the controller runs every
+``1 / ctrl_rate`` s and its command is held in between (zero-order hold); disturbances are
+evaluated at each plant step and held over it; a sample is logged every ``1 / log_rate`` s.
+The run ends with a status (:mod:`aeroarm.simulation.result`) and a message.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..controllers.actuators import Actuators
+from ..controllers.base import Command, Measurement
+from ..disturbances.base import DisturbanceContext, DisturbanceWrench
+from ..geometry import R_to_euler_zyx, R_to_quat
+from ..plants.base import PlantInput, PlantState
+from .result import COMPLETED, DIVERGED, GROUND_STRIKE, STATE_BOUND, TILT_LIMIT, SimResult
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Timing: plant step [s], duration [s], controller and log rates [Hz]."""
+
+    dt: float = 0.001
+    duration: float = 10.0
+    ctrl_rate: float = 1000.0
+    log_rate: float = 1000.0
+
+    def every(self, rate: float) -> int:
+        return int(round(1.0 / (rate * self.dt)))
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Thresholds that end a run (each one named; ``None`` disables the ground)."""
+
+    tilt_max_deg: float = 80.0  # angle between b3 and e3 [deg]
+    ground_z: float | None = None  # ground height [m]: the UAV CoM below it is a strike
+    position_bound: float = 1.0e3  # |p| [m]
+    velocity_bound: float = 1.0e2  # |v| [m/s]
+    rate_bound: float = 1.0e2  # |w| [rad/s]
+    joint_rate_bound: float = 1.0e3  # |qd_i| [rad/s or m/s]
+
+
+def check_state(s: PlantState, limits: Limits) -> tuple[str, str] | None:
+    """The status and message if ``s`` ends the run, else ``None`` (cheap: runs every step)."""
+    p = s.p_W.tolist()
+    v = s.v_W.tolist()
+    w = s.w_B.tolist()
+    qd = s.qd.tolist()
+    total = sum(p) + sum(v) + sum(w) + sum(s.q.tolist()) + sum(qd) + float(s.R_WB[2, 2])
+    if not math.isfinite(total):
+        return DIVERGED, "state is not finite (NaN or inf)"
+    c = float(s.R_WB[2, 2])
+    if c < math.cos(math.radians(limits.tilt_max_deg)):
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, c))))
+        return TILT_LIMIT, f"tilt {tilt:.1f} deg exceeds tilt_max_deg {limits.tilt_max_deg:g}"
+    if limits.ground_z is not None and p[2] < limits.ground_z:
+        return GROUND_STRIKE, f"UAV height {p[2]:.3f} m below ground_z {limits.ground_z:g} m"
+    for name, x, bound in (("|p|", p, limits.position_bound), ("|v|", v, limits.velocity_bound),
+                           ("|w|", w, limits.rate_bound)):
+        mag2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
+        if mag2 > bound * bound:
+            return STATE_BOUND, f"{name} = {math.sqrt(mag2):.3g} exceeds its bound {bound:g}"
+    if qd and max(abs(x) for x in qd) > limits.joint_rate_bound:
+        return STATE_BOUND, f"max |qd| = {max(abs(x) for x in qd):.3g} exceeds joint_rate_bound {limits.joint_rate_bound:g}"
+    return None
+
+
+def _vec(prefix: str, n: int, labels: str | None = None) -> list[str]:
+    if labels:
+        return [f"{prefix}_{c}" for c in labels]
+    return [f"{prefix}_{i + 1}" for i in range(n)]
+
+
+def simulate(plant, controller, reference, *, actuators: Actuators, initial: PlantState,
+             sim: SimConfig = SimConfig(), limits: Limits = Limits(), disturbances=(),
+             rng: np.random.Generator | None = None, meta: dict | None = None) -> SimResult:
+    """Run one scenario and return its :class:`SimResult`.
+
+    ``reference(t)`` gives a :class:`~aeroarm.references.base.Reference`; ``controller.update``
+    gives a :class:`~aeroarm.controllers.base.Command`; each disturbance adds to a
+    :class:`~aeroarm.disturbances.base.DisturbanceWrench`.
+    """
+    rng = np.random.default_rng(0) if rng is None else rng
+    n = plant.n_joints
+    dt = sim.dt
+    n_steps = int(round(sim.duration / dt))
+    ctrl_every = sim.every(sim.ctrl_rate)
+    log_every = sim.every(sim.log_rate)
+    plant.reset(initial)
+    controller.reset()
+    for d in disturbances:
+        d.reset(rng)
+    needs_ee = any(getattr(d, "needs_ee", False) for d in disturbances)
+    has_arm = n > 0
+
+    app = None
+    applied_f = np.zeros(3)
+    applied_M = np.zeros(3)
+    applied_tau = np.zeros(n)
+    axis_sat = np.zeros(6, dtype=bool)
+    joint_sat = np.zeros(n, dtype=bool)
+    cmd = None
+    ref = None
+    rows: list[np.ndarray] = []
+    names: list[str] | None = None
+    status, message = COMPLETED, f"completed {sim.duration:g} s"
+    t = 0.0
+
+    def ctx_at(t, s):
+        if needs_ee and has_arm:
+            p_ee, _, v_ee = plant.ee()
+        else:
+            p_ee, v_ee = s.p_W, s.v_W
+        return DisturbanceContext(t, s.p_W, s.R_WB, s.v_W, s.w_B, s.q, s.qd, p_ee, v_ee)
+
+    def log_row(t, s, dw):
+        nonlocal names
+        quat = R_to_quat(s.R_WB)
+        rpy = R_to_euler_zyx(s.R_WB)
+        if has_arm:
+            p_ee, _, v_ee = plant.ee()
+        else:
+            p_ee, v_ee = s.p_W, s.v_W
+        est = controller.log_values()
+        parts = [np.array([t]), s.p_W, s.v_W, quat, rpy, s.w_B, s.q, s.qd, p_ee, v_ee,
+                 ref.p, ref.v, ref.a, np.array([ref.psi]), ref.rpy, ref.q, ref.qd,
+                 cmd.f_B, cmd.M_B, cmd.tau, app.f_B, app.M_B, app.tau, app.thrusts, app.unallocated,
+                 np.array([float(app.saturated)]),
+                 dw.force_W, dw.moment_B, dw.joint, dw.F_ee_W, dw.tau_ee_W]
+        parts += [np.atleast_1d(np.asarray(v, dtype=float)) for v in est.values()]
+        if names is None:
+            m = app.thrusts.size
+            names = (["t"] + _vec("p", 3, "xyz") + _vec("v", 3, "xyz") + _vec("quat", 4, "xyzw")
+                     + ["roll", "pitch", "yaw"] + _vec("w", 3, "xyz") + _vec("q", n) + _vec("qd", n)
+                     + _vec("ee", 3, "xyz") + _vec("ee_v", 3, "xyz")
+                     + _vec("ref_p", 3, "xyz") + _vec("ref_v", 3, "xyz") + _vec("ref_a", 3, "xyz")
+                     + ["ref_psi", "ref_roll", "ref_pitch", "ref_yaw"] + _vec("ref_q", n) + _vec("ref_qd", n)
+                     + _vec("cmd_f", 3, "xyz") + _vec("cmd_M", 3, "xyz") + _vec("cmd_tau", n)
+                     + _vec("app_f", 3, "xyz") + _vec("app_M", 3, "xyz") + _vec("app_tau", n)
+                     + _vec("T", m) + _vec("unalloc", 6) + ["saturated"]
+                     + _vec("dist_p", 3, "xyz") + _vec("dist_o", 3, "xyz") + _vec("dist_m", n)
+                     + _vec("dist_ee_F", 3, "xyz") + _vec("dist_ee_tau", 3, "xyz"))
+            for key, v in est.items():
+                size = np.atleast_1d(v).size
+                names += [key] if size == 1 else [f"{key}_{i + 1}" for i in range(size)]
+        rows.append(np.concatenate(parts))
+
+    dw = DisturbanceWrench(n)
+    k = 0
+    while True:
+        t = k * dt
+        s = plant.state()
+        bad = check_state(s, limits)
+        if k % ctrl_every == 0 or bad is not None:
+            meas = Measurement(t, s.p_W, s.R_WB, s.v_W, s.w_B, s.q, s.qd, applied_f, applied_M, applied_tau,
+                               axis_sat, joint_sat)
+            if bad is None:
+                ref = reference(t)
+                cmd = controller.update(t, meas, ref)
+                app = actuators.apply(cmd)
+                applied_f, applied_M, applied_tau = app.f_B, app.M_B, app.tau
+                axis_sat, joint_sat = app.axis_saturated, app.joint_saturated
+        if bad is not None:
+            status, message = bad
+            message = f"t = {t:.3f} s: {message}"
+            if cmd is not None:
+                log_row(t, s, dw)
+            break
+        if disturbances:
+            dw = DisturbanceWrench(n)
+            ctx = ctx_at(t, s)
+            for d in disturbances:
+                d.add_to(t, ctx, dw)
+        if k % log_every == 0 or k == n_steps:
+            log_row(t, s, dw)
+        if k == n_steps:
+            break
+        u = PlantInput(app.f_B, app.M_B, app.tau, dw.force_W, dw.moment_B, dw.joint if n else None,
+                       dw.F_ee_W, dw.tau_ee_W)
+        plant.step(dt, u)
+        k += 1
+    data = np.vstack(rows) if rows else np.zeros((0, len(names or ["t"])))
+    cols = {name: data[:, i].copy() for i, name in enumerate(names or ["t"])}
+    return SimResult(cols, status, message, t, dict(meta or {}))

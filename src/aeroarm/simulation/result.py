@@ -1,0 +1,71 @@
+"""The result of a run: log columns, status, message; saved as Parquet + JSON, loaded without pickle."""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..config import atomic_write_bytes, atomic_write_text
+
+# Exit statuses (every one has a check in the loop and a test).
+COMPLETED = "completed"
+DIVERGED = "diverged"  # NaN or inf in the state
+TILT_LIMIT = "tilt_limit"
+GROUND_STRIKE = "ground_strike"
+STATE_BOUND = "state_bound"
+STATUSES = (COMPLETED, DIVERGED, TILT_LIMIT, GROUND_STRIKE, STATE_BOUND)
+
+
+@dataclass
+class SimResult:
+    """Columns of the log (name -> 1-D array, one entry per logged sample) and how the run ended."""
+
+    columns: dict[str, np.ndarray]
+    status: str
+    message: str
+    t_end: float
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.columns["t"]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def stack(self, *names: str) -> np.ndarray:
+        """Columns side by side, shape (N, len(names))."""
+        return np.column_stack([self.columns[n] for n in names])
+
+    # -- files ------------------------------------------------------------------------------------
+    def to_table(self) -> pa.Table:
+        meta = {b"aeroarm": json.dumps({"status": self.status, "message": self.message, "t_end": self.t_end,
+                                         **self.meta}, sort_keys=True).encode()}
+        table = pa.table({k: pa.array(v) for k, v in self.columns.items()})
+        return table.replace_schema_metadata(meta)
+
+    def save_parquet(self, path: str | Path) -> None:
+        """Write the log atomically (temporary file, then rename)."""
+        buf = io.BytesIO()
+        pq.write_table(self.to_table(), buf, compression="zstd")
+        atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load_parquet(cls, path: str | Path) -> "SimResult":
+        table = pq.read_table(path)
+        info = json.loads((table.schema.metadata or {}).get(b"aeroarm", b"{}"))
+        cols = {name: table.column(name).to_numpy() for name in table.column_names}
+        status = info.pop("status", "unknown")
+        message = info.pop("message", "")
+        t_end = info.pop("t_end", float(cols["t"][-1]) if len(cols.get("t", [])) else 0.0)
+        return cls(cols, status, message, t_end, info)
+
+
+def write_summary(path: str | Path, summary: dict) -> None:
+    atomic_write_text(path, json.dumps(summary, indent=2, sort_keys=True) + "\n")
