@@ -48,9 +48,46 @@ def _random_arm_q(model: pin.Model, rng: np.random.Generator) -> np.ndarray:
     return rng.uniform(lo, hi)
 
 
-@pytest.fixture(params=sorted(PRESETS))
+def _preset_data(name: str) -> dict:
+    return yaml.safe_load((PRESET_DIR / PRESETS[name]).read_text(encoding="utf-8"))
+
+
+def _general_data() -> dict:
+    """A less regular arm than the presets': a tilted mount at pitch 90 deg (the roll-pitch-yaw
+    singularity), a prismatic joint, a full link inertia, a rotated tool offset, and no position
+    or velocity limits (written as the largest double)."""
+    data = _preset_data("hexa")
+    data["name"] = "general"
+    arm = data["arm"]
+    arm["mount"] = {"position": [0.05, 0.02, -0.15], "rpy_deg": [10.0, 90.0, -30.0]}
+    arm["dh"] = [
+        [0.0, 90.0, 0.05, 20.0],
+        [0.25, -30.0, 0.0, 0.0],
+        [0.0, 0.0, 0.1, 90.0],
+        [0.1, 45.0, 0.02, 0.0],
+    ]
+    arm["joint_types"] = ["revolute", "revolute", "prismatic", "revolute"]
+    arm["links"].append(
+        {
+            "mass": 0.04,
+            "com": [0.01, 0.02, -0.03],
+            "inertia": [[2e-5, 1e-6, 0.0], [1e-6, 3e-5, 2e-6], [0.0, 2e-6, 4e-5]],
+        }
+    )
+    arm["motors"].append({"link": 3, "mass": 0.05, "position": [0.0, 0.01, 0.0], "inertia": 1e-5})
+    arm["tool"]["offset"] = {"position": [0.01, 0.0, 0.03], "rpy_deg": [0.0, -90.0, 45.0]}
+    arm["q_home"] = [0.0, -45.0, 0.05, 10.0]
+    arm["tau_max"] = [3.0, 7.5, 20.0, 1.0]
+    del arm["joint_limits"], arm["qd_max"]
+    return data
+
+
+PLATFORMS = {**{name: (lambda name=name: _preset_data(name)) for name in PRESETS}, "general": _general_data}
+
+
+@pytest.fixture(params=sorted(PLATFORMS))
 def platform(request) -> Platform:
-    return Platform.from_file(request.param)
+    return Platform.from_data(PLATFORMS[request.param]())
 
 
 @pytest.fixture
@@ -66,7 +103,7 @@ def _load_pin(path) -> pin.Model:
     return model
 
 
-# -- the file itself ---------------------------------------------------------------------------------
+# -- the file itself --
 def test_export_writes_the_same_text_as_platform_to_urdf(platform, urdf_path):
     assert urdf_path.read_text(encoding="utf-8") == platform_to_urdf(platform)
     assert not list(urdf_path.parent.glob(".*.tmp"))  # atomic write left no temporary file
@@ -78,9 +115,25 @@ def test_urdf_tree_names_links_and_joints(platform):
     joints = {e.get("name"): e for e in root.findall("joint")}
     assert links[0] == "uav"
     assert {"arm_base", "ee"} <= set(links)
-    assert [f"rotor_{i}" for i in range(platform.uav.n_rotors)] == [x for x in links if x.startswith("rotor_")]
+    assert [f"rotor_{i}" for i in range(platform.uav.n_rotors)] == [
+        x for x in links if x.startswith("rotor_")
+    ]
     moving = [n for n, e in joints.items() if e.get("type") != "fixed"]
-    assert moving == ["arm_joint1", "arm_joint2", "arm_joint3"]
+    assert moving == [f"arm_joint{i + 1}" for i in range(platform.n_joints)]
+    arm = platform.arm.model
+    for i, name in enumerate(moving):
+        lim = joints[name].find("limit")  # printed with repr: read back bit for bit
+        assert float(lim.get("lower")) == arm.lowerPositionLimit[i]
+        assert float(lim.get("upper")) == arm.upperPositionLimit[i]
+        assert float(lim.get("effort")) == platform.arm.tau_max[i]
+        assert float(lim.get("velocity")) == arm.velocityLimit[i]
+    assert {joints[n].get("type") for n in moving} == set(platform.arm.joint_types)
+
+
+def test_preset_limits_are_the_files_in_si_units():
+    joints = {
+        e.get("name"): e for e in ET.fromstring(platform_to_urdf(Platform.from_file("octo"))).findall("joint")
+    }
     lim = joints["arm_joint2"].find("limit")
     assert float(lim.get("lower")) == pytest.approx(np.radians(-135.0), abs=1e-15)
     assert float(lim.get("upper")) == pytest.approx(np.radians(90.0), abs=1e-15)
@@ -99,7 +152,7 @@ def test_rotor_links_sit_at_the_rotors_with_z_along_the_thrust_axis(platform, ur
         np.testing.assert_allclose(M.rotation.T @ M.rotation, np.eye(3), atol=1e-15)
 
 
-# -- Pinocchio, free-flyer root ------------------------------------------------------------------------
+# -- Pinocchio, free-flyer root --
 def test_pinocchio_reads_the_same_coupled_model(platform, urdf_path):
     ref, info = platform.coupled_model()
     model = _load_pin(urdf_path)
@@ -125,13 +178,15 @@ def test_pinocchio_reads_the_same_coupled_model(platform, urdf_path):
         np.testing.assert_allclose(g, g_ref, rtol=0, atol=TOL)
         pin.framesForwardKinematics(ref, d_ref, q)
         pin.framesForwardKinematics(model, d, q)
-        np.testing.assert_allclose(d.oMf[ee].homogeneous, d_ref.oMf[info.ee_frame].homogeneous, rtol=0, atol=TOL)
+        np.testing.assert_allclose(
+            d.oMf[ee].homogeneous, d_ref.oMf[info.ee_frame].homogeneous, rtol=0, atol=TOL
+        )
         np.testing.assert_allclose(
             pin.centerOfMass(model, d, q), pin.centerOfMass(ref, d_ref, q), rtol=0, atol=TOL
         )
 
 
-# -- MuJoCo ------------------------------------------------------------------------------------------------
+# -- MuJoCo --
 def _mujoco_free(path) -> mujoco.MjModel:
     """The exported URDF in MuJoCo with a free joint on the root link ``uav``."""
     spec = mujoco.MjSpec.from_file(str(path))
@@ -140,8 +195,8 @@ def _mujoco_free(path) -> mujoco.MjModel:
 
 
 def _full_inertia(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
-    """Dense joint-space inertia after ``mj_forward`` (``mj_fullM`` takes ``d`` since MuJoCo 3.3.3
-    and ``d.qM`` before)."""
+    """Dense joint-space inertia after ``mj_forward`` (MuJoCo 4's ``mj_fullM`` takes ``d``, older
+    releases take ``d.qM``)."""
     M = np.zeros((m.nv, m.nv))
     if hasattr(d, "qM"):
         mujoco.mj_fullM(m, M, d.qM)
@@ -234,21 +289,25 @@ def test_velocity_map_is_not_the_identity_so_the_frame_convention_is_tested(plat
     assert np.abs(M_mj - M_pin).max() > 1e-3
 
 
-# -- the arm alone, as a URDF arm of a platform file -------------------------------------------------------
+# -- the arm alone, as a URDF arm of a platform file --
+ARM_KEYS_KEPT = ("mount", "angles_in", "q_home", "joint_limits", "tau_max", "qd_max")
+
+
 def _urdf_arm_platform(name: str, tmp_path, urdf_name: str = "arm.urdf") -> Platform:
-    data = yaml.safe_load((PRESET_DIR / PRESETS[name]).read_text(encoding="utf-8"))
+    """The platform ``name`` with its DH arm replaced by ``urdf_name`` (same mount, no tool)."""
+    data = PLATFORMS[name]()
     arm = data["arm"]
     data["arm"] = {
         "urdf": urdf_name,
         "urdf_ee_frame": "ee",
-        **{k: copy.deepcopy(arm[k]) for k in ("mount", "angles_in", "q_home", "joint_limits", "tau_max", "qd_max")},
+        **{k: copy.deepcopy(arm[k]) for k in ARM_KEYS_KEPT if k in arm},
     }
     return Platform.from_data(data, base_dir=tmp_path)
 
 
-@pytest.mark.parametrize("name", sorted(PRESETS))
+@pytest.mark.parametrize("name", sorted(PLATFORMS))
 def test_arm_urdf_round_trip_reproduces_the_dh_arm(name, tmp_path):
-    dh = Platform.from_file(name)
+    dh = Platform.from_data(PLATFORMS[name]())
     export_arm_urdf(dh, tmp_path / "arm.urdf")
     assert (tmp_path / "arm.urdf").read_text(encoding="utf-8") == arm_to_urdf(dh)
     ur = _urdf_arm_platform(name, tmp_path)
@@ -279,10 +338,10 @@ def test_arm_urdf_round_trip_reproduces_the_dh_arm(name, tmp_path):
         np.testing.assert_allclose(ur.system_com_B(q), dh.system_com_B(q), rtol=0, atol=TOL)
 
 
-@pytest.mark.parametrize("name", sorted(PRESETS))
+@pytest.mark.parametrize("name", sorted(PLATFORMS))
 def test_urdf_arm_platform_exports_the_same_coupled_model(name, tmp_path):
     """A URDF-built arm exports too, and its coupled model equals the DH-built one."""
-    dh = Platform.from_file(name)
+    dh = Platform.from_data(PLATFORMS[name]())
     export_arm_urdf(dh, tmp_path / "arm.urdf")
     ur = _urdf_arm_platform(name, tmp_path)
     ref, info_ref = dh.coupled_model()
@@ -300,16 +359,26 @@ def test_urdf_arm_platform_exports_the_same_coupled_model(name, tmp_path):
         for (mdl, ee), dat in zip(models, datas):
             pin.framesForwardKinematics(mdl, dat, q)
             out.append(
-                (_sym(pin.crba(mdl, dat, q)), pin.computeGeneralizedGravity(mdl, dat, q), dat.oMf[ee].homogeneous)
+                (
+                    _sym(pin.crba(mdl, dat, q)),
+                    pin.computeGeneralizedGravity(mdl, dat, q),
+                    dat.oMf[ee].homogeneous,
+                )
             )
         for other in out[1:]:
             for x, y in zip(other, out[0]):
                 np.testing.assert_allclose(x, y, rtol=0, atol=TOL)
 
 
-# -- refusals -------------------------------------------------------------------------------------------------
-def _preset_data(name: str) -> dict:
-    return yaml.safe_load((PRESET_DIR / PRESETS[name]).read_text(encoding="utf-8"))
+def test_urdf_arm_platform_has_one_frame_named_ee(tmp_path):
+    export_arm_urdf(Platform.from_file("octo"), tmp_path / "arm.urdf")
+    p = _urdf_arm_platform("octo", tmp_path)
+    model, info = p.coupled_model()
+    assert model.getFrameId("ee") == info.ee_frame
+    assert p.arm.model.getFrameId("ee") == p.arm.ee_frame
+
+
+# -- refusals --
 
 
 def test_armature_is_refused_unless_dropped():

@@ -133,20 +133,43 @@ def load_urdf_arm(spec: ArmSpec, base_dir: Path | None = None) -> pin.Model:
     return arm
 
 
+def joint_type(jm) -> str:
+    """``"revolute"`` or ``"prismatic"`` for a 1-DOF Pinocchio joint model."""
+    name = jm.shortname()
+    if name.startswith("JointModelP"):
+        return "prismatic"
+    if name.startswith("JointModelR"):
+        return "revolute"
+    raise ConfigError("arm.urdf", name, "revolute or prismatic joints")
+
+
 def _attach_urdf(model, spec, parent_joint, X_B0, base_dir):
     arm = load_urdf_arm(spec, base_dir)
     ee_name = spec.urdf_ee_frame or arm.frames[len(arm.frames) - 1].name
+    # Prefer the link (BODY) frame when a link and a joint share the name.
+    ee_type = pin.FrameType.BODY if arm.existFrame(ee_name, pin.FrameType.BODY) else arm.frames[arm.getFrameId(ee_name)].type
+    ee_local = arm.getFrameId(ee_name, ee_type)
+    # Keep the toolkit's end-effector frame name unique: rename URDF frames that use it.
+    for i in range(len(arm.frames)):
+        if arm.frames[i].name == EE_FRAME:
+            f = pin.Frame(arm.frames[i])
+            f.name = f"urdf_{EE_FRAME}"
+            arm.frames[i] = f
+    ee_name = arm.frames[ee_local].name
+    # Mass on the URDF's root link is rigid with the UAV: like a motor on link 0 it is part of
+    # uav.mass, so it is not added again.
+    arm.inertias[0] = pin.Inertia.Zero()
     mount = model.addFrame(pin.Frame("arm_mount", parent_joint, X_B0, pin.FrameType.OP_FRAME))
     njoints_before = model.njoints
     model = pin.appendModel(model, arm, mount, pin.SE3.Identity())
     joint_ids = tuple(range(njoints_before, model.njoints))
-    f = model.frames[model.getFrameId(ee_name)]
+    f = model.frames[model.getFrameId(ee_name, ee_type)]
     X_tool = f.placement * pose_to_se3(spec.tool.offset)
     if spec.tool.body is not None and spec.tool.body.mass > 0:
         model.appendBodyToJoint(f.parentJoint, X_tool.act(_inertia(spec.tool.body)), pin.SE3.Identity())
     ee = model.addFrame(pin.Frame(EE_FRAME, f.parentJoint, X_tool, pin.FrameType.OP_FRAME))
     scale = math.pi / 180.0 if spec.angles_in == "deg" else 1.0
-    types = ["revolute" if "R" in model.joints[j].shortname() else "prismatic" for j in joint_ids]
+    types = [joint_type(model.joints[j]) for j in joint_ids]
     _set_limits(model, spec, joint_ids, scale, types)
     return model, ArmInfo(joint_ids, ee, ())
 
@@ -187,7 +210,7 @@ class ArmModel:
     @property
     def joint_types(self) -> list[str]:
         """``"revolute"`` or ``"prismatic"`` for each joint."""
-        return ["revolute" if "R" in self.model.joints[j].shortname() else "prismatic" for j in self.info.joint_ids]
+        return [joint_type(self.model.joints[j]) for j in self.info.joint_ids]
 
     # -- kinematics (body frame) ---------------------------------------------------------------
     def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import os
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -44,6 +45,9 @@ import pinocchio as pin
 from ..config import atomic_write_text
 from ..errors import ConfigError
 from .arm import pose_to_se3
+
+if TYPE_CHECKING:
+    from .platform import Platform
 
 #: Names of the fixed links written by the exporters.
 UAV_LINK = "uav"
@@ -57,8 +61,8 @@ RPY_TOLERANCE = 1e-12
 _UNIT_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
-# -- public API ------------------------------------------------------------------------------------
-def platform_to_urdf(platform, *, drop_armature: bool = False) -> str:
+# -- public API --
+def platform_to_urdf(platform: Platform, *, drop_armature: bool = False) -> str:
     """URDF text of the whole platform: the UAV body ``uav`` as the root link and the arm below it.
 
     Parameters
@@ -92,12 +96,12 @@ def platform_to_urdf(platform, *, drop_armature: bool = False) -> str:
     return w.text()
 
 
-def export_urdf(platform, path: str | os.PathLike, *, drop_armature: bool = False) -> None:
+def export_urdf(platform: Platform, path: str | os.PathLike, *, drop_armature: bool = False) -> None:
     """Write :func:`platform_to_urdf` of ``platform`` to ``path`` atomically (UTF-8)."""
     atomic_write_text(path, platform_to_urdf(platform, drop_armature=drop_armature))
 
 
-def arm_to_urdf(platform, *, drop_armature: bool = False) -> str:
+def arm_to_urdf(platform: Platform, *, drop_armature: bool = False) -> str:
     """URDF text of the arm alone, its root link ``arm_base`` at the arm base frame 0 (the mount).
 
     The tool frame is the fixed link ``ee`` and the tool's body is inside the last link's inertia,
@@ -121,13 +125,13 @@ def arm_to_urdf(platform, *, drop_armature: bool = False) -> str:
     return w.text()
 
 
-def export_arm_urdf(platform, path: str | os.PathLike, *, drop_armature: bool = False) -> None:
+def export_arm_urdf(platform: Platform, path: str | os.PathLike, *, drop_armature: bool = False) -> None:
     """Write :func:`arm_to_urdf` of ``platform`` to ``path`` atomically (UTF-8)."""
     atomic_write_text(path, arm_to_urdf(platform, drop_armature=drop_armature))
 
 
-# -- the arm's subtree -----------------------------------------------------------------------------
-def _write_arm(w: "_Writer", model: pin.Model, root: int, X_base_root: pin.SE3, ee_frame: int) -> None:
+# -- the arm's subtree --
+def _write_arm(w: _Writer, model: pin.Model, root: int, X_base_root: pin.SE3, ee_frame: int) -> None:
     """Links and joints of every joint below ``root``; the frame of ``root`` is seen from ``arm_base``
     through ``X_base_root`` (arm_base_T_root)."""
     taken = {UAV_LINK, ARM_BASE_LINK, EE_LINK} | set(w.names)
@@ -188,7 +192,7 @@ def _rotation_z_to(u: np.ndarray) -> np.ndarray:
     return pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), u).matrix()
 
 
-# -- XML ------------------------------------------------------------------------------------------
+# -- XML --
 def _num(x: float) -> str:
     x = float(x)
     if not math.isfinite(x):
@@ -206,7 +210,9 @@ def _origin(X: pin.SE3) -> str:
     rpy = pin.rpy.matrixToRpy(X.rotation)
     err = float(np.abs(pin.rpy.rpyToMatrix(rpy) - X.rotation).max())
     if err > RPY_TOLERANCE:
-        raise ConfigError("urdf origin", X.rotation.tolist(), f"a rotation that rpy reproduces (error {err:.1e})")
+        raise ConfigError(
+            "urdf origin", X.rotation.tolist(), f"a rotation that rpy reproduces (error {err:.1e})"
+        )
     return f'<origin xyz="{_vec(X.translation)}" rpy="{_vec(rpy)}"/>'
 
 
@@ -246,8 +252,10 @@ class _Writer:
             "    <inertial>",
             f'      <origin xyz="{_vec(inertia.lever)}" rpy="0 0 0"/>',
             f'      <mass value="{_num(inertia.mass)}"/>',
-            f'      <inertia ixx="{_num(I[0, 0])}" ixy="{_num(I[0, 1])}" ixz="{_num(I[0, 2])}" '
-            f'iyy="{_num(I[1, 1])}" iyz="{_num(I[1, 2])}" izz="{_num(I[2, 2])}"/>',
+            (
+                f'      <inertia ixx="{_num(I[0, 0])}" ixy="{_num(I[0, 1])}" ixz="{_num(I[0, 2])}" '
+                f'iyy="{_num(I[1, 1])}" iyz="{_num(I[1, 2])}" izz="{_num(I[2, 2])}"/>'
+            ),
             "    </inertial>",
             "  </link>",
         ]
@@ -284,12 +292,16 @@ class _Writer:
     def text(self) -> str:
         head = [
             '<?xml version="1.0" encoding="utf-8"?>',
-            "<!-- Written by aeroarm.models.urdf_export from the platform's Pinocchio model. "
-            "SI units; body frame FLU at the UAV centre of mass. -->",
+            (
+                "<!-- Written by aeroarm.models.urdf_export from the platform's Pinocchio model. "
+                "SI units; body frame FLU at the UAV centre of mass. -->"
+            ),
             f"<robot name={quoteattr(self.name)}>",
             "  <mujoco>",
-            '    <compiler fusestatic="false" balanceinertia="false" discardvisual="false" '
-            'strippath="false" angle="radian"/>',
+            (
+                '    <compiler fusestatic="false" balanceinertia="false" discardvisual="false" '
+                'strippath="false" angle="radian"/>'
+            ),
             "  </mujoco>",
         ]
         return "\n".join(head + self.lines + ["</robot>", ""])

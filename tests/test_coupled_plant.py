@@ -1,0 +1,215 @@
+"""Conservation laws and closed forms of the floating-base plant (spec Part 1 C.3)."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from aeroarm.geometry import euler_zyx_to_R
+from aeroarm.plants.base import PlantInput, PlantState
+from aeroarm.plants.coupled import CoupledPlant
+from aeroarm.plants.decoupled import DecoupledPlant
+
+
+def zero_gravity(plant):
+    plant.model.gravity = pin.Motion.Zero()
+    return plant
+
+
+def start(hexa, rng=None, spin=True):
+    R = euler_zyx_to_R(0.1, -0.2, 0.3)
+    w = np.array([0.3, -0.2, 0.5]) if spin else np.zeros(3)
+    return PlantState(np.zeros(3), R, np.array([0.2, -0.1, 0.05]), w, hexa.arm.q_home.copy(), np.array([0.4, -0.3, 0.6]))
+
+
+def test_momentum_conserved_while_arm_is_driven(hexa):
+    # Zero gravity, no external force: joint torques are internal, so the total linear momentum
+    # and the angular momentum about the system CoM stay constant (RK4, 1 ms, 10 s).
+    plant = zero_gravity(CoupledPlant(hexa))
+    plant.reset(start(hexa))
+    L0, K0, c0 = plant.momentum()
+    dt = 1e-3
+    z3 = np.zeros(3)
+    max_dL = max_dK = 0.0
+    q_home = hexa.arm.q_home
+    for k in range(10000):
+        t = k * dt
+        # Internal torques: a joint PD toward a moving target (keeps the motion realistic).
+        q_d = q_home + np.array([0.8 * np.sin(0.7 * t), 0.5 * np.sin(1.1 * t), 0.6 * np.cos(0.9 * t)])
+        s = plant.state()
+        tau = 2.0 * (q_d - s.q) - 0.3 * s.qd
+        plant.step(dt, PlantInput(z3, z3, tau))
+        if k % 500 == 0:
+            L, K, _ = plant.momentum()
+            max_dL = max(max_dL, np.abs(L - L0).max())
+            max_dK = max(max_dK, np.abs(K - K0).max())
+    L, K, c = plant.momentum()
+    # The arm really moved (this is not a trivial run).
+    assert np.abs(plant.q[7:] - hexa.arm.q_home).max() > 0.05
+    assert max(max_dL, np.abs(L - L0).max()) < 1e-9
+    assert max(max_dK, np.abs(K - K0).max()) < 1e-9
+    # The CoM moves uniformly: c(T) = c(0) + L/m_total T.
+    m = hexa.total_mass
+    assert np.allclose(c, c0 + L0 / m * 10.0, atol=1e-8)
+
+
+def test_energy_conserved_without_input(hexa):
+    plant = zero_gravity(CoupledPlant(hexa))
+    plant.reset(start(hexa))
+    E0 = plant.energy()
+    z3 = np.zeros(3)
+    u = PlantInput(z3, z3, np.zeros(3))
+    for _ in range(5000):
+        plant.step(1e-3, u)
+    assert abs(plant.energy() - E0) < 1e-9 * E0
+    assert E0 > 0.1
+
+
+def test_energy_with_gravity_conserved_too(hexa):
+    plant = CoupledPlant(hexa)
+    plant.reset(start(hexa))
+    E0 = plant.energy()
+    z3 = np.zeros(3)
+    u = PlantInput(z3, z3, np.zeros(3))
+    for _ in range(3000):
+        plant.step(1e-3, u)
+    assert abs(plant.energy() - E0) < 1e-8 * abs(plant.data.com[0][2] * 80 + E0 + 1)
+
+
+def test_rk4_is_fourth_order(hexa):
+    # Halving dt divides the error (against a fine reference) by about 16. A Lie-group RK4
+    # without the dexp^-1 correction would be second order on SE(3) here (ratio about 4).
+    def final(dt, T=1.0):
+        plant = zero_gravity(CoupledPlant(hexa))
+        plant.reset(start(hexa))
+        u = PlantInput(np.zeros(3), np.zeros(3), np.zeros(3))
+        for _ in range(int(round(T / dt))):
+            plant.step(dt, u)
+        return np.concatenate([plant.q, plant.v])
+
+    ref = final(1e-4)
+    e1 = np.abs(final(1e-2) - ref).max()
+    e2 = np.abs(final(5e-3) - ref).max()
+    assert 14.0 < e1 / e2 < 18.0
+
+
+def test_free_fall_com_accelerates_at_g(hexa):
+    plant = CoupledPlant(hexa)
+    s = start(hexa)
+    plant.reset(s)
+    _, _, c0 = plant.momentum()
+    L0, _, _ = plant.momentum()
+    v0 = L0 / hexa.total_mass
+    z3 = np.zeros(3)
+    T, dt = 2.0, 1e-3
+    for k in range(int(T / dt)):
+        plant.step(dt, PlantInput(z3, z3, np.array([0.2 * np.sin(k * dt), -0.1, 0.05])))
+    _, _, c = plant.momentum()
+    g = np.array([0.0, 0.0, -9.81])
+    assert np.allclose(c, c0 + v0 * T + 0.5 * g * T**2, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["hexa", "octo"])
+def test_thrust_through_system_com_holds_still(name, request):
+    P = request.getfixturevalue(name)
+    plant = CoupledPlant(P)
+    q = P.arm.q_home
+    plant.reset(PlantState(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), q.copy(), np.zeros(3)))
+    # Rotor thrusts whose resultant is the total weight and passes through the system CoM.
+    T = P.hover_thrusts()
+    w = P.uav.B @ T
+    assert abs(w[2] - P.total_mass * P.g) < 1e-9
+    c = P.system_com_B(q)
+    assert np.allclose(w[3:], np.cross(c, w[:3]), atol=1e-9)
+    u = PlantInput(w[:3], w[3:], P.arm.G(q))
+    for _ in range(2000):
+        plant.step(1e-3, u)
+    s = plant.state()
+    assert np.abs(s.p_W).max() < 1e-9 and np.abs(s.v_W).max() < 1e-9
+    assert np.abs(s.q - q).max() < 1e-9
+    # Thrust equal to the UAV weight alone (the paper's decoupled hover) does not hold it: it sinks.
+    plant.reset(PlantState(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), q.copy(), np.zeros(3)))
+    w2 = np.array([0.0, 0.0, P.uav.mass * P.g])
+    for _ in range(1000):
+        plant.step(1e-3, PlantInput(w2, np.zeros(3), P.arm.G(q)))
+    assert plant.state().p_W[2] < -0.02
+
+
+def test_decoupled_plant_closed_forms(hexa):
+    plant = DecoupledPlant(hexa)
+    q = hexa.arm.q_home
+    plant.reset(PlantState(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), q.copy(), np.zeros(3)))
+    # UAV weight alone holds the decoupled UAV; G(q) holds the fixed-base arm.
+    u = PlantInput(np.array([0, 0, hexa.uav.mass * hexa.g]), np.zeros(3), hexa.arm.G(q))
+    for _ in range(1000):
+        plant.step(1e-3, u)
+    s = plant.state()
+    assert np.abs(s.p_W).max() < 1e-10 and np.abs(s.q - q).max() < 1e-10
+    # A constant body moment about z spins the UAV up at M/J_zz (torque-free axis, no coupling).
+    plant.reset(PlantState(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), q.copy(), np.zeros(3)))
+    u = PlantInput(np.array([0, 0, hexa.uav.mass * hexa.g]), np.array([0, 0, 0.62]), hexa.arm.G(q))
+    for _ in range(1000):
+        plant.step(1e-3, u)
+    assert np.allclose(plant.state().w_B, [0, 0, 1.0], atol=1e-10)
+    # A constant inertial force accelerates the UAV at F/m.
+    plant.reset(PlantState(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), q.copy(), np.zeros(3)))
+    u = PlantInput(np.array([0, 0, hexa.uav.mass * hexa.g]), np.zeros(3), hexa.arm.G(q),
+                   dist_p_W=np.array([7.5, 0, 0]))
+    for _ in range(1000):
+        plant.step(1e-3, u)
+    assert np.allclose(plant.state().p_W, [0.5, 0, 0], atol=1e-10)
+
+
+def test_torque_free_spin_of_the_rigid_uav_conserves_body_angular_momentum_norm(hexa):
+    plant = DecoupledPlant(hexa)
+    plant.uav_model.gravity = pin.Motion.Zero()
+    w0 = np.array([1.0, 0.2, 0.5])
+    plant.reset(PlantState(np.zeros(3), np.eye(3), np.zeros(3), w0, hexa.arm.q_home.copy(), np.zeros(3)))
+    J = hexa.uav.J
+    u = PlantInput(np.zeros(3), np.zeros(3), hexa.arm.G(hexa.arm.q_home))
+    for _ in range(3000):
+        plant.step(1e-3, u)
+    s = plant.state()
+    # Inertial angular momentum R J w is constant; kinetic energy too.
+    assert np.allclose(s.R_WB @ J @ s.w_B, J @ w0, atol=1e-10)
+    assert abs(s.w_B @ J @ s.w_B - w0 @ J @ w0) < 1e-10
+
+
+def test_ee_force_enters_as_J_transpose(hexa):
+    # A force at the EE changes the accelerations exactly as the same generalised force J^T F.
+    plant = CoupledPlant(hexa)
+    plant.reset(start(hexa))
+    F = np.array([1.0, -2.0, 0.5])
+    z3 = np.zeros(3)
+    a_ext = plant.acceleration(PlantInput(z3, z3, np.zeros(3), F_ee_W=F))
+    J = pin.computeFrameJacobian(plant.model, plant.data, plant.q, plant.ee_frame, pin.LOCAL_WORLD_ALIGNED)
+    Q = J[:3].T @ F
+    a_gen = plant.acceleration(PlantInput(Q[:3], Q[3:6], Q[6:]))
+    assert np.allclose(a_ext, a_gen, atol=1e-12)
+
+
+def test_order_test_catches_uncorrected_lie_group_rk4(hexa, monkeypatch):
+    # Without the dexp^-1 correction the same measurement gives second order: the test above
+    # can fail.
+    import aeroarm.plants.integrators as integ
+
+    monkeypatch.setattr(integ, "_dexpinv_ff", lambda theta, v: v)
+
+    def final(dt, T=1.0):
+        plant = zero_gravity(CoupledPlant(hexa))
+        plant.reset(start(hexa))
+        u = PlantInput(np.zeros(3), np.zeros(3), np.zeros(3))
+        for _ in range(int(round(T / dt))):
+            plant.step(dt, u)
+        return np.concatenate([plant.q, plant.v])
+
+    ref = final(1e-4)
+    ratio = np.abs(final(1e-2) - ref).max() / np.abs(final(5e-3) - ref).max()
+    assert ratio < 6.0
+
+
+def test_scalar_dexpinv_matches_pinocchio_motion_algebra(rng):
+    from aeroarm.plants.integrators import _dexpinv_ff, dexpinv_reference
+
+    for _ in range(20):
+        th, v = rng.normal(size=9), rng.normal(size=9)
+        assert np.allclose(_dexpinv_ff(th, v), dexpinv_reference(th, v), atol=1e-14)
