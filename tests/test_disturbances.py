@@ -7,6 +7,7 @@ from typing import Optional
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
 from aeroarm.config import Strict, validate
 from aeroarm.disturbances.base import DisturbanceContext, DisturbanceWrench, total_wrench
@@ -38,8 +39,15 @@ N_JOINTS = 3
 def ctx(t: float = 0.0, p_ee=(0.0, 0.0, 0.0), v_ee=(0.0, 0.0, 0.0), n: int = N_JOINTS) -> DisturbanceContext:
     z3 = np.zeros(3)
     return DisturbanceContext(
-        t=t, p_W=z3.copy(), R_WB=np.eye(3), v_W=z3.copy(), w_B=z3.copy(), q=np.zeros(n), qd=np.zeros(n),
-        p_ee_W=np.array(p_ee, dtype=float), v_ee_W=np.array(v_ee, dtype=float),
+        t=t,
+        p_W=z3.copy(),
+        R_WB=np.eye(3),
+        v_W=z3.copy(),
+        w_B=z3.copy(),
+        q=np.zeros(n),
+        qd=np.zeros(n),
+        p_ee_W=np.array(p_ee, dtype=float),
+        v_ee_W=np.array(v_ee, dtype=float),
     )
 
 
@@ -79,9 +87,11 @@ def test_table_d_sinusoid_values_are_the_spec_numbers():
 def test_sinusoid_uav_force_closed_form(t):
     s = Sinusoid.table_d("uav_force")
     w = wrench(s, t)
-    expected = [8.0 * math.sin(2 * math.pi * 0.20 * t),
-                10.0 * math.sin(2 * math.pi * 0.25 * t + math.pi / 4),
-                8.0 * math.sin(2 * math.pi * 0.30 * t + math.pi / 2)]
+    expected = [
+        8.0 * math.sin(2 * math.pi * 0.20 * t),
+        10.0 * math.sin(2 * math.pi * 0.25 * t + math.pi / 4),
+        8.0 * math.sin(2 * math.pi * 0.30 * t + math.pi / 2),
+    ]
     np.testing.assert_allclose(w.force_W, expected, rtol=0, atol=1e-12)
     assert not np.any(w.moment_B) and not np.any(w.joint) and not np.any(w.F_ee_W)
 
@@ -89,24 +99,35 @@ def test_sinusoid_uav_force_closed_form(t):
 def test_sinusoid_chosen_points():
     # t = 1 s: x: 8 sin(0.4 pi); y: 10 sin(pi/2 + pi/4) = 10/sqrt2; z: 8 sin(0.6 pi + pi/2) = 8 cos(0.6 pi)
     w = wrench(Sinusoid.table_d("uav_force"), 1.0)
-    np.testing.assert_allclose(w.force_W, [8 * math.sin(0.4 * math.pi), 10 / math.sqrt(2), 8 * math.cos(0.6 * math.pi)],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        w.force_W, [8 * math.sin(0.4 * math.pi), 10 / math.sqrt(2), 8 * math.cos(0.6 * math.pi)], atol=1e-12
+    )
     # moment at t = 0: 0, 0.5 sin(pi/3), 0.15 sin(2pi/3) (body frame)
     w = wrench(Sinusoid.table_d("uav_moment"), 0.0)
     np.testing.assert_allclose(w.moment_B, [0.0, 0.5 * math.sqrt(3) / 2, 0.15 * math.sqrt(3) / 2], atol=1e-12)
     # joint at t = 0.5 s: 0.2 sin(pi/2) = 0.2; 0.4 sin(0.8 pi + pi/3); 0.15 sin(pi + 2pi/3)
     w = wrench(Sinusoid.table_d("joint"), 0.5)
     np.testing.assert_allclose(
-        w.joint, [0.2, 0.4 * math.sin(0.8 * math.pi + math.pi / 3), 0.15 * math.sin(math.pi + 2 * math.pi / 3)],
-        atol=1e-12)
+        w.joint,
+        [0.2, 0.4 * math.sin(0.8 * math.pi + math.pi / 3), 0.15 * math.sin(math.pi + 2 * math.pi / 3)],
+        atol=1e-12,
+    )
 
 
 def test_sinusoid_scale_offset_window_and_ee_target():
     s1 = Sinusoid.table_d("uav_moment")
     s05 = Sinusoid.table_d("uav_moment", scale=0.5)
     np.testing.assert_allclose(wrench(s05, 3.7).moment_B, 0.5 * wrench(s1, 3.7).moment_B, atol=1e-15)
-    s = Sinusoid("ee_force", [1.0, 2.0, 3.0], [1.0, 1.0, 1.0], [0.0, 0.0, 0.0], offset=[0.5, 0.0, -1.0],
-                 scale=2.0, t_start=1.0, t_stop=2.0)
+    s = Sinusoid(
+        "ee_force",
+        [1.0, 2.0, 3.0],
+        [1.0, 1.0, 1.0],
+        [0.0, 0.0, 0.0],
+        offset=[0.5, 0.0, -1.0],
+        scale=2.0,
+        t_start=1.0,
+        t_stop=2.0,
+    )
     assert not np.any(wrench(s, 0.999).F_ee_W)
     assert not np.any(wrench(s, 2.0).F_ee_W)
     # t = 1.25: sin(2 pi 1.25) = 1 -> 2*[1,2,3] + offset (not scaled)
@@ -130,8 +151,15 @@ def test_sinusoid_adds_into_what_is_there():
 
 
 def test_constant_window_and_targets():
-    c = Constant(force_W=[1, 2, 3], moment_B=[0.1, 0, 0], joint=[0.5, 0, -0.5], F_ee_W=[0, 0, -2],
-                 t_start=1.0, t_stop=3.0, scale=2.0)
+    c = Constant(
+        force_W=[1, 2, 3],
+        moment_B=[0.1, 0, 0],
+        joint=[0.5, 0, -0.5],
+        F_ee_W=[0, 0, -2],
+        t_start=1.0,
+        t_stop=3.0,
+        scale=2.0,
+    )
     w = wrench(c, 0.5)
     assert not any(np.any(getattr(w, k)) for k in ("force_W", "moment_B", "joint", "F_ee_W"))
     w = wrench(c, 1.0)
@@ -191,28 +219,31 @@ def test_cutting_load_onset_hold_release():
 
 # (d [mm], L [m], K [N m/rad], k [N/m], C [N m s/rad]) as printed in spec Part 1 F.
 SPEC_F_TABLE = [
-    (5, 0.3, "2.5", "27", "0.002"), (5, 0.5, "1.5", "5.9", "0.003"), (5, 1.0, "0.74", "0.74", "0.007"),
-    (10, 0.3, "39", "440", "0.016"), (10, 0.5, "24", "94", "0.026"), (10, 1.0, "12", "12", "0.053"),
-    (15, 0.3, "200", "2200", "0.053"), (15, 0.5, "120", "480", "0.089"), (15, 1.0, "60", "60", "0.18"),
+    (5, 0.3, "2.5", "27", "0.002"),
+    (5, 0.5, "1.5", "5.9", "0.003"),
+    (5, 1.0, "0.74", "0.74", "0.007"),
+    (10, 0.3, "39", "440", "0.016"),
+    (10, 0.5, "24", "94", "0.026"),
+    (10, 1.0, "12", "12", "0.053"),
+    (15, 0.3, "200", "2200", "0.053"),
+    (15, 0.5, "120", "480", "0.089"),
+    (15, 1.0, "60", "60", "0.18"),
 ]
 
 
 def _printed_tol(s: str) -> float:
-    """Half a unit of the last printed significant digit (the table rounds to 2 digits)."""
-    digits = s.replace(".", "").lstrip("0")
+    """Half a unit of the last printed digit: of the last decimal ("0.003" -> 5e-4), or of the
+    second significant digit of an integer ("2200" -> 50, "39" -> 0.5)."""
     if "." in s:
-        ulp = 10.0 ** -(len(s.split(".")[1]))
-    else:
-        ulp = 10.0 ** (len(s) - len(digits.rstrip("0"))) if len(digits) > 2 else 1.0
-    ulp = max(ulp, 10 ** (math.floor(math.log10(float(s))) - 1))  # at least 2 significant digits
-    return 0.5 * ulp
+        return 0.5 * 10.0 ** -len(s.split(".")[1])
+    return 0.5 * 10.0 ** max(0, len(s) - 2)
 
 
 @pytest.mark.parametrize("d_mm,L,K,k,C", SPEC_F_TABLE)
 def test_cantilever_params_match_spec_table(d_mm, L, K, k, C):
     p = cantilever_params(d_mm * 1e-3, L)
     for got, printed in ((p.K, K), (p.k, k), (p.C, C)):
-        assert abs(got - float(printed)) <= _printed_tol(printed) * 1.0001, (got, printed)
+        assert abs(got - float(printed)) <= _printed_tol(printed), (got, printed)
 
 
 def test_cantilever_params_formulas():
@@ -249,7 +280,9 @@ def test_branch_zero_force_at_rest(model):
     # radial motion does not bend the rod (no axial stiffness): still zero
     assert np.linalg.norm(F_ee(b, 1.0, P_B + 0.7 * u0, 0.3 * u0)) < 1e-12
     # at rest at contact with a relative hinge (Table D hover.branch geometry)
-    r = Branch(K_b=24.0, C_b=0.026, offset_W=[0, 0.5, 0], u0=[0, -1, 0], t_contact=12.0, cut_time=20.0, model=model)
+    r = Branch(
+        K_b=24.0, C_b=0.026, offset_W=[0, 0.5, 0], u0=[0, -1, 0], t_contact=12.0, cut_time=20.0, model=model
+    )
     p = np.array([0.3, 0.1, 2.0])
     assert np.linalg.norm(F_ee(r, 12.0, p)) < 1e-12
     np.testing.assert_allclose(r.hinge_W, p + [0, 0.5, 0])
@@ -259,7 +292,8 @@ def test_branch_zero_force_at_rest(model):
 @pytest.mark.parametrize("eps", [0.02, 0.05, 0.1])
 def test_paper_and_isotropic_agree_for_a_horizontal_branch(eps):
     """For u0 horizontal and deflections |theta|, |phi| <= eps:
-    F_paper = -(K/L)(theta e_th + phi/cos(theta) e_ph), F_iso = -(K/L)(sin(theta)cos(phi) e_th + sin(phi) e_ph),
+    F_paper = -(K/L)(theta e_th + phi/cos(theta) e_ph),
+    F_iso = -(K/L)(sin(theta)cos(phi) e_th + sin(phi) e_ph),
     so |F_paper - F_iso| <= (K/L) eps^3 (5/6 + 1/(2 cos eps)) (Taylor remainders of sin, cos, sec),
     while |F| ~ (K/L) eps: the models agree to O(eps^2) relative.
     """
@@ -268,7 +302,15 @@ def test_paper_and_isotropic_agree_for_a_horizontal_branch(eps):
     bi = _branch(K=K, model="isotropic")
     bound = (K / L) * eps**3 * (5.0 / 6.0 + 1.0 / (2.0 * math.cos(eps)))
     worst = 0.0
-    for th, ph in [(eps, 0.0), (0.0, eps), (eps, eps), (-eps, eps), (eps, -eps), (-eps, -eps), (0.3 * eps, -0.8 * eps)]:
+    for th, ph in [
+        (eps, 0.0),
+        (0.0, eps),
+        (eps, eps),
+        (-eps, eps),
+        (eps, -eps),
+        (-eps, -eps),
+        (0.3 * eps, -0.8 * eps),
+    ]:
         p = P_B + L * u_dir(th, ph)
         fp, fi = F_ee(bp, 1.0, p), F_ee(bi, 1.0, p)
         err = float(np.linalg.norm(fp - fi))
@@ -324,7 +366,7 @@ def test_paper_branch_force_is_minus_the_gradient_of_the_spring_potential():
         ph0 = math.atan2(u0[1], u0[0])
         p = P_B + rng.uniform(0.3, 1.2) * u_dir(th0 + rng.uniform(-0.4, 0.4), ph0 + rng.uniform(-0.6, 0.6))
         F = F_ee(b, 1.0, p)
-        g = _fd_grad(lambda x: _potential_paper(x, K, u0), p)
+        g = _fd_grad(lambda x, u0=u0: _potential_paper(x, K, u0), p)
         np.testing.assert_allclose(F, -g, rtol=1e-6, atol=1e-7)
         assert not np.allclose(F, g, atol=1e-3)  # the check can tell the sign
 
@@ -404,10 +446,15 @@ def test_cut_and_contact_times():
     F_ee(b, 12.0, p0)
     assert b.latched
     F = F_ee(b, 19.999, deflected)
-    # tip stiffness K/L^2 = 96 N/m against a 1 cm tangential push, to first order
-    assert F == pytest.approx([-24.0 / 0.5 * math.atan(0.01 / 0.5), 0.0, 0.0], rel=1e-3, abs=1e-3)
+    # paper model, horizontal: F = -(K delta_phi / L) e_phi, delta_phi = atan(0.01/0.5), L = |r|
+    r = np.array([0.01, -0.5, 0.0])
+    L = np.linalg.norm(r)
+    e_phi = np.array([0.5, 0.01, 0.0]) / L
+    np.testing.assert_allclose(F, -24.0 * math.atan(0.01 / 0.5) / L * e_phi, rtol=1e-12)
+    assert F[0] == pytest.approx(-24.0 / 0.25 * 0.01, rel=1e-3)  # tip stiffness K/L^2 = 96 N/m
     for t in (20.0, 25.0):
         assert not np.any(F_ee(b, t, deflected))
+        assert b.force(t, deflected, np.zeros(3)) == (0.0, 0.0, 0.0)
     with pytest.raises(ConfigError, match="cut_time"):
         Branch(K_b=24.0, offset_W=[0, 0.5, 0], t_contact=12.0, cut_time=11.0)
 
@@ -417,9 +464,9 @@ def test_azimuth_deflection_is_wrapped():
     L = 0.5
     Fp = F_ee(b, 1.0, P_B + L * u_dir(0.0, math.pi - 0.03))
     Fm = F_ee(b, 1.0, P_B + L * u_dir(0.0, -math.pi + 0.03))
-    # restoring, equal and opposite, magnitude K delta / L
+    # restoring, mirror images about the rest plane y = P_B[1], magnitude K delta / L
     assert np.linalg.norm(Fp) == pytest.approx(10.0 * 0.03 / L, rel=1e-9)
-    np.testing.assert_allclose(Fp, -Fm, atol=1e-12)
+    np.testing.assert_allclose(Fp, Fm * [1.0, -1.0, 1.0], atol=1e-12)
     assert Fp[1] < 0 < Fm[1]
 
 
@@ -491,8 +538,14 @@ def test_schema_builds_table_d_hover_scenario():
         {"type": "sinusoid", "target": "uav_moment", "scale": 0.5},
         {"type": "sinusoid", "target": "joint", "scale": 0.5},
         {"type": "gust"},
-        {"type": "branch", "contact_time": 12.0, "cut_time": 20.0, "cantilever": {"diameter": 0.010},
-         "base_offset": [0.0, 0.5, 0.0], "rest_direction": [0.0, -1.0, 0.0]},
+        {
+            "type": "branch",
+            "contact_time": 12.0,
+            "cut_time": 20.0,
+            "cantilever": {"diameter": 0.010},
+            "base_offset": [0.0, 0.5, 0.0],
+            "rest_direction": [0.0, -1.0, 0.0],
+        },
         {"type": "cutting_load"},
     ]
     sc = validate(_Scenario, {"disturbances": data})
@@ -503,7 +556,9 @@ def test_schema_builds_table_d_hover_scenario():
     np.testing.assert_allclose(branch.K_b, 23.56 * np.eye(2), rtol=1e-3)
     np.testing.assert_allclose(branch.C_b, 0.02634 * np.eye(2), rtol=1e-3)
     w = total_wrench(ds, 9.5, ctx(9.5), N_JOINTS)
-    expected = 0.5 * wrench(Sinusoid.table_d("uav_force"), 9.5).force_W + 10.0 * np.array([2, 1, 0]) / math.sqrt(5)
+    expected = 0.5 * wrench(Sinusoid.table_d("uav_force"), 9.5).force_W + 10.0 * np.array(
+        [2, 1, 0]
+    ) / math.sqrt(5)
     np.testing.assert_allclose(w.force_W, expected, atol=1e-12)
     np.testing.assert_allclose(w.joint, 0.5 * wrench(Sinusoid.table_d("joint"), 9.5).joint)
     w = total_wrench(ds, 18.0, ctx(18.0), N_JOINTS)
@@ -511,14 +566,33 @@ def test_schema_builds_table_d_hover_scenario():
 
 
 def test_schema_explicit_values_equal_the_classes():
-    s = parse_disturbance({"type": "sinusoid", "target": "joint", "amplitude": [0.1, 0.2],
-                           "frequency_hz": [1.0, 2.0], "phase": [0.0, 1.0]})
+    s = parse_disturbance(
+        {
+            "type": "sinusoid",
+            "target": "joint",
+            "amplitude": [0.1, 0.2],
+            "frequency_hz": [1.0, 2.0],
+            "phase": [0.0, 1.0],
+        }
+    )
     d = build_disturbance(s, 2)
     ref = Sinusoid("joint", [0.1, 0.2], [1.0, 2.0], [0.0, 1.0])
     np.testing.assert_array_equal(wrench(d, 0.3, n=2).joint, wrench(ref, 0.3, n=2).joint)
-    b = build_disturbance(parse_disturbance({"type": "branch", "model": "isotropic", "mode": "push",
-                                             "base": [0, 0, 0], "rest_direction": [1, 0, 0], "stiffness": 5.0,
-                                             "damping": 0.1, "approach": [0, 1, 0]}), 3)
+    b = build_disturbance(
+        parse_disturbance(
+            {
+                "type": "branch",
+                "model": "isotropic",
+                "mode": "push",
+                "base": [0, 0, 0],
+                "rest_direction": [1, 0, 0],
+                "stiffness": 5.0,
+                "damping": 0.1,
+                "approach": [0, 1, 0],
+            }
+        ),
+        3,
+    )
     assert isinstance(b, Branch) and b.model == "isotropic" and b.mode == "push"
     np.testing.assert_array_equal(b.n_c, [0, 1, 0])
 
@@ -527,17 +601,28 @@ def test_schema_explicit_values_equal_the_classes():
     "item,field",
     [
         ({"type": "gust", "peak": 10.0}, "peak"),
-        ({"type": "sinusoid", "target": "uav_force", "amplitude": [1, 2], "frequency_hz": [1, 1]}, "amplitude"),
+        (
+            {"type": "sinusoid", "target": "uav_force", "amplitude": [1, 2], "frequency_hz": [1, 1]},
+            "amplitude",
+        ),
         ({"type": "gust", "direction": [1.0, 0.0]}, "direction"),
         ({"type": "gust", "duration": 0.0}, "duration"),
         ({"type": "gust", "direction": [0.0, 0.0, 0.0]}, "direction"),
         ({"type": "gust", "peak_force": float("nan")}, "peak_force"),
-        ({"type": "sinusoid", "target": "uav_force", "amplitude": [1, 2, 3], "frequency_hz": [1, -1, 1]},
-         "frequency_hz"),
-        ({"type": "sinusoid", "target": "joint", "amplitude": [1, 2], "frequency_hz": [1, 1, 1]}, "frequency_hz"),
+        (
+            {"type": "sinusoid", "target": "uav_force", "amplitude": [1, 2, 3], "frequency_hz": [1, -1, 1]},
+            "frequency_hz",
+        ),
+        (
+            {"type": "sinusoid", "target": "joint", "amplitude": [1, 2], "frequency_hz": [1, 1, 1]},
+            "frequency_hz",
+        ),
         ({"type": "sinusoid", "target": "sideways"}, "target"),
         ({"type": "constant", "uav_force": [1, 2, 3, 4]}, "uav_force"),
-        ({"type": "branch", "base_offset": [0, 0.5, 0], "cantilever": {"diameter": 0.01, "modulus": 1}}, "modulus"),
+        (
+            {"type": "branch", "base_offset": [0, 0.5, 0], "cantilever": {"diameter": 0.01, "modulus": 1}},
+            "modulus",
+        ),
         ({"type": "branch", "base_offset": [0, 0.5], "stiffness": 1.0}, "base_offset"),
     ],
 )
@@ -578,18 +663,34 @@ def test_schema_bad_type_name(kind):
         ({"type": "branch", "base": [0, 0, 0], "base_offset": [0, 1, 0], "stiffness": 1.0}, "base_offset"),
         ({"type": "branch", "base_offset": [0, 0.5, 0]}, "cantilever"),
         ({"type": "branch", "base_offset": [0, 0.5, 0], "stiffness": 1.0, "mode": "push"}, "approach"),
-        ({"type": "branch", "base_offset": [0, 0.5, 0], "stiffness": 1.0, "rest_direction": [0, 1, 0]},
-         "rest_direction"),
-        ({"type": "branch", "base_offset": [0, 0.5, 0], "stiffness": [1.0, 2.0], "model": "isotropic"},
-         "stiffness"),
+        (
+            {"type": "branch", "base_offset": [0, 0.5, 0], "stiffness": 1.0, "rest_direction": [0, 1, 0]},
+            "rest_direction",
+        ),
+        (
+            {"type": "branch", "base_offset": [0, 0.5, 0], "stiffness": [1.0, 2.0], "model": "isotropic"},
+            "stiffness",
+        ),
         ({"type": "branch", "base_offset": [0, 0.5, 0], "stiffness": [[1.0, 2.0], [0.0, 1.0]]}, "symmetric"),
-        ({"type": "branch", "base_offset": [0, 0.5, 0], "stiffness": 1.0, "axial_stiffness": 2e4},
-         "axial_stiffness"),
-        ({"type": "branch", "base_offset": [0, 0.5, 0], "stiffness": 1.0, "contact_time": 5, "cut_time": 4},
-         "cut_time"),
+        (
+            {"type": "branch", "base_offset": [0, 0.5, 0], "stiffness": 1.0, "axial_stiffness": 2e4},
+            "axial_stiffness",
+        ),
+        (
+            {
+                "type": "branch",
+                "base_offset": [0, 0.5, 0],
+                "stiffness": 1.0,
+                "contact_time": 5,
+                "cut_time": 4,
+            },
+            "cut_time",
+        ),
         ({"type": "branch", "base": [0, 0, 0], "cantilever": {"diameter": 0.01}}, "cantilever.length"),
-        ({"type": "branch", "base_offset": [0, 0.5, 0], "cantilever": {"diameter": 0.01, "length": 1.0}},
-         "cantilever.length"),
+        (
+            {"type": "branch", "base_offset": [0, 0.5, 0], "cantilever": {"diameter": 0.01, "length": 1.0}},
+            "cantilever.length",
+        ),
         ({"type": "cutting_load", "t_start": 16, "t_stop": 16.2, "onset": 0.5}, "onset"),
         ({"type": "constant"}, "uav_force"),
         ({"type": "constant", "uav_force": [1, 0, 0], "t_start": 3.0, "t_stop": 2.0}, "t_stop"),
@@ -604,20 +705,26 @@ def test_schema_refuses_inconsistent_input(item, message):
 
 def test_builder_checks_joint_vector_length():
     with pytest.raises(ConfigError) as exc:
-        build_disturbance(parse_disturbance({"type": "constant", "joint": [0.1, 0.2]}), 3, prefix="disturbances[2]")
+        build_disturbance(
+            parse_disturbance({"type": "constant", "joint": [0.1, 0.2]}), 3, prefix="disturbances[2]"
+        )
     assert exc.value.field == "disturbances[2].joint"
     assert "3 values" in exc.value.expected
     with pytest.raises(ConfigError) as exc:
         build_disturbances([parse_disturbance({"type": "sinusoid", "target": "joint"})], 6)
     assert exc.value.field == "disturbances[0].amplitude"
     with pytest.raises(ConfigError, match="amplitude"):
-        build_disturbance(parse_disturbance({"type": "sinusoid", "target": "joint", "amplitude": [1.0],
-                                             "frequency_hz": [1.0]}), 2)
+        build_disturbance(
+            parse_disturbance(
+                {"type": "sinusoid", "target": "joint", "amplitude": [1.0], "frequency_hz": [1.0]}
+            ),
+            2,
+        )
     # the Table D default fits a 3-joint arm
     build_disturbance(SinusoidSpec(type="sinusoid", target="joint"), 3)
 
 
 def test_schema_is_frozen_and_strict():
     s = parse_disturbance({"type": "gust"})
-    with pytest.raises(Exception):
+    with pytest.raises(ValidationError):
         s.peak_force = 3.0  # frozen

@@ -6,10 +6,10 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Annotated, Any, TypeVar, Union, get_args, get_origin
 
 import yaml
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, Tag, ValidationError
 
 from .errors import ConfigError
 
@@ -75,53 +75,97 @@ def validate(model: type[T], data: Any, *, prefix: str = "") -> T:
         return model.model_validate(data)
     except ValidationError as exc:
         err = exc.errors()[0]
-        loc = err.get("loc", ())
-        # Drop pydantic's internal tags (union member names, function-after markers).
-        loc = tuple(x for x in loc if not (isinstance(x, str) and ("[" in x or x.startswith("function-"))))
+        loc, parent = _clean_loc(model, tuple(err.get("loc", ())))
         field = ".".join(x for x in [prefix, _loc(loc)] if x)
         kind = err.get("type", "")
         msg = err.get("msg", "")
         if kind == "extra_forbidden":
-            allowed = sorted(_fields_at(model, loc[:-1]))
+            allowed = sorted(getattr(parent, "model_fields", {}) or {})
             expected = "one of the known keys" + (f" ({', '.join(allowed)})" if allowed else "")
             raise ConfigError(field, "an unknown key", expected) from None
         if kind == "missing":
             raise ConfigError(field, "nothing", "a value (this key is required)") from None
         value = err.get("input")
         expected = msg
-        for lead in ("Value error, ", "Assertion failed, "):
+        for lead in ("Value error, ", "Assertion failed, ", "Input should be "):
             if expected.startswith(lead):
                 expected = expected[len(lead) :]
         if kind == "finite_number" or (isinstance(value, float) and not math.isfinite(value)):
             expected = "a finite number"
+        if kind in ("union_tag_invalid", "union_tag_not_found") and isinstance(value, dict):
+            tag = value.get("type")
+            value = tag if tag is not None else value
+            expected = f"a known type ({_tags(exc)})" if _tags(exc) else expected
+            field = field + (".type" if tag is not None else "")
         raise ConfigError(field, value, expected) from None
 
 
-def _fields_at(model: type[BaseModel], loc: tuple) -> list[str]:
-    """Field names of the sub-model at ``loc`` (best effort, for error messages)."""
-    current: Any = model
+def _tags(exc: ValidationError) -> str:
+    ctx = exc.errors()[0].get("ctx") or {}
+    return str(ctx.get("expected_tags", "")).replace("'", "")
+
+
+def _strip(ann: Any) -> Any:
+    while get_origin(ann) is Annotated:
+        ann = get_args(ann)[0]
+    return ann
+
+
+def _member_tag(member: Any) -> set:
+    tags = set()
+    if get_origin(member) is Annotated:
+        for meta in get_args(member)[1:]:
+            if isinstance(meta, Tag):
+                tags.add(meta.tag)
+    base = _strip(member)
+    fields = getattr(base, "model_fields", None)
+    if fields and "type" in fields:
+        tags.update(a for a in get_args(fields["type"].annotation) if isinstance(a, str))
+    return tags
+
+
+def _clean_loc(model: Any, loc: tuple) -> tuple[tuple, Any]:
+    """Drop pydantic's union tags from an error location; also return the model that holds
+    the last key (for the list of known keys)."""
+    out: list = []
+    ann: Any = model
+    parent: Any = model
     for part in loc:
-        if isinstance(part, int):
+        ann = _strip(ann)
+        origin = get_origin(ann)
+        if origin is Union:
+            members = get_args(ann)
+            match = [m for m in members if part in _member_tag(m)]
+            if isinstance(part, str) and match:
+                ann = match[0]
+                continue
+            models = [m for m in (_strip(x) for x in members) if isinstance(m, type) and issubclass(m, BaseModel)]
+            lists = [m for m in (_strip(x) for x in members) if get_origin(m) in (list, tuple)]
+            if isinstance(part, int) and lists:
+                ann = lists[0]
+                origin = get_origin(ann)
+            elif models:
+                ann = models[0]
+        ann = _strip(ann)
+        origin = get_origin(ann)
+        if origin in (list, tuple) and isinstance(part, int):
+            out.append(part)
+            ann = get_args(ann)[0] if get_args(ann) else Any
             continue
-        fields = getattr(current, "model_fields", None)
-        if not fields or part not in fields:
-            return []
-        ann = fields[part].annotation
-        current = _first_model(ann)
-        if current is None:
-            return []
-    fields = getattr(current, "model_fields", None)
-    return list(fields) if fields else []
-
-
-def _first_model(ann: Any) -> Any:
-    if isinstance(ann, type) and issubclass(ann, BaseModel):
-        return ann
-    for arg in getattr(ann, "__args__", ()) or ():
-        found = _first_model(arg)
-        if found is not None:
-            return found
-    return None
+        if origin is dict:
+            out.append(part)
+            ann = get_args(ann)[1] if get_args(ann) else Any
+            continue
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            parent = ann
+            out.append(part)
+            f = ann.model_fields.get(part) if isinstance(part, str) else None
+            ann = f.annotation if f is not None else Any
+            continue
+        if isinstance(part, str) and ("[" in part or part.startswith("function-")):
+            continue
+        out.append(part)
+    return tuple(out), parent
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
@@ -130,6 +174,9 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()

@@ -7,14 +7,10 @@ contact time, which :meth:`Branch.reset` clears.
 
 Targets (where a wrench goes in :class:`~aeroarm.disturbances.base.DisturbanceWrench`):
 
-============  =============  ========================================  ======
-target        field          meaning                                   unit
-============  =============  ========================================  ======
-``uav_force``   ``force_W``    Delta_p, force on the UAV CoM, inertial   N
-``uav_moment``  ``moment_B``   Delta_o, moment on the UAV, body frame    N m
-``joint``       ``joint``      Delta_m, joint torques                    N m
-``ee_force``    ``F_ee_W``     force at the end-effector point, inertial N
-============  =============  ========================================  ======
+- ``uav_force`` -> ``force_W``: Delta_p, force on the UAV CoM, inertial [N]
+- ``uav_moment`` -> ``moment_B``: Delta_o, moment on the UAV, body frame [N m]
+- ``joint`` -> ``joint``: Delta_m, joint torques [N m]
+- ``ee_force`` -> ``F_ee_W``: force at the end-effector point, inertial [N]
 
 Sources: spec Part 1 F (branch, [P36-P37] corrected) and Part 2 Table D (``dist.*``,
 ``hover.gust``, ``hover.branch``). Phases are in radians, times in s, frequencies in Hz.
@@ -124,8 +120,12 @@ class Constant:
         self.t_start, self.t_stop = _window(t_start, t_stop)
         s = float(scale)
         self._parts: list[tuple[str, np.ndarray]] = []
-        for field_name, value, size in (("force_W", force_W, 3), ("moment_B", moment_B, 3),
-                                        ("joint", joint, None), ("F_ee_W", F_ee_W, 3)):
+        for field_name, value, size in (
+            ("force_W", force_W, 3),
+            ("moment_B", moment_B, 3),
+            ("joint", joint, None),
+            ("F_ee_W", F_ee_W, 3),
+        ):
             if value is not None:
                 self._parts.append((field_name, s * _vec(value, field_name, size)))
         if not self._parts:
@@ -219,7 +219,10 @@ class Sinusoid:
 
 def table_d_sinusoids(*, scale: float = 1.0) -> list[Sinusoid]:
     """The three Table D sinusoids (``dist.uav_force``, ``dist.uav_moment``, ``dist.arm``) at ``scale``."""
-    return [Sinusoid.table_d(t, scale=scale, name=f"dist.{'arm' if t == 'joint' else t}") for t in TABLE_D_SINUSOIDS]
+    return [
+        Sinusoid.table_d(t, scale=scale, name=f"dist.{'arm' if t == 'joint' else t}")
+        for t in TABLE_D_SINUSOIDS
+    ]
 
 
 class Gust:
@@ -392,8 +395,13 @@ def cantilever_params(
 
     Example: d = 10 mm, L = 0.5 m gives K = 23.6 N m/rad, k = 94.2 N/m, C = 0.026 N m s/rad.
     """
-    for key, v in (("diameter", diameter), ("length", length), ("youngs_modulus", youngs_modulus),
-                   ("density", density), ("foliage_factor", foliage_factor)):
+    for key, v in (
+        ("diameter", diameter),
+        ("length", length),
+        ("youngs_modulus", youngs_modulus),
+        ("density", density),
+        ("foliage_factor", foliage_factor),
+    ):
         if not (math.isfinite(v) and v > 0.0):
             raise ConfigError(key, v, "a positive finite number")
     if not (math.isfinite(damping_ratio) and damping_ratio >= 0.0):
@@ -418,7 +426,9 @@ def _mat2(value, name: str) -> np.ndarray:
     elif a.shape == (2, 2):
         M = a
     else:
-        raise ConfigError(name, np.asarray(value).tolist(), "a scalar, a diagonal [theta, phi] pair or a 2x2 matrix")
+        raise ConfigError(
+            name, np.asarray(value).tolist(), "a scalar, a diagonal [theta, phi] pair or a 2x2 matrix"
+        )
     if not np.all(np.isfinite(M)):
         raise ConfigError(name, M.tolist(), "finite numbers")
     if abs(M[0, 1] - M[1, 0]) > 1e-12 * max(1.0, float(np.abs(M).max())):
@@ -514,19 +524,25 @@ class Branch:
         if not self.cut_time > self.t_contact:
             raise ConfigError("cut_time", cut_time, f"a time after t_contact = {self.t_contact} s")
         if (p_B_W is None) == (offset_W is None):
-            raise ConfigError("p_B_W", p_B_W, "exactly one of p_B_W (absolute hinge) or offset_W (relative to p_ee(t_c))")
+            raise ConfigError(
+                "p_B_W", p_B_W, "exactly one of p_B_W (absolute hinge) or offset_W (relative to p_ee(t_c))"
+            )
         self.p_B_W = None if p_B_W is None else _vec(p_B_W, "p_B_W", 3)
         self.offset_W = None if offset_W is None else _vec(offset_W, "offset_W", 3)
         self.u0 = None if u0 is None else _unit(u0, "u0")
         if self.offset_W is not None:
             L0 = math.sqrt(float(self.offset_W @ self.offset_W))
             if L0 < 1e-6:
-                raise ConfigError("offset_W", self.offset_W.tolist(), "a non-zero offset (its length is the lever arm L)")
+                raise ConfigError(
+                    "offset_W", self.offset_W.tolist(), "a non-zero offset (its length is the lever arm L)"
+                )
             u_rest = -self.offset_W / L0
             if self.u0 is not None and float(np.abs(self.u0 - u_rest).max()) > 1e-6:
                 raise ConfigError(
-                    "u0", self.u0.tolist(),
-                    f"-offset/|offset| = {np.round(u_rest, 6).tolist()} (the branch is at rest at contact), or omit u0",
+                    "u0",
+                    self.u0.tolist(),
+                    f"-offset/|offset| = {np.round(u_rest, 6).tolist()} "
+                    "(the branch is at rest at contact), or omit u0",
                 )
             self.u0 = u_rest
         self.k_ax = float(k_ax)
@@ -553,7 +569,8 @@ class Branch:
         th0 = math.atan2(u0[2], math.hypot(u0[0], u0[1]))
         if abs(th0) > self.theta_max:
             raise ConfigError(
-                "u0", u0.tolist(),
+                "u0",
+                u0.tolist(),
                 f"a rest elevation within +-{math.degrees(self.theta_max):g} deg for model: paper "
                 "(use model: isotropic for a near-vertical branch)",
             )

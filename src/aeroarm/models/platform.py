@@ -39,8 +39,13 @@ class Platform:
         """Load a platform file, or a preset by name (``octo``, ``hexa``)."""
         p = resolve_platform_path(path)
         data = read_yaml(p)
-        spec = validate(PlatformSpec, data)
-        return cls(spec, base_dir=p.parent, source=str(p))
+        try:
+            if not isinstance(data, dict):
+                raise ConfigError("(top level)", type(data).__name__, "a mapping with keys name, g, uav, arm")
+            spec = validate(PlatformSpec, data)
+            return cls(spec, base_dir=p.parent, source=str(p))
+        except ConfigError as exc:
+            raise ConfigError(f"{p.name}: {exc.field}", exc.value, exc.expected) from None
 
     @classmethod
     def from_data(cls, data: dict, *, base_dir: Path | None = None) -> "Platform":

@@ -17,7 +17,7 @@ from .. import __version__
 from ..config import atomic_write_text, read_yaml, validate
 from ..controllers.actuators import Actuators
 from ..controllers.open_loop import OpenLoop, read_script_csv
-from ..disturbances.schema import build_disturbance
+from ..disturbances.schema import build_disturbances
 from ..errors import ConfigError
 from ..geometry import euler_zyx_to_R
 from ..models.platform import Platform, resolve_platform_path
@@ -101,6 +101,18 @@ def load_scenario(source: str | Path | dict, overrides: list[str] | None = None)
     return validate(ScenarioSpec, data), base
 
 
+def load_and_build(source, overrides: list[str] | None = None):
+    """Load and build; errors name the scenario file."""
+    name = "scenario" if isinstance(source, dict) else Path(str(source)).name
+    try:
+        spec, base = load_scenario(source, overrides)
+        return build(spec, base)
+    except ConfigError as exc:
+        if exc.field.startswith(name) or exc.field.startswith("--set"):
+            raise
+        raise ConfigError(f"{name}: {exc.field}", exc.value, exc.expected) from None
+
+
 def load_platform(spec: ScenarioSpec, base: Path) -> Platform:
     if isinstance(spec.platform, str):
         p = resolve_platform_path(spec.platform)
@@ -159,7 +171,7 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
                          np.array(ini.omega, float), q0, qd0)
     reference = _build_reference(spec, platform, initial)
     controller = _build_controller(spec, platform, base)
-    disturbances = [build_disturbance(d, n) for d in spec.disturbances]
+    disturbances = build_disturbances(spec.disturbances, n)
     simcfg = SimConfig(sim.dt, sim.duration, sim.ctrl_rate, sim.log_rate)
     lim = spec.limits
     limits = Limits(lim.tilt_max_deg, lim.ground_z, lim.position_bound, lim.velocity_bound, lim.rate_bound,
@@ -230,8 +242,10 @@ def _build_controller(spec: ScenarioSpec, platform: Platform, base: Path):
 # -- running and files ------------------------------------------------------------------------------
 def resolved_dict(spec: ScenarioSpec, platform: Platform) -> dict:
     """The scenario with everything explicit: the platform inlined, version and seed."""
-    d = spec.model_dump(mode="json")
-    pd = platform.spec.model_dump(mode="json")
+    # warnings=False: pydantic warns on the callable-discriminated rotor union although it
+    # serialises it correctly (the round-trip test re-runs the resolved file bit for bit).
+    d = spec.model_dump(mode="json", warnings=False)
+    pd = platform.spec.model_dump(mode="json", warnings=False)
     if pd.get("arm") and pd["arm"].get("urdf") and platform.base_dir is not None:
         up = Path(pd["arm"]["urdf"])
         if not up.is_absolute():
@@ -253,8 +267,8 @@ def run_built(b: Built) -> SimResult:
 
 def run_to_dir(source, out: str | Path, overrides: list[str] | None = None) -> tuple[SimResult, dict]:
     """Load, build, run and write ``log.parquet``, ``scenario.yaml`` and ``summary.json`` into ``out``."""
-    spec, base = load_scenario(source, overrides)
-    b = build(spec, base)
+    b = load_and_build(source, overrides)
+    spec = b.spec
     out = Path(out)
     resolved = resolved_dict(spec, b.platform)
     t0 = time.perf_counter()

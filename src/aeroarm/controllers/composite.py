@@ -1,0 +1,39 @@
+"""The paper's decoupled architecture: a UAV controller and an arm controller, chosen apart.
+
+A UAV controller has ``reset()``, ``update(t, meas, ref) -> (f_B, M_B)`` and ``log_values()``;
+an arm controller has ``reset()``, ``update(t, meas, ref) -> tau`` and ``log_values()``. Each
+treats the other subsystem and the environment as disturbances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..references.base import Reference
+from .base import Command, Measurement
+
+
+class DecoupledController:
+    """Both loops side by side; the log prefixes are ``uav_`` and ``arm_``."""
+
+    def __init__(self, uav, arm=None):
+        self.uav = uav
+        self.arm = arm
+        self.name = f"{getattr(uav, 'name', 'uav')}+{getattr(arm, 'name', 'none')}"
+        self._tau0 = np.zeros(0)
+
+    def reset(self) -> None:
+        self.uav.reset()
+        if self.arm is not None:
+            self.arm.reset()
+
+    def update(self, t: float, meas: Measurement, ref: Reference) -> Command:
+        f_B, M_B = self.uav.update(t, meas, ref)
+        tau = self.arm.update(t, meas, ref) if self.arm is not None else self._tau0
+        return Command(np.asarray(f_B, dtype=float), np.asarray(M_B, dtype=float), np.asarray(tau, dtype=float))
+
+    def log_values(self) -> dict[str, np.ndarray]:
+        out = {f"uav_{k}": v for k, v in self.uav.log_values().items()}
+        if self.arm is not None:
+            out.update({f"arm_{k}": v for k, v in self.arm.log_values().items()})
+        return out

@@ -1,0 +1,188 @@
+"""Malformed platform and scenario files: one clear line naming the field, the value and what
+was expected; exit code 2; no traceback; nothing half-written."""
+
+import copy
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from aeroarm.cli import main
+from aeroarm.models.platform import PRESET_DIR
+
+OCTO = yaml.safe_load((PRESET_DIR / "octo_s1000.yaml").read_text())
+
+
+def platform_with(edit):
+    d = copy.deepcopy(OCTO)
+    edit(d)
+    return d
+
+
+def _set(path, value):
+    def edit(d):
+        node = d
+        for k in path[:-1]:
+            node = node[k]
+        node[path[-1]] = value
+    return edit
+
+
+def _del(path):
+    def edit(d):
+        node = d
+        for k in path[:-1]:
+            node = node[k]
+        del node[path[-1]]
+    return edit
+
+
+# (case id, edit of the octo preset, substrings the one-line message must contain)
+PLATFORM_CASES = [
+    ("unknown_key", _set(["uav", "masss"], 7.5), ["uav.masss", "unknown key", "mass"]),
+    ("negative_mass", _set(["uav", "mass"], -7.5), ["uav.mass", "-7.5", "greater than 0"]),
+    ("zero_mass", _set(["uav", "mass"], 0.0), ["uav.mass", "0.0", "greater than 0"]),
+    ("nan_mass", _set(["uav", "mass"], float("nan")), ["uav.mass", "nan", "finite"]),
+    ("inertia_not_pd", _set(["uav", "inertia"], [0.36, -0.1, 0.62]), ["uav.inertia", "positive definite"]),
+    ("inertia_triangle", _set(["uav", "inertia"], [0.1, 0.1, 0.62]), ["uav.inertia", "triangle inequality"]),
+    ("inertia_not_symmetric", _set(["uav", "inertia"], [[0.36, 0.1, 0], [0, 0.36, 0], [0, 0, 0.62]]),
+     ["uav.inertia", "symmetric"]),
+    ("inertia_wrong_shape", _set(["uav", "inertia"], [0.36, 0.36]), ["uav.inertia"]),
+    ("dh_row_wrong_shape", _set(["arm", "dh"], [[0.0, 90.0, 0.0], [0.3, 0, 0, 0], [0.3, 0, 0, 0]]),
+     ["arm", "DH row 0", "4 entries", "got 3"]),
+    ("links_count", _set(["arm", "links"], [{"mass": 0.1}]), ["arm", "links", "got 1"]),
+    ("cannot_hover", _set(["uav", "rotors", "ring", "thrust_max"], 5.0), ["uav.rotors", "hover", "79.14 N"]),
+    ("thrust_limits_reversed", _set(["uav", "rotors", "ring", "thrust_min"], 30.0), ["thrust_min < thrust_max"]),
+    ("q_home_outside_limits", _set(["arm", "q_home"], [0.0, 120.0, 90.0]), ["q_home[1]", "joint_limits[1]"]),
+    ("tau_max_negative", _set(["arm", "tau_max"], [3.0, -7.5, 3.0]), ["arm.tau_max[1]", "-7.5", "greater than 0"]),
+    ("tau_max_length", _set(["arm", "tau_max"], [3.0, 7.5]), ["tau_max", "3 entries", "got 2"]),
+    ("missing_mass", _del(["uav", "mass"]), ["uav.mass", "required"]),
+    ("bad_spin", _set(["uav", "rotors", "ring", "first_spin"], "left"), ["first_spin", "left", "cw"]),
+    ("string_for_number", _set(["uav", "mass"], "heavy"), ["uav.mass", "heavy", "valid number"]),
+    ("both_dh_and_urdf", _set(["arm", "urdf"], "arm.urdf"), ["exactly one of 'dh'", "'urdf'"]),
+]
+
+
+def run_cli(argv, capsys):
+    code = main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("case,edit,needles", PLATFORM_CASES, ids=[c[0] for c in PLATFORM_CASES])
+def test_bad_platform_file(case, edit, needles, tmp_path, capsys):
+    f = tmp_path / f"{case}.yaml"
+    f.write_text(yaml.safe_dump(platform_with(edit)))
+    code, out, err = run_cli(["check", str(f)], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"aeroarm: error: {f.name}: ")
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    assert "Traceback" not in err and out == ""
+
+
+def test_missing_file(tmp_path, capsys):
+    code, _, err = run_cli(["check", str(tmp_path / "nope.yaml")], capsys)
+    assert code == 2 and "nope.yaml" in err and "no such file" in err and len(err.strip().splitlines()) == 1
+
+
+def test_yaml_syntax_error(tmp_path, capsys):
+    f = tmp_path / "broken.yaml"
+    f.write_text("uav:\n  mass: [7.5\n  inertia: 1\n")
+    code, _, err = run_cli(["check", str(f)], capsys)
+    assert code == 2 and "broken.yaml" in err and "valid YAML" in err and "line" in err
+
+
+def test_duplicate_key(tmp_path, capsys):
+    f = tmp_path / "dup.yaml"
+    f.write_text((PRESET_DIR / "octo_s1000.yaml").read_text() + "g: 9.81\n")
+    code, _, err = run_cli(["check", str(f)], capsys)
+    assert code == 2 and "g" in err and "each key once" in err
+
+
+def test_urdf_that_does_not_parse(tmp_path, capsys):
+    (tmp_path / "arm.urdf").write_text("<robot name='x'><link name='a'></robot")
+    d = copy.deepcopy(OCTO)
+    arm = d["arm"]
+    for k in ("dh", "links", "motors"):
+        arm.pop(k)
+    arm["urdf"] = "arm.urdf"
+    f = tmp_path / "urdf_platform.yaml"
+    f.write_text(yaml.safe_dump(d))
+    code, _, err = run_cli(["check", str(f)], capsys)
+    assert code == 2 and "arm.urdf" in err and "URDF" in err and len(err.strip().splitlines()) == 1
+
+
+def test_missing_urdf(tmp_path, capsys):
+    d = copy.deepcopy(OCTO)
+    for k in ("dh", "links", "motors"):
+        d["arm"].pop(k)
+    d["arm"]["urdf"] = "absent.urdf"
+    f = tmp_path / "p.yaml"
+    f.write_text(yaml.safe_dump(d))
+    code, _, err = run_cli(["check", str(f)], capsys)
+    assert code == 2 and "absent.urdf" in err and "existing URDF" in err
+
+
+SCENARIO_CASES = [
+    ("unknown_top_key", {"platfrom": "hexa"}, ["platfrom", "unknown key"]),
+    ("bad_plant", {"sim": {"plant": "rigid"}}, ["sim.plant", "rigid", "decoupled", "coupled"]),
+    ("rate_not_dividing", {"sim": {"dt": 0.001, "ctrl_rate": 300}}, ["ctrl_rate", "whole number"]),
+    ("negative_dt", {"sim": {"dt": -0.001}}, ["sim.dt", "-0.001"]),
+    ("initial_q_length", {"initial": {"q": [0.0, 0.0]}}, ["initial.q", "3 entries"]),
+    ("bad_reference", {"reference": {"type": "spiral"}}, ["reference", "spiral"]),
+    ("bad_disturbance", {"disturbances": [{"type": "tornado"}]}, ["disturbances[0]", "tornado"]),
+    ("tilt_bound", {"limits": {"tilt_max_deg": 0}}, ["limits.tilt_max_deg", "greater than 0"]),
+    ("inline_platform_error", {"platform": {**copy.deepcopy(OCTO), "g": -9.81}}, ["platform.g", "-9.81"]),
+    ("open_loop_tau_length", {"controller": {"open_loop": {"tau": [0.0]}}}, ["open_loop.tau", "3 entries"]),
+]
+
+
+@pytest.mark.parametrize("case,data,needles", SCENARIO_CASES, ids=[c[0] for c in SCENARIO_CASES])
+def test_bad_scenario_file(case, data, needles, tmp_path, capsys):
+    f = tmp_path / f"{case}.yaml"
+    f.write_text(yaml.safe_dump({"sim": {"duration": 0.01}, **data}))
+    out_dir = tmp_path / "out"
+    code, _, err = run_cli(["run", str(f), "--out", str(out_dir)], capsys)
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"aeroarm: error: {f.name}: "), err
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    assert not out_dir.exists()  # nothing was written
+
+
+def test_bad_set_override(tmp_path, capsys):
+    code, _, err = run_cli(["run", "hover_open_loop", "--out", str(tmp_path / "o"), "--set", "sim.duration"], capsys)
+    assert code == 2 and "--set" in err and "key=value" in err
+
+
+def test_bad_csv_script(tmp_path, capsys):
+    (tmp_path / "script.csv").write_text("time,f\n0,1\n")
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"sim": {"duration": 0.01}, "controller": {"open_loop": {"csv": "script.csv"}}}))
+    code, _, err = run_cli(["run", str(f), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "script.csv" in err and "header" in err and "t,f_x,f_y,f_z" in err
+
+
+def test_error_leaves_previous_outputs_intact(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "hover_open_loop", "--out", str(out), "--set", "sim.duration=0.05"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump({"sim": {"plant": "rigid"}}))
+    assert main(["run", str(f), "--out", str(out)]) == 2
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    capsys.readouterr()
+
+
+def test_cli_process_exit_code_and_no_traceback(tmp_path):
+    f = tmp_path / "neg.yaml"
+    f.write_text(yaml.safe_dump(platform_with(_set(["uav", "mass"], -1.0))))
+    proc = subprocess.run([sys.executable, "-m", "aeroarm.cli", "check", str(f)], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip() == "aeroarm: error: neg.yaml: uav.mass: got -1.0, expected greater than 0"
