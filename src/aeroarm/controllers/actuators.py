@@ -48,12 +48,12 @@ class Actuators:
         self.n = n
 
     def apply(self, cmd: Command) -> Applied:
-        tau = np.clip(cmd.tau, -self.tau_max, self.tau_max)
         joint_sat = np.abs(cmd.tau) > self.tau_max
+        tau = np.minimum(np.maximum(cmd.tau, -self.tau_max), self.tau_max) if joint_sat.any() else cmd.tau
         if self.mode == "rotors":
             sol = self.allocator.solve(np.concatenate([cmd.f_B, cmd.M_B]))
             w = sol.applied
-            return Applied(w[:3].copy(), w[3:].copy(), tau, sol.thrusts, sol.unallocated, sol.saturated,
+            return Applied(w[:3], w[3:], tau, sol.thrusts, sol.unallocated, sol.saturated,
                            sol.axis_saturated, joint_sat)
         f = cmd.f_B.copy()
         unalloc = np.zeros(6)

@@ -71,6 +71,12 @@ class Allocator:
         # T = T_hov + B_r^+ (w - B_r T_hov) = K w + k0; equals B^+ w when T_hov is in B's row space.
         self._K = np.linalg.pinv(self.Br)
         self._k0 = self.T_hov - self._K @ (self.Br @ self.T_hov)
+        self._lo = uav.T_min - 1e-12
+        self._hi = uav.T_max + 1e-12
+        self._zero6 = np.zeros(6)
+        self._false6 = np.zeros(6, dtype=bool)
+        for a in (self._zero6, self._false6):
+            a.setflags(write=False)
 
     def with_hover(self, hover_thrusts: np.ndarray) -> "Allocator":
         return Allocator(self.uav, hover_thrusts=hover_thrusts)
@@ -80,11 +86,13 @@ class Allocator:
         uav = self.uav
         wr = w_d[self.rows]
         T = self._K @ wr + self._k0
-        active = bool(np.any(T < uav.T_min - 1e-12) or np.any(T > uav.T_max + 1e-12))
-        if active:
-            b = np.concatenate([self.sqrtW * wr, np.sqrt(EPS_REG) * self.T_hov])
-            res = lsq_linear(self._A, b, bounds=(uav.T_min, uav.T_max), method="bvls", tol=1e-12)
-            T = np.clip(res.x, uav.T_min, uav.T_max)
+        if (T >= self._lo).all() and (T <= self._hi).all():
+            # Interior: the demand is met exactly (the unallocated wrench is zero).
+            return Allocation(T, uav.B @ T, self._zero6, False, self._false6)
+        b = np.concatenate([self.sqrtW * wr, np.sqrt(EPS_REG) * self.T_hov])
+        res = lsq_linear(self._A, b, bounds=(uav.T_min, uav.T_max), method="bvls", tol=1e-12)
+        T = np.clip(res.x, uav.T_min, uav.T_max)
+        active = True
         applied = uav.B @ T
         unalloc = np.zeros(6)
         unalloc[self.rows] = wr - applied[self.rows]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -38,16 +38,18 @@ class PlantInput:
     dist_o_B : (3,) moment on the UAV, body frame (Delta_o) [N m]
     dist_m : (n,) joint torque disturbance (Delta_m) [N m]
     F_ee_W, tau_ee_W : (3,) force and moment at the end-effector point, inertial [N, N m]
+
+    A disturbance field left ``None`` is zero (and costs nothing in the step).
     """
 
     f_B: np.ndarray
     M_B: np.ndarray
     tau: np.ndarray
-    dist_p_W: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    dist_o_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    dist_p_W: np.ndarray | None = None
+    dist_o_B: np.ndarray | None = None
     dist_m: np.ndarray | None = None
-    F_ee_W: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    tau_ee_W: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    F_ee_W: np.ndarray | None = None
+    tau_ee_W: np.ndarray | None = None
 
 
 class Plant(Protocol):

@@ -45,15 +45,20 @@ class CoupledPlant:
     # -- dynamics ---------------------------------------------------------------------------------
     def generalized_force(self, u: PlantInput) -> np.ndarray:
         """``Q = [f_B + R^T Delta_p; M + Delta_o; tau + Delta_m] + J_ee^T [F_ee; tau_ee]`` at the current state."""
-        R = quat_to_R(self.q[3:7])
         Q = self._Q
-        Q[:3] = u.f_B + R.T @ u.dist_p_W
-        Q[3:6] = u.M_B + u.dist_o_B
+        Q[:3] = u.f_B
+        Q[3:6] = u.M_B
+        if u.dist_p_W is not None:
+            Q[:3] += quat_to_R(self.q[3:7]).T @ u.dist_p_W
+        if u.dist_o_B is not None:
+            Q[3:6] += u.dist_o_B
         if self.n_joints:
             Q[6:] = u.tau if u.dist_m is None else u.tau + u.dist_m
-            if np.any(u.F_ee_W) or np.any(u.tau_ee_W):
+            if (u.F_ee_W is not None and u.F_ee_W.any()) or (u.tau_ee_W is not None and u.tau_ee_W.any()):
                 J = pin.computeFrameJacobian(self.model, self.data, self.q, self.ee_frame, pin.LOCAL_WORLD_ALIGNED)
-                Q = Q + J.T @ np.concatenate([u.F_ee_W, u.tau_ee_W])
+                F = u.F_ee_W if u.F_ee_W is not None else np.zeros(3)
+                T = u.tau_ee_W if u.tau_ee_W is not None else np.zeros(3)
+                Q = Q + J.T @ np.concatenate([F, T])
         return Q.copy()
 
     def step(self, dt: float, u: PlantInput) -> None:

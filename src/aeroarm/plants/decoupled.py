@@ -59,20 +59,22 @@ class DecoupledPlant:
 
     def _forces(self, u: PlantInput) -> tuple[np.ndarray, np.ndarray]:
         R = quat_to_R(self.qu[3:7])
-        F_W = u.dist_p_W
-        M_B = u.M_B + u.dist_o_B
+        F_W = u.dist_p_W if u.dist_p_W is not None else np.zeros(3)
+        M_B = u.M_B if u.dist_o_B is None else u.M_B + u.dist_o_B
         Qa = None
+        F_ee = u.F_ee_W if u.F_ee_W is not None else np.zeros(3)
+        T_ee = u.tau_ee_W if u.tau_ee_W is not None else np.zeros(3)
         if self.n_joints:
             Qa = u.tau if u.dist_m is None else u.tau + u.dist_m
-            if np.any(u.F_ee_W) or np.any(u.tau_ee_W):
+            if F_ee.any() or T_ee.any():
                 J = pin.computeFrameJacobian(self.arm_model, self.arm_data, self.qa, self.arm.ee_frame,
                                              pin.LOCAL_WORLD_ALIGNED)
-                F_B = R.T @ u.F_ee_W
-                T_B = R.T @ u.tau_ee_W
+                F_B = R.T @ F_ee
+                T_B = R.T @ T_ee
                 Qa = Qa + J[:3].T @ F_B + J[3:].T @ T_B
                 if self.reaction:
                     p_ee_B = self.arm_data.oMf[self.arm.ee_frame].translation
-                    F_W = F_W + u.F_ee_W
+                    F_W = F_W + F_ee
                     M_B = M_B + np.cross(p_ee_B, F_B) + T_B
         Qu = np.concatenate([u.f_B + R.T @ F_W, M_B])
         return Qu, Qa

@@ -182,8 +182,11 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
             log_row(t, s, dw)
         if k == n_steps:
             break
-        u = PlantInput(app.f_B, app.M_B, app.tau, dw.force_W, dw.moment_B, dw.joint if n else None,
-                       dw.F_ee_W, dw.tau_ee_W)
+        if disturbances:
+            u = PlantInput(app.f_B, app.M_B, app.tau, dw.force_W, dw.moment_B, dw.joint if n else None,
+                           dw.F_ee_W, dw.tau_ee_W)
+        elif k % ctrl_every == 0:
+            u = PlantInput(app.f_B, app.M_B, app.tau)
         plant.step(dt, u)
         k += 1
     data = np.vstack(rows) if rows else np.zeros((0, len(names or ["t"])))

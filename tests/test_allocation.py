@@ -1,0 +1,110 @@
+"""Allocation matrix and wrench-to-thrust allocation (spec Part 2 C)."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear
+
+from aeroarm.controllers.allocation import EPS_REG, Allocator
+from aeroarm.models.authority import wrench_authority
+
+
+def test_octo_allocation_matrix_C1(octo):
+    B = octo.uav.B
+    L, c = 0.5225, 0.02
+    for i in range(8):
+        g = math.radians(22.5 + 45 * i)
+        sigma = (-1) ** i  # (-1)^(i+1) with i from 1
+        assert np.allclose(B[:, i], [0, 0, 1, L * math.sin(g), -L * math.cos(g), sigma * c], atol=1e-12)
+    assert not octo.uav.fully_actuated
+
+
+def test_hexa_allocation_matrix_C2(hexa):
+    B = hexa.uav.B
+    assert hexa.uav.fully_actuated
+    # Spec C.2 unit-test rows for alpha = 30 deg.
+    assert np.allclose(B[0], [0, -0.433, 0.433, 0, -0.433, 0.433], atol=5e-4)
+    assert np.allclose(B[2], 0.866 * np.ones(6), atol=5e-4)
+    assert np.allclose(B[5], [-0.279, 0.279, -0.279, 0.279, -0.279, 0.279], atol=5e-4)
+    L, c, a = 0.5225, 0.02, math.radians(30)
+    for i in range(6):
+        g = math.radians(60 * i)
+        al = a * (-1) ** i
+        s = -np.sign(al)
+        col = [math.sin(al) * math.sin(g), -math.sin(al) * math.cos(g), math.cos(al),
+               (L * math.cos(al) + s * c * math.sin(al)) * math.sin(g),
+               -(L * math.cos(al) + s * c * math.sin(al)) * math.cos(g), s * c * math.cos(al) - L * math.sin(al)]
+        assert np.allclose(B[:, i], col, atol=1e-12)
+    assert np.linalg.cond(B) == pytest.approx(3.1, abs=0.05)
+
+
+def test_hover_thrusts_C1_C2(octo, hexa):
+    g = 9.81
+    for P, t_uav, t_all in ((octo, 9.20, 9.9), (hexa, 14.16, 15.2)):
+        al = P.allocator()
+        w = np.zeros(6)
+        w[2] = P.uav.mass * g
+        T = al.solve(w).thrusts
+        assert np.allclose(T, t_uav, atol=0.005)  # all equal, UAV alone
+        assert np.mean(P.hover_thrusts()) == pytest.approx(t_all, abs=0.05)  # with the arm
+
+
+def test_authority_C1_C2(octo, hexa):
+    w = np.array([0, 0, 7.5 * 9.81, 0, 0, 0])
+    a = wrench_authority(octo.uav, w)
+    assert a["M_x"][1] == pytest.approx(28.9, abs=0.1) and a["M_y"][1] == pytest.approx(28.9, abs=0.1)
+    assert a["M_z"][1] == pytest.approx(1.47, abs=0.01)
+    a = wrench_authority(hexa.uav, w)
+    assert a["f_x"][1] == pytest.approx(24.5, abs=0.1)
+    assert min(abs(a["f_y"][0]), abs(a["f_y"][1])) == pytest.approx(21.2, abs=0.1)
+
+
+@pytest.mark.parametrize("name", ["octo", "hexa"])
+def test_feasible_demands_are_met_exactly(name, request, rng):
+    P = request.getfixturevalue(name)
+    al = P.allocator()
+    rows = P.uav.wrench_rows
+    for _ in range(50):
+        # Random thrusts inside the box give a feasible wrench.
+        T0 = rng.uniform(0.2, 0.8, size=P.uav.n_rotors) * P.uav.T_max
+        w = P.uav.B @ T0
+        sol = al.solve(w)
+        assert np.allclose((P.uav.B @ sol.thrusts)[rows], w[rows], atol=1e-9)
+        assert not sol.saturated and np.all(sol.unallocated == 0)
+        assert np.all(sol.thrusts >= P.uav.T_min - 1e-9) and np.all(sol.thrusts <= P.uav.T_max + 1e-9)
+    if name == "hexa":
+        w = P.uav.B @ (0.5 * P.uav.T_max)
+        assert np.allclose(al.solve(w).thrusts, np.linalg.solve(P.uav.B, w), atol=1e-9)  # B6^-1 w
+
+
+@pytest.mark.parametrize("name", ["octo", "hexa"])
+def test_infeasible_demand_saturates_and_reports(name, request):
+    P = request.getfixturevalue(name)
+    al = P.allocator()
+    w = P.static_hover_wrench().copy()
+    w[3] += 60.0  # a roll moment well beyond the authority
+    sol = al.solve(w)
+    assert sol.saturated and sol.axis_saturated[3]
+    assert np.all(sol.thrusts >= P.uav.T_min - 1e-12) and np.all(sol.thrusts <= P.uav.T_max + 1e-12)
+    rows = P.uav.wrench_rows
+    assert np.allclose(sol.unallocated[rows], (w - P.uav.B @ sol.thrusts)[rows], atol=1e-12)
+    assert sol.unallocated[3] > 20.0
+    # It is the optimum of the weighted, regularised problem (independent solver).
+    A = np.vstack([al.sqrtW[:, None] * al.Br, math.sqrt(EPS_REG) * np.eye(P.uav.n_rotors)])
+    b = np.concatenate([al.sqrtW * w[rows], math.sqrt(EPS_REG) * al.T_hov])
+    ref = lsq_linear(A, b, bounds=(P.uav.T_min, P.uav.T_max), method="trf", tol=1e-14, lsmr_tol="auto",
+                     max_iter=10000)
+    cost = lambda T: np.sum((A @ T - b) ** 2)  # noqa: E731
+    assert cost(sol.thrusts) <= cost(ref.x) + 1e-9
+
+
+def test_priorities_keep_attitude_before_lateral_force(hexa):
+    al = hexa.allocator()
+    w = hexa.static_hover_wrench().copy()
+    w[0] += 60.0  # lateral force beyond the ~25 N authority
+    w[4] += 2.0  # and a modest pitch moment that alone is feasible
+    sol = al.solve(w)
+    assert sol.saturated
+    rel = np.abs(sol.unallocated) / al.w_ref
+    assert rel[0] > 10 * rel[4]  # the lateral force is given up first

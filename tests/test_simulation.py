@@ -1,0 +1,191 @@
+"""The simulation loop, its statuses, its files and determinism."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from aeroarm.cli import main
+from aeroarm.controllers.actuators import Actuators
+from aeroarm.controllers.base import Command
+from aeroarm.plants.base import PlantState
+from aeroarm.plants.coupled import CoupledPlant
+from aeroarm.references.library import Hold, JointHold
+from aeroarm.scenarios.build import load_and_build, run_built, run_to_dir
+from aeroarm.simulation.loop import Limits, SimConfig, simulate
+from aeroarm.simulation.result import SimResult
+
+DISTURBED = {
+    "name": "disturbed_hover",
+    "seed": 7,
+    "platform": "hexa",
+    "sim": {"plant": "coupled", "duration": 1.0, "log_rate": 1000},
+    "disturbances": [
+        {"type": "sinusoid", "target": "uav_force"},
+        {"type": "sinusoid", "target": "uav_moment", "scale": 0.2},
+        {"type": "sinusoid", "target": "joint"},
+        {"type": "gust", "t_start": 0.2, "duration": 0.5},
+    ],
+}
+
+
+def write(tmp_path, data, name="s.yaml"):
+    f = tmp_path / name
+    f.write_text(yaml.safe_dump(data))
+    return f
+
+
+def logs_identical(a: SimResult, b: SimResult) -> bool:
+    return list(a.columns) == list(b.columns) and all(
+        np.array_equal(a.columns[k], b.columns[k], equal_nan=True) for k in a.columns)
+
+
+def test_same_scenario_and_seed_give_bit_identical_logs(tmp_path):
+    f = write(tmp_path, DISTURBED)
+    r1, _ = run_to_dir(f, tmp_path / "a")
+    r2, _ = run_to_dir(f, tmp_path / "b")
+    assert r1.status == "completed"
+    assert logs_identical(r1, r2)
+    assert (tmp_path / "a" / "log.parquet").read_bytes() == (tmp_path / "b" / "log.parquet").read_bytes()
+    # The disturbance really acted: the UAV moved.
+    assert np.abs(r1["p_x"]).max() > 1e-3
+
+
+def test_resolved_scenario_reproduces_the_log(tmp_path):
+    f = write(tmp_path, DISTURBED)
+    r1, _ = run_to_dir(f, tmp_path / "a")
+    resolved = tmp_path / "a" / "scenario.yaml"
+    data = yaml.safe_load(resolved.read_text())
+    assert data["seed"] == 7 and data["aeroarm_version"] and isinstance(data["platform"], dict)
+    r2, _ = run_to_dir(resolved, tmp_path / "b")
+    assert logs_identical(r1, r2)
+    loaded = SimResult.load_parquet(tmp_path / "a" / "log.parquet")
+    assert logs_identical(loaded, r1) and loaded.status == "completed"
+
+
+def test_log_columns_and_rates(tmp_path):
+    f = write(tmp_path, {**DISTURBED, "sim": {"plant": "coupled", "duration": 0.5, "log_rate": 100}})
+    r, summary = run_to_dir(f, tmp_path / "o")
+    assert len(r.t) == 51 and np.allclose(np.diff(r.t), 0.01)
+    for name in ["t", "p_x", "v_z", "quat_w", "roll", "w_x", "q_1", "qd_3", "ee_x", "ee_v_z", "ref_p_x",
+                 "ref_q_2", "cmd_f_z", "cmd_tau_1", "app_M_x", "T_6", "unalloc_6", "saturated", "dist_p_x",
+                 "dist_o_z", "dist_m_3", "dist_ee_F_x"]:
+        assert name in r.columns, name
+    # Quaternion and roll/pitch/yaw describe the same attitude.
+    from aeroarm.geometry import R_to_euler_zyx, quat_to_R
+    k = -1
+    q = np.array([r["quat_x"][k], r["quat_y"][k], r["quat_z"][k], r["quat_w"][k]])
+    assert np.allclose(R_to_euler_zyx(quat_to_R(q)), [r["roll"][k], r["pitch"][k], r["yaw"][k]], atol=1e-12)
+    # The logged disturbance is the injected one: Delta_p_y = 10 sin(2 pi 0.25 t + pi/4) + the gust's share.
+    t = r.t
+    gust = np.where((t >= 0.2) & (t <= 0.7), 5.0 * (1 - np.cos(2 * np.pi * (t - 0.2) / 0.5)), 0.0)
+    expect = 10.0 * np.sin(2 * np.pi * 0.25 * t + np.pi / 4) + gust / math.sqrt(5)
+    assert np.allclose(r["dist_p_y"], expect, atol=1e-9)
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["status"] == "completed" and s["samples"] == 51 and "wall_time_s" in s and "metrics" in s
+
+
+def test_zero_order_hold_at_controller_rate(tmp_path):
+    rows = [[0.0, 0, 0, 0, 0, 0, 0, 0, 0, 0], [0.0125, 0, 0, 1.0, 0, 0, 0, 0, 0, 0]]
+    f = write(tmp_path, {"sim": {"duration": 0.05, "ctrl_rate": 100, "log_rate": 1000},
+                         "controller": {"open_loop": {"script": rows}}})
+    r, _ = run_to_dir(f, tmp_path / "o")
+    base = r["cmd_f_z"][0]
+    step = r["cmd_f_z"] - base
+    # The script changes at 12.5 ms; the 100 Hz controller sees it at 20 ms and holds it.
+    assert np.all(step[r.t < 0.02 - 1e-12] == 0.0)
+    assert np.allclose(step[r.t >= 0.02 - 1e-12], 1.0)
+
+
+def test_csv_script(tmp_path):
+    (tmp_path / "script.csv").write_text(
+        "t,f_x,f_y,f_z,M_x,M_y,M_z,tau_1,tau_2,tau_3\n0,0,0,0,0,0,0,0,0,0\n0.02,0,0,0,0.5,0,0,0,0,0\n")
+    f = write(tmp_path, {"sim": {"duration": 0.04}, "controller": {"open_loop": {"csv": "script.csv"}}})
+    r, _ = run_to_dir(f, tmp_path / "o")
+    m = r["cmd_M_x"] - r["cmd_M_x"][0]  # on top of the hover wrench
+    assert np.all(m[r.t < 0.02 - 1e-12] == 0.0)
+    assert np.allclose(m[r.t >= 0.02 - 1e-12], 0.5)
+    assert np.abs(r["w_x"][-1]) > 0  # the moment acted
+
+
+@pytest.mark.parametrize("case,data,status", [
+    ("ground", {"controller": {"open_loop": {"wrench": "zero"}}, "limits": {"ground_z": -0.05}}, "ground_strike"),
+    ("tilt", {"controller": {"open_loop": {"script": [[0.0, 0, 0, 0, 3.0, 0, 0, 0, 0, 0]]}},
+              "limits": {"tilt_max_deg": 10}}, "tilt_limit"),
+    ("bound", {"controller": {"open_loop": {"wrench": [0, 0, 200.0, 0, 0, 0]}},
+               "limits": {"velocity_bound": 1.0}}, "state_bound"),
+])
+def test_exit_statuses_keep_the_log(case, data, status, tmp_path, capsys):
+    f = write(tmp_path, {"sim": {"duration": 5.0, "log_rate": 100}, **data})
+    out = tmp_path / "o"
+    code = main(["run", str(f), "--out", str(out)])
+    capsys.readouterr()
+    assert code == 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == status and summary["message"]
+    r = SimResult.load_parquet(out / "log.parquet")
+    assert r.status == status
+    assert 0.0 < r.t[-1] < 5.0 and len(r.t) > 3  # the log runs up to the failure
+    assert r.t_end == pytest.approx(r.t[-1])
+
+
+class NaNController:
+    name = "nan"
+
+    def reset(self):
+        pass
+
+    def update(self, t, meas, ref):
+        f = np.array([0.0, 0.0, 80.0 if t < 0.05 else np.nan])
+        return Command(f, np.zeros(3), np.zeros(3))
+
+    def log_values(self):
+        return {}
+
+
+def test_diverged_status_on_nan(hexa):
+    plant = CoupledPlant(hexa)
+    init = PlantState(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), hexa.arm.q_home.copy(), np.zeros(3))
+    res = simulate(plant, NaNController(), Hold(np.zeros(3), JointHold(hexa.arm.q_home)),
+                   actuators=Actuators(hexa, "ideal_wrench"), initial=init, sim=SimConfig(duration=1.0, log_rate=100))
+    assert res.status == "diverged" and "not finite" in res.message
+    assert 0.04 < res.t_end < 0.1 and len(res.t) >= 5
+
+
+def test_limits_are_checked_with_their_named_thresholds():
+    from aeroarm.simulation.loop import check_state
+    from aeroarm.geometry import Rx
+
+    z = np.zeros(3)
+    s = PlantState(z, Rx(math.radians(30)), z, z, z, z)
+    assert check_state(s, Limits(tilt_max_deg=31)) is None
+    assert check_state(s, Limits(tilt_max_deg=29))[0] == "tilt_limit"
+    s = PlantState(np.array([0, 0, -1.0]), np.eye(3), z, z, z, z)
+    assert check_state(s, Limits(ground_z=-0.5))[0] == "ground_strike"
+    assert check_state(s, Limits(ground_z=None)) is None
+    s = PlantState(z, np.eye(3), z, z, z, np.array([0, 0, 50.0]))
+    assert check_state(s, Limits(joint_rate_bound=10))[0] == "state_bound"
+
+
+def test_decoupled_and_coupled_both_run_the_same_scenario(tmp_path):
+    for plant in ("decoupled", "coupled"):
+        b = load_and_build(write(tmp_path, DISTURBED), [f"sim.plant={plant}", "sim.duration=0.2"])
+        r = run_built(b)
+        assert r.status == "completed" and r.meta["plant"] == plant
+
+
+def test_set_overrides(tmp_path):
+    b = load_and_build("hover_open_loop", ["sim.duration=0.25", "sim.plant=decoupled", "initial.position=[1, 2, 3]",
+                                           "platform.uav.mass=8.0"])
+    assert b.spec.sim.duration == 0.25 and b.spec.sim.plant == "decoupled"
+    assert b.initial.p_W.tolist() == [1.0, 2.0, 3.0] and b.platform.uav.mass == 8.0
+
+
+def test_demo_scenario_holds_its_hover(tmp_path, capsys):
+    assert main(["run", "hover_open_loop", "--out", str(tmp_path / "d"), "--set", "sim.duration=1"]) == 0
+    out = capsys.readouterr().out
+    assert "completed" in out
+    r = SimResult.load_parquet(tmp_path / "d" / "log.parquet")
+    assert np.abs(np.column_stack([r["p_x"], r["p_y"], r["p_z"]])).max() < 1e-8
