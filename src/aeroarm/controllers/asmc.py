@@ -1,0 +1,219 @@
+"""Adaptive sliding-mode control (ASMC) of the UAV (spec Part 2 A; paper eqs. 38-58, as corrected).
+
+The law itself is :func:`~aeroarm.controllers.laws_asmc.uav_asmc_step` (a pure function);
+:class:`ASMC` keeps its state, restores it in :meth:`ASMC.reset` and calls the law once per
+control period. Under-actuated (parallel rotors, A.1-A.6): desired force ``A``, thrust
+``f = A^T R e3``, desired roll/pitch from ``A/|A|`` (A.4), outer attitude law (A.5) and attitude
+ASMC (A.6). Fully actuated (A.7): body force ``f = R^T A``, ``Phi_d`` from the reference
+(level by default). Which applies follows from ``uav.fully_actuated``.
+
+Gains: :class:`ASMCPoles` (Table D rules evaluated with the controller's nominal mass and inertia;
+the default) or :class:`ASMCGains` (explicit). Both carry the same options.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal, Optional, Union
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from ..config import Strict
+from ..references.base import Reference
+from . import laws_asmc as _laws
+from .base import Measurement
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+PosVec3 = tuple[Positive, Positive, Positive]
+NonNegVec3 = tuple[NonNeg, NonNeg, NonNeg]
+
+
+class ASMCOptions(Strict):
+    """Options shared by :class:`ASMCPoles` and :class:`ASMCGains` (spec A.2-A.5, Table D)."""
+
+    attitude_outer: Literal["consistent", "paper"] = "consistent"  # A.5; "paper" = eq. (48) literally
+    thrust_mode: Literal["projection", "norm"] = "projection"  # A.2: f = A^T R e3, or |A|
+    filter_wn: Positive = 40.0  # rad/s, command filters on Phi_d and w_d (A.5)
+    filter_zeta: Positive = 1.0
+    bound_p: PosVec3 = (30.0, 30.0, 30.0)  # N, |Delta_hat_p,i| (Table D adapt.bounds)
+    bound_o: PosVec3 = (5.0, 5.0, 5.0)  # N m, |Delta_hat_o,i|
+    projection: bool = True  # A.3 option (default on)
+    freeze_on_saturation: bool = True  # A.3 / C.3 anti-windup
+    k_s_p: NonNegVec3 = (0.0, 0.0, 0.0)  # N, boundary-layer gain (A.3 option; 0 = paper)
+    eps_p: Positive = 0.1  # m/s, boundary-layer width
+    k_s_o: NonNegVec3 = (0.0, 0.0, 0.0)  # N m
+    eps_o: Positive = 0.1  # rad/s
+    az_min_ratio: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.3  # A_z >= ratio * m g (A.2 clamp)
+    tilt_max_deg: Annotated[float, Field(gt=0.0, lt=90.0)] = 35.0  # angle(A, e3) (A.2 clamp)
+
+
+class ASMCGains(ASMCOptions):
+    """Explicit ASMC gains, per axis (diagonal matrices), spec A.1-A.6.
+
+    lambda_p [1/s], k_v [N s/m], k_p [N/m], gamma_p [N/(m s)]: position loop (38)-(40), force gains.
+    k_phi [1/s]: outer attitude gain (A.5, consistent mode).
+    lambda_o [1/s], k_po [N m s], k_i [N m], gamma_o [N m]: attitude loop (49)-(53).
+    """
+
+    lambda_p: PosVec3
+    k_v: PosVec3
+    k_p: PosVec3
+    gamma_p: PosVec3
+    k_phi: PosVec3
+    lambda_o: PosVec3
+    k_po: PosVec3
+    k_i: PosVec3
+    gamma_o: PosVec3
+
+
+def _check_slope(pole: float, lam: float, what: str) -> None:
+    if not (pole / 3.0 < lam < 3.0 * pole):
+        raise ValueError(
+            f"{what}: lambda between pole/3 and 3*pole so that K_v, K_p > 0 "
+            f"(got pole {pole:g}, lambda {lam:g}: allowed ({pole / 3.0:g}, {3.0 * pole:g}))"
+        )
+
+
+class ASMCPoles(ASMCOptions):
+    """ASMC gains from pole choices (spec Part 2 Table D ``asmc.pos``, ``asmc.att`` rules).
+
+    Position: triple pole ``pos_pole`` [1/s] with ``Lambda_p = pos_lambda``; attitude (rate loop with
+    the integral state chi): triple pole ``att_pole`` with ``Lambda_o = att_lambda``; ``k_phi`` the
+    outer attitude gain [1/s] (keep ``k_phi >= 3 pos_pole``). :meth:`gains` evaluates the rules.
+    """
+
+    pos_pole: Positive = 5.0
+    pos_lambda: Positive = 3.0
+    att_pole: Positive = 25.0
+    att_lambda: Positive = 15.0
+    k_phi: PosVec3 = (15.0, 15.0, 5.0)
+
+    @model_validator(mode="after")
+    def _slopes(self):
+        _check_slope(self.pos_pole, self.pos_lambda, "pos_lambda")
+        _check_slope(self.att_pole, self.att_lambda, "att_lambda")
+        return self
+
+    def gains(self, mass: float, J) -> ASMCGains:
+        """The explicit gains for nominal ``mass`` [kg] and inertia ``J`` [kg m^2] (3x3 or principal (3,))."""
+        J = np.asarray(J, dtype=float)
+        Jd = np.diag(J) if J.ndim == 2 else np.broadcast_to(J, (3,))
+        k_v, k_p, gamma_p = _laws.cubic_pole_gains(np.full(3, float(mass)), self.pos_pole, self.pos_lambda)
+        k_po, k_i, gamma_o = _laws.cubic_pole_gains(Jd, self.att_pole, self.att_lambda)
+        opts = {k: getattr(self, k) for k in ASMCOptions.model_fields}
+        t = lambda a: tuple(float(x) for x in a)  # noqa: E731
+        return ASMCGains(lambda_p=(self.pos_lambda,) * 3, k_v=t(k_v), k_p=t(k_p), gamma_p=t(gamma_p),
+                         k_phi=self.k_phi, lambda_o=(self.att_lambda,) * 3, k_po=t(k_po), k_i=t(k_i),
+                         gamma_o=t(gamma_o), **opts)
+
+
+#: What a scenario may give under ``controller.gains`` for the UAV ASMC.
+ASMCGainsSpec = Union[ASMCGains, ASMCPoles]
+
+
+def _check_dt(dt) -> float:
+    if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+        raise ValueError(f"dt: expected a positive control period in seconds, got {dt!r}")
+    return float(dt)
+
+
+def resolve_gains(gains: Optional[ASMCGainsSpec], mass: float, J) -> ASMCGains:
+    """``ASMCGains`` as given, the rules of ``ASMCPoles`` evaluated, or the Table D default."""
+    if gains is None:
+        gains = ASMCPoles()
+    if isinstance(gains, ASMCPoles):
+        return gains.gains(mass, J)
+    if isinstance(gains, ASMCGains):
+        return gains
+    raise TypeError(f"gains: expected ASMCGains, ASMCPoles or None, got {type(gains).__name__}")
+
+
+class ASMC:
+    """ASMC of the UAV (spec Part 2 A). A UAV controller for :class:`~aeroarm.controllers.composite.DecoupledController`.
+
+    Parameters
+    ----------
+    uav : Multirotor
+        The controller's nominal model (``mass``, ``J``, ``fully_actuated``, rotor limits).
+    dt : float
+        Control period [s]; the integrators (``chi``, ``Delta_hat``, command filters) are forward Euler at it.
+    gains : ASMCPoles or ASMCGains, optional
+        Default ``ASMCPoles()`` (Table D), evaluated with ``uav.mass`` and ``uav.J``.
+    g : float
+        Gravity [m/s^2].
+    """
+
+    name = "asmc"
+
+    def __init__(self, uav, *, dt: float, gains: Optional[ASMCGainsSpec] = None, g: float = 9.81):
+        self.dt = _check_dt(dt)
+        if not (isinstance(g, (int, float)) and math.isfinite(g) and g > 0):
+            raise ValueError(f"g: expected a positive gravity in m/s^2, got {g!r}")
+        self.uav = uav
+        self.gains = resolve_gains(gains, uav.mass, uav.J)
+        gn = self.gains
+        a = lambda x: np.array(x, dtype=float)  # noqa: E731
+        inf3 = np.full(3, np.inf)
+        f_max = float(np.sum(np.asarray(uav.T_max) * np.maximum(np.asarray(uav.axes)[:, 2], 0.0)))
+        m = float(uav.mass)
+        self.params = _laws.UAVParams(
+            m=m, g=float(g), J=np.array(uav.J, dtype=float), fully_actuated=bool(uav.fully_actuated),
+            thrust_norm=gn.thrust_mode == "norm", paper_outer=gn.attitude_outer == "paper",
+            lam_p=a(gn.lambda_p), k_v=a(gn.k_v), k_p=a(gn.k_p), gamma_p=a(gn.gamma_p), k_s_p=a(gn.k_s_p),
+            eps_p=float(gn.eps_p), bound_p=a(gn.bound_p) if gn.projection else inf3, k_phi=a(gn.k_phi),
+            lam_o=a(gn.lambda_o), k_po=a(gn.k_po), k_i=a(gn.k_i), gamma_o=a(gn.gamma_o), k_s_o=a(gn.k_s_o),
+            eps_o=float(gn.eps_o), bound_o=a(gn.bound_o) if gn.projection else inf3, wn=float(gn.filter_wn),
+            zeta=float(gn.filter_zeta), dt=self.dt, f_max=f_max, az_min=gn.az_min_ratio * m * float(g),
+            tan_tilt_max=math.tan(math.radians(gn.tilt_max_deg)), freeze=bool(gn.freeze_on_saturation),
+        )
+        self._psi_ref = np.zeros(3)
+        self.reset()
+
+    @property
+    def fully_actuated(self) -> bool:
+        return self.params.fully_actuated
+
+    @property
+    def state(self) -> _laws.UAVState:
+        """The internal state (``Delta_hat_p``, ``Delta_hat_o``, ``chi``, command filters)."""
+        return self._st
+
+    @property
+    def dhat_p(self) -> np.ndarray:
+        """Current ``Delta_hat_p`` (3,) [N], inertial (estimates the force disturbance itself)."""
+        return self._st.dhat_p.copy()
+
+    @property
+    def dhat_o(self) -> np.ndarray:
+        """Current ``Delta_hat_o`` (3,) [N m], body frame."""
+        return self._st.dhat_o.copy()
+
+    def reset(self) -> None:
+        """Restore every internal state: estimates, integral state, command filters."""
+        self._st = _laws.UAVState.initial()
+        self._diag = None
+
+    def update(self, t: float, meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
+        """Body force ``f_B`` (3,) [N] and moment ``M_B`` (3,) [N m] for this control period."""
+        sat = np.asarray(meas.axis_saturated, dtype=bool)
+        if self.params.fully_actuated:
+            rpy_ref = ref.rpy
+        else:
+            rpy_ref = self._psi_ref
+            rpy_ref[2] = ref.psi
+        f_B, M_B, self._st, self._diag = _laws.uav_asmc_step(
+            self.params, self._st, meas.p_W, meas.v_W, meas.R_WB, meas.w_B, sat, ref.p, ref.v, ref.a, rpy_ref)
+        return f_B, M_B
+
+    def log_values(self) -> dict[str, np.ndarray]:
+        """Values used by the last command: ``A`` [N], ``S_p`` [m/s], ``Dhat_p`` [N], ``rpy_d`` [rad]
+        (filtered), ``w_d`` [rad/s], ``S_o`` [rad/s], ``chi`` [rad], ``Dhat_o`` [N m]."""
+        d = self._diag
+        if d is None:
+            z = np.zeros(3)
+            return {k: z for k in ("A", "S_p", "Dhat_p", "rpy_d", "w_d", "S_o", "chi", "Dhat_o")}
+        return {"A": d.A, "S_p": d.S_p, "Dhat_p": d.dhat_p, "rpy_d": d.rpy_d, "w_d": d.w_d, "S_o": d.S_o,
+                "chi": d.chi, "Dhat_o": d.dhat_o}

@@ -1,0 +1,52 @@
+import re
+
+import numpy as np
+import pinocchio as pin
+
+from aeroarm.cli import main
+
+
+def test_check_prints_the_one_screen_summary(capsys):
+    assert main(["check", "octo"]) == 0
+    out = capsys.readouterr().out
+    assert "under-actuated" in out and "total 8.067 kg" in out
+    assert "hover thrust per rotor" in out and "thrust margin" in out
+    assert re.search(r"M_z\s+-1\.58 \.\.\s+\+1\.58 N m", out)
+    assert "reach 0.600 m" in out
+    assert "G(q_home) [N m] = [0.    , 1.0447, 0.3538]" in out
+    assert out.count("\n") < 40  # one screen
+    assert main(["check", "hexa"]) == 0
+    out = capsys.readouterr().out
+    assert "fully actuated" in out and re.search(r"f_x\s+-24\.54 \.\.\s+\+24\.54 N", out)
+
+
+def test_model_export_cli(tmp_path, capsys, hexa):
+    out = tmp_path / "hexa.urdf"
+    assert main(["model", "export", "hexa", "--format", "urdf", "--out", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    m = pin.buildModelFromUrdf(str(out), pin.JointModelFreeFlyer())
+    d = m.createData()
+    assert abs(pin.computeTotalMass(m, d) - hexa.total_mass) < 1e-12
+    assert main(["model", "export", "hexa", "--format", "sdf", "--out", str(tmp_path / "x")]) == 2
+    assert "--format: got 'sdf', expected urdf" in capsys.readouterr().err
+
+
+def test_scenarios_list_and_show(capsys):
+    assert main(["scenarios", "list"]) == 0
+    assert "hover_open_loop" in capsys.readouterr().out
+    assert main(["scenarios", "show", "hover_open_loop"]) == 0
+    assert "open_loop" in capsys.readouterr().out
+    assert main(["scenarios", "show", "nope"]) == 2
+    assert "a library scenario" in capsys.readouterr().err
+
+
+def test_every_library_scenario_loads_and_runs(tmp_path):
+    from aeroarm.scenarios.build import LIBRARY_DIR, load_and_build, run_built
+
+    files = sorted(LIBRARY_DIR.glob("*.yaml"))
+    assert files
+    for f in files:
+        b = load_and_build(f, ["sim.duration=0.1"])
+        r = run_built(b)
+        assert r.status == "completed", (f.name, r.message)
+        assert np.isfinite(r["p_x"]).all()
