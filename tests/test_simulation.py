@@ -189,3 +189,20 @@ def test_demo_scenario_holds_its_hover(tmp_path, capsys):
     assert "completed" in out
     r = SimResult.load_parquet(tmp_path / "d" / "log.parquet")
     assert np.abs(np.column_stack([r["p_x"], r["p_y"], r["p_z"]])).max() < 1e-8
+
+
+def test_uncertainty_scales_the_plant_not_the_controller(tmp_path):
+    b = load_and_build({"platform": "hexa", "sim": {"duration": 0.5},
+                        "uncertainty": {"uav_mass": 1.2, "uav_inertia": 1.2, "arm_mass": 1.2, "tool_mass": 1.5}})
+    nominal, truth = b.platform, b.plant_platform
+    assert truth.uav.mass == pytest.approx(9.0) and np.allclose(truth.uav.J, 1.2 * nominal.uav.J)
+    assert truth.arm.moving_mass == pytest.approx(1.2 * (0.567 - 0.15) + 1.5 * 0.15)
+    b12 = load_and_build({"platform": "hexa", "uncertainty": {"arm_mass": 1.2, "tool_mass": 1.2}})
+    q = nominal.arm.q_home
+    assert np.allclose(b12.plant_platform.arm.H(q), 1.2 * nominal.arm.H(q), rtol=1e-12, atol=1e-15)
+    assert np.allclose(b12.plant_platform.arm.G(q), 1.2 * nominal.arm.G(q), rtol=1e-12, atol=1e-15)
+    # The open-loop hover wrench is the nominal one, so the heavier plant sinks.
+    r = run_built(b)
+    assert r["p_z"][-1] < -0.05
+    b0 = load_and_build({"platform": "hexa", "sim": {"duration": 0.5}})
+    assert abs(run_built(b0)["p_z"][-1]) < 1e-9

@@ -143,6 +143,7 @@ class Built:
     sim: SimConfig
     limits: Limits
     base: Path
+    plant_platform: Platform  # the truth: the nominal platform scaled by ``uncertainty``
 
 
 def _joint_values(platform: Platform, values, field: str) -> np.ndarray:
@@ -156,12 +157,41 @@ def _joint_values(platform: Platform, values, field: str) -> np.ndarray:
                      for i, v in enumerate(values)], dtype=float)
 
 
+def scaled_platform(platform: Platform, unc) -> Platform:
+    """The plant's platform: masses and inertias of the nominal one times the uncertainty factors."""
+    if all(getattr(unc, k) == 1.0 for k in ("uav_mass", "uav_inertia", "arm_mass", "tool_mass")):
+        return platform
+    d = platform.spec.model_dump(mode="python", warnings=False)
+
+    def scale_body(b, f):
+        if b is None:
+            return
+        b["mass"] = b["mass"] * f
+        I = b.get("inertia", 0.0)
+        b["inertia"] = (np.asarray(I, dtype=float) * f).tolist() if not np.isscalar(I) else I * f
+
+    d["uav"]["mass"] *= unc.uav_mass
+    I = np.asarray(d["uav"]["inertia"], dtype=float) * unc.uav_inertia
+    d["uav"]["inertia"] = I.tolist()
+    if d.get("arm"):
+        for b in d["arm"].get("links") or []:
+            scale_body(b, unc.arm_mass)
+        for b in d["arm"].get("motors") or []:
+            scale_body(b, unc.arm_mass)
+        scale_body(d["arm"]["tool"].get("body"), unc.tool_mass)
+    try:
+        return Platform(validate(PlatformSpec, d), base_dir=platform.base_dir, source=platform.source + " (scaled)")
+    except ConfigError as exc:
+        raise ConfigError(f"uncertainty (scaled platform): {exc.field}", exc.value, exc.expected) from None
+
+
 def build(spec: ScenarioSpec, base: Path) -> Built:
     platform = load_platform(spec, base)
     n = platform.n_joints
     sim = spec.sim
-    plant = CoupledPlant(platform, integrator=sim.integrator) if sim.plant == "coupled" else \
-        DecoupledPlant(platform, integrator=sim.integrator, reaction=sim.reaction)
+    truth = scaled_platform(platform, spec.uncertainty)
+    plant = CoupledPlant(truth, integrator=sim.integrator) if sim.plant == "coupled" else \
+        DecoupledPlant(truth, integrator=sim.integrator, reaction=sim.reaction)
     ini = spec.initial
     q0 = platform.arm.q_home.copy() if (n and ini.q is None) else (
         _joint_values(platform, ini.q, "initial.q") if n else np.zeros(0))
@@ -176,8 +206,8 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
     lim = spec.limits
     limits = Limits(lim.tilt_max_deg, lim.ground_z, lim.position_bound, lim.velocity_bound, lim.rate_bound,
                     lim.joint_rate_bound)
-    return Built(spec, platform, plant, controller, reference, Actuators(platform, sim.actuator_model),
-                 disturbances, initial, simcfg, limits, base)
+    return Built(spec, platform, plant, controller, reference, Actuators(truth, sim.actuator_model),
+                 disturbances, initial, simcfg, limits, base, truth)
 
 
 def _build_reference(spec: ScenarioSpec, platform: Platform, initial: PlantState):

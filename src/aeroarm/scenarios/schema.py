@@ -124,6 +124,15 @@ class ControllerSpec(Strict):
     open_loop: OpenLoopSpec = OpenLoopSpec()
 
 
+class UncertaintySpec(Strict):
+    """The plant = nominal x factor; controllers keep the nominal model (Table D ``uncertain``)."""
+
+    uav_mass: Positive = 1.0
+    uav_inertia: Positive = 1.0
+    arm_mass: Positive = 1.0  # link and motor masses and inertias
+    tool_mass: Positive = 1.0  # the tool body (cutter): mass and inertia
+
+
 class ScenarioSpec(Strict):
     """A whole scenario."""
 
@@ -137,6 +146,7 @@ class ScenarioSpec(Strict):
     reference: ReferenceSpec = HoldRef(type="hold")
     controller: ControllerSpec = ControllerSpec()
     disturbances: list[DisturbanceSpec] = []
+    uncertainty: UncertaintySpec = UncertaintySpec()
     aeroarm_version: Optional[str] = None  # written into resolved scenarios; informational
 
 

@@ -1,0 +1,408 @@
+"""Per-step laws of the NDOB-based controllers as pure functions of arrays (spec Part 1 D, E).
+
+Every function here takes parameters, state and inputs (floats, ndarrays and tuples only) and
+returns the command and the new internal state; nothing is hidden. The classes in
+:mod:`~aeroarm.controllers.ndobc` and :mod:`~aeroarm.controllers.ndob_arm` hold the state between
+calls and evaluate the models (``H``, ``C``, ``G``) that these functions take as inputs.
+
+Equation numbers ``(n)`` are the paper's [Pn] as corrected in the spec (z-up, Part 1 A).
+
+Sampled data. The controller runs every ``dt``; the wrench applied over ``[t_{k-1}, t_k]`` is
+the measured ``applied_*`` of step ``k``. Each observer state is advanced by forward Euler over
+that interval *at its start*: ``y_k = y_{k-1} + dt * ydot(x_{k-1}, u_applied)``, with the
+observer inputs of step ``k-1`` kept in the state (``prev_*``). This is exact forward Euler of
+the observer ODE with the command actually applied (spec D: "feed the observers the applied
+force"), not a mix of ``x_k`` with ``u_{k-1}``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ..geometry import E3, cross, euler_rate_matrix, euler_zyx_to_R, so3_log, vee
+
+#: ``|A|`` and ``|b3d x b1c|`` below this are degenerate (D.2 guards).
+EPS_DEGENERATE = 1e-6
+#: Modes of the desired body rate (D.2): analytic (default), filtered log-difference, flatness only.
+OMEGA_ANALYTIC, OMEGA_NUMERIC, OMEGA_FF = 0, 1, 2
+
+_Z3 = np.zeros(3)
+
+
+# ------------------------------------------------------------------------------------------------
+# Small building blocks
+# ------------------------------------------------------------------------------------------------
+def unit_rates(a: np.ndarray, a_d: np.ndarray, a_dd: np.ndarray):
+    """``u = a / |a|`` and its first two time derivatives (spec D.2).
+
+    ``u_d = (a_d - u alpha_d) / alpha``, ``u_dd = (a_dd - u alpha_dd - 2 u_d alpha_d) / alpha`` with
+    ``alpha = |a|``, ``alpha_d = u . a_d`` and ``alpha_dd = u_d . a_d + u . a_dd``.
+    """
+    alpha = math.sqrt(float(a @ a))
+    u = a / alpha
+    alpha_d = float(u @ a_d)
+    u_d = (a_d - u * alpha_d) / alpha
+    alpha_dd = float(u_d @ a_d) + float(u @ a_dd)
+    u_dd = (a_dd - u * alpha_dd - 2.0 * alpha_d * u_d) / alpha
+    return u, u_d, u_dd
+
+
+def tilt_clip(A: np.ndarray, A_d: np.ndarray, A_dd: np.ndarray, tan_max: float, Az_min: float):
+    """Clip the tilt of the force demand ``A`` to ``atan(tan_max)`` and its vertical part to ``Az_min``.
+
+    Returns the clipped ``A`` and the time derivatives of the clipped map (chain rule), so that the
+    analytic ``omega_d`` stays consistent while the clip is active (D.2 guard).
+    Inactive: returns the inputs unchanged.
+    """
+    Az, Az_d, Az_dd = float(A[2]), float(A_d[2]), float(A_dd[2])
+    if Az < Az_min:
+        Az, Az_d, Az_dd = Az_min, 0.0, 0.0
+    h2 = float(A[0] * A[0] + A[1] * A[1])
+    lim = tan_max * Az
+    if h2 <= lim * lim:
+        if Az == float(A[2]):
+            return A, A_d, A_dd
+        return (np.array([A[0], A[1], Az]), np.array([A_d[0], A_d[1], Az_d]), np.array([A_dd[0], A_dd[1], Az_dd]))
+    # A_xy,c = tan_max Az u with u = A_xy / |A_xy|.
+    u, u_d, u_dd = unit_rates(np.array([A[0], A[1], 0.0]), np.array([A_d[0], A_d[1], 0.0]),
+                              np.array([A_dd[0], A_dd[1], 0.0]))
+    h = tan_max * Az * u
+    h_d = tan_max * (Az_d * u + Az * u_d)
+    h_dd = tan_max * (Az_dd * u + 2.0 * Az_d * u_d + Az * u_dd)
+    return (np.array([h[0], h[1], Az]), np.array([h_d[0], h_d[1], Az_d]), np.array([h_dd[0], h_dd[1], Az_dd]))
+
+
+def force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clip):
+    """``A_dot`` and ``A_ddot`` from the model-predicted acceleration (spec D.2, steps 1-4).
+
+    The force law is written in PD form, ``A = m (a_d + g e3) - kx e_P - kv e_v - Dp_hat``; NDOBC's
+    (20) is this with ``kx = k1 k2``, ``kv = m k1 + k2`` (D.1), Lee's with ``Dp_hat = 0``. ``A`` is
+    the (clipped) demand whose projection is commanded; ``clip = (tan_max, Az_min, A_raw)`` when the
+    tilt clip is active, else ``None``. ``Dp_hat_dot`` is neglected (D.2). Returns ``(A_d, A_dd)``.
+    """
+    b3 = R[:, 2]
+    f = float(A @ b3)  # (21)
+    F_u = f * b3
+    a_hat = (F_u + Dp_hat) / m - g * E3  # step 1: a = (F_u - m g e3 + Dp_hat) / m
+    ev_d = a_hat - a_d  # step 2
+    A_d = m * j_d - kx * e_v - kv * ev_d  # step 2: = m (j_d - k1 ev_d) - k2 e_d
+    A_d_raw = A_d
+    if clip is not None:
+        A_d = tilt_clip(clip[2], A_d_raw, _Z3, clip[0], clip[1])[1]
+    Rwe3 = R @ np.array([w[1], -w[0], 0.0])  # R hat(w) e3
+    f_d = float(A_d @ b3) + float(A @ Rwe3)  # step 3
+    Fu_d = f_d * b3 + f * Rwe3
+    ev_dd = Fu_d / m - j_d  # step 4
+    A_dd = m * s_d - kx * ev_d - kv * ev_dd  # step 4: = m (s_d - k1 ev_dd) - k2 e_dd
+    if clip is not None:
+        A_dd = tilt_clip(clip[2], A_d_raw, A_dd, clip[0], clip[1])[2]
+    return A_d, A_dd
+
+
+def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
+    """``R_d`` of (24) and its body rate and acceleration (25), with the D.2 guards.
+
+    ``b3d = A/|A|``, ``b2d = (b3d x b1c)/|b3d x b1c|``, ``b1d = b2d x b3d``; if ``|b3d x b1c|`` is
+    degenerate the previous ``b1d`` replaces ``b1c`` (its rates taken as zero).
+    Returns ``R_d, w_d, w_d_dot, b1d``.
+    """
+    b3, b3_d, b3_dd = unit_rates(A, A_d, A_dd)  # (24) b3d = A / |A| (z-up)
+    cp, sp = math.cos(psi), math.sin(psi)
+    b1c = np.array([cp, sp, 0.0])
+    t1 = np.array([-sp, cp, 0.0])
+    b1c_d = psi_d * t1
+    b1c_dd = psi_dd * t1 - (psi_d * psi_d) * b1c
+    c = cross(b3, b1c)
+    if float(c @ c) < EPS_DEGENERATE**2:
+        b1c, b1c_d, b1c_dd = b1_prev, _Z3, _Z3  # guard: keep the previous b1d
+        c = cross(b3, b1c)
+    c_d = cross(b3_d, b1c) + cross(b3, b1c_d)
+    c_dd = cross(b3_dd, b1c) + 2.0 * cross(b3_d, b1c_d) + cross(b3, b1c_dd)
+    b2, b2_d, b2_dd = unit_rates(c, c_d, c_dd)  # (24) b2d = b3d x b1c / |b3d x b1c|
+    b1 = cross(b2, b3)  # (24) b1d = b2d x b3d (corrected sign)
+    b1_d = cross(b2_d, b3) + cross(b2, b3_d)
+    b1_dd = cross(b2_dd, b3) + 2.0 * cross(b2_d, b3_d) + cross(b2, b3_dd)
+    R_d = np.array([b1, b2, b3]).T
+    Rd_d = np.array([b1_d, b2_d, b3_d]).T
+    Rd_dd = np.array([b1_dd, b2_dd, b3_dd]).T
+    RdT = R_d.T
+    w_d = vee(RdT @ Rd_d)  # (25) w_d = (R_d^T R_d_dot)^vee
+    W = np.array([[0.0, -w_d[2], w_d[1]], [w_d[2], 0.0, -w_d[0]], [-w_d[1], w_d[0], 0.0]])
+    w_d_dot = vee(RdT @ Rd_dd - W @ W)  # (25) w_d_dot = (R_d^T R_d_ddot - hat(w_d)^2)^vee
+    return R_d, w_d, w_d_dot, b1
+
+
+def attitude_from_euler(rpy, rpy_d, rpy_dd):
+    """Fully actuated target: ``R_d = R(eta_d)`` (1), ``w_d = W eta_d_dot``, ``w_d_dot = W eta_dd + W_dot eta_d``."""
+    phi, th = float(rpy[0]), float(rpy[1])
+    R_d = euler_zyx_to_R(phi, th, float(rpy[2]))  # (1)
+    W = euler_rate_matrix(phi, th)
+    w_d = W @ rpy_d  # omega = W(phi, theta) eta_dot (A)
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
+    fd, td = float(rpy_d[0]), float(rpy_d[1])
+    W_dot = np.array([[0.0, 0.0, -ct * td],
+                      [0.0, -sf * fd, cf * ct * fd - sf * st * td],
+                      [0.0, -cf * fd, -sf * ct * fd - cf * st * td]])
+    w_d_dot = W @ rpy_dd + W_dot @ rpy_d
+    return R_d, w_d, w_d_dot
+
+
+def numeric_rates(R_d, R_d_prev, w_f, wd_f, dt, alpha, first):
+    """Option ``numeric`` (D.2): ``w_k = Log(R_{d,k-1}^T R_{d,k})^vee / dt``, first-order filtered, and a
+    filtered difference for ``w_d_dot``. ``alpha = dt / (tau_f + dt)``. Returns ``w_d, w_d_dot``."""
+    if first:
+        return _Z3.copy(), _Z3.copy()
+    w_raw = so3_log(R_d_prev.T @ R_d) / dt
+    w_new = w_f + alpha * (w_raw - w_f)
+    wd_new = wd_f + alpha * ((w_new - w_f) / dt - wd_f)
+    return w_new, wd_new
+
+
+def attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
+    """Moment (28) and the errors (26)-(27). Returns ``M, e_R, e_w, n_o`` where
+    ``n_o = w x J w - J (hat(w) R^T R_d w_d - R^T R_d w_d_dot)`` (the model part, reused by (30))."""
+    RtRd = R.T @ R_d
+    e_R = 0.5 * vee(RtRd.T - RtRd)  # (26) e_R = 1/2 (R_d^T R - R^T R_d)^vee
+    wd_B = RtRd @ w_d
+    e_w = w - wd_B  # (27) e_w = w - R^T R_d w_d
+    n_o = cross(w, J @ w) - J @ (cross(w, wd_B) - RtRd @ w_d_dot)
+    M = n_o - K_R * e_R - K_w * e_w - Do_hat  # (28)
+    return M, e_R, e_w, n_o
+
+
+def position_observer_rate(K_dp, beta_p, m, g, k1, F_u, e_v, a_d, Dp_hat, e):
+    """``y_p_dot`` of (23)/(32), with the corrected ``+beta_p e`` term (D.1). ``F_u`` is the applied force, inertial."""
+    return -K_dp * (F_u - m * g * E3 + m * (k1 * e_v - a_d) + Dp_hat) + beta_p * e  # (23)
+
+
+def attitude_observer_rate(K_do, beta_o, c, J_inv, M, n_o, Do_hat, e_w, e_R):
+    """``y_o_dot`` of (30): ``-K_do (M - n_o + Do_hat) + beta_o (e_w + c J^-1 e_R)``; ``M`` is the applied moment."""
+    return -K_do * (M - n_o + Do_hat) + beta_o * (e_w + c * (J_inv @ e_R))  # (30)
+
+
+# ------------------------------------------------------------------------------------------------
+# UAV: NDOBC (D.1-D.4, P31-P32) and Lee's geometric controller (observers off)
+# ------------------------------------------------------------------------------------------------
+class UAVParams(NamedTuple):
+    """Constant parameters of :func:`uav_step` (arrays are per axis, (3,))."""
+
+    m: float  # [kg] UAV alone
+    g: float  # [m/s^2]
+    J: np.ndarray  # (3, 3) [kg m^2]
+    J_inv: np.ndarray
+    k1: np.ndarray  # [1/s] (NDOBC only)
+    k2: np.ndarray  # [N s/m] (NDOBC only)
+    kx: np.ndarray  # [N/m] PD form: k1 k2 (NDOBC) or Lee's k_x
+    kv: np.ndarray  # [N s/m] PD form: m k1 + k2 (NDOBC) or Lee's k_v
+    K_dp: np.ndarray  # [1/s]
+    beta_p: np.ndarray  # [N/(m/s) per s]
+    K_R: np.ndarray  # [N m/rad]
+    K_w: np.ndarray  # [N m s/rad]
+    K_do: np.ndarray  # [1/s]
+    beta_o: np.ndarray
+    c: float  # [kg m^2/s]
+    Dp0: np.ndarray  # initial estimates [N], [N m]
+    Do0: np.ndarray
+    dt: float  # [s] controller period
+    fully_actuated: bool
+    observers: bool  # False: Lee's geometric controller
+    omega_mode: int  # OMEGA_ANALYTIC | OMEGA_NUMERIC | OMEGA_FF
+    tan_tilt: float  # tan of the tilt clip
+    Az_min: float  # [N] floor of the vertical force demand (under-actuated)
+    alpha_f: float  # numeric-mode filter coefficient dt / (tau_f + dt)
+
+
+class UAVState(NamedTuple):
+    """Everything that evolves: observer states, the observer inputs of the last step, guards, filters."""
+
+    started: bool
+    y_p: np.ndarray  # (22) observer state [N]
+    y_o: np.ndarray  # (29) observer state [N m]
+    prev_R: np.ndarray  # inputs of (23) and (30) at the previous sample
+    prev_e_v: np.ndarray
+    prev_a_d: np.ndarray
+    prev_e: np.ndarray
+    prev_Dp: np.ndarray
+    prev_n_o: np.ndarray
+    prev_Do: np.ndarray
+    prev_e_w: np.ndarray
+    prev_e_R: np.ndarray
+    b1_prev: np.ndarray  # last b1d (D.2 guard)
+    R_d_prev: np.ndarray  # numeric mode: last R_d and filter states
+    w_f: np.ndarray
+    wd_f: np.ndarray
+
+
+class UAVOut(NamedTuple):
+    """What one step produced (for logs and tests)."""
+
+    f_B: np.ndarray
+    M_B: np.ndarray
+    Dp_hat: np.ndarray
+    Do_hat: np.ndarray
+    A: np.ndarray
+    R_d: np.ndarray
+    w_d: np.ndarray
+    w_d_dot: np.ndarray
+    e_P: np.ndarray
+    e_v: np.ndarray
+    e_R: np.ndarray
+    e_w: np.ndarray
+
+
+def uav_initial_state() -> UAVState:
+    z = np.zeros(3)
+    return UAVState(False, z, z, np.eye(3), z, z, z, z, z, z, z, z, np.array([1.0, 0.0, 0.0]), np.eye(3), z, z)
+
+
+def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
+    """One control step of NDOBC (``P.observers``) or of Lee's geometric controller.
+
+    Parameters
+    ----------
+    P, S : parameters and state
+    x : ``(p_W, v_W, R_WB, w_B)`` measured state
+    u_app : ``(f_B, M_B)`` applied over the last period (body frame) [N, N m]
+    r : ``(p, v, a, j, s, psi, psi_d, psi_dd, rpy, rpy_d, rpy_dd)`` reference
+
+    Returns
+    -------
+    f_B, M_B : command (body frame); new state; :class:`UAVOut`
+    """
+    p, v, R, w = x
+    p_d, v_d, a_d, j_d, s_d, psi, psi_d, psi_dd, rpy, rpy_d, rpy_dd = r
+    m, g, dt = P.m, P.g, P.dt
+    y_p, y_o = S.y_p, S.y_o
+    # -- observers: forward Euler over the last period with the applied wrench --------------------
+    if P.observers and S.started:
+        F_u = S.prev_R @ u_app[0]  # F_u = R f (C.1), applied
+        y_p = y_p + dt * position_observer_rate(P.K_dp, P.beta_p, m, g, P.k1, F_u, S.prev_e_v, S.prev_a_d,
+                                                S.prev_Dp, S.prev_e)  # (23)/(32)
+        y_o = y_o + dt * attitude_observer_rate(P.K_do, P.beta_o, P.c, P.J_inv, u_app[1], S.prev_n_o, S.prev_Do,
+                                                S.prev_e_w, S.prev_e_R)  # (30)
+    # -- position loop (D.1) ----------------------------------------------------------------------
+    e_P = p - p_d
+    e_v = v - v_d
+    if P.observers:
+        e = e_v + P.k1 * e_P  # D.1
+        if not S.started:
+            y_p = P.Dp0 - P.K_dp * m * e  # y_p(0): estimate starts at Dp0
+        Dp_hat = y_p + P.K_dp * m * e  # (22)
+        A = m * (a_d - P.k1 * e_v + g * E3) - P.k2 * e - Dp_hat  # (20)
+    else:
+        e = _Z3
+        Dp_hat = _Z3
+        A = m * (a_d + g * E3) - P.kx * e_P - P.kv * e_v  # Lee 2010 (12), z-up
+    # -- desired attitude (D.2 under-actuated; P31 fully actuated) -------------------------------
+    if P.fully_actuated:
+        f_B = R.T @ A  # (31)
+        R_d, w_d, w_d_dot = attitude_from_euler(rpy, rpy_d, rpy_dd)
+        b1_prev = S.b1_prev
+    else:
+        A_raw = A
+        A = tilt_clip(A, _Z3, _Z3, P.tan_tilt, P.Az_min)[0]
+        clip = None if A is A_raw else (P.tan_tilt, P.Az_min, A_raw)
+        if P.omega_mode == OMEGA_ANALYTIC:
+            A_d, A_dd = force_rates(m, g, P.kx, P.kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clip)
+        else:  # ff, or numeric (rates unused there)
+            A_d, A_dd = m * j_d, m * s_d
+            if clip is not None:
+                _, A_d, A_dd = tilt_clip(A_raw, A_d, A_dd, P.tan_tilt, P.Az_min)
+        R_d, w_d, w_d_dot, b1_prev = desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, S.b1_prev)
+        f_B = np.array([0.0, 0.0, float(A @ R[:, 2])])  # (21) f = A^T R e3
+    w_f, wd_f = S.w_f, S.wd_f
+    if P.omega_mode == OMEGA_NUMERIC:
+        w_f, wd_f = numeric_rates(R_d, S.R_d_prev, S.w_f, S.wd_f, dt, P.alpha_f, not S.started)
+        w_d, w_d_dot = w_f, wd_f
+    # -- attitude loop (D.3-D.4) ------------------------------------------------------------------
+    if P.observers:
+        RtRd = R.T @ R_d
+        e_w0 = w - RtRd @ w_d  # (27), needed for y_o(0)
+        if not S.started:
+            y_o = P.Do0 - P.K_do * (P.J @ e_w0)  # y_o(0): estimate starts at Do0
+        Do_hat = y_o + P.K_do * (P.J @ e_w0)  # (29)
+    else:
+        Do_hat = _Z3
+    M_B, e_R, e_w, n_o = attitude_law(P.J, P.K_R, P.K_w, R, w, R_d, w_d, w_d_dot, Do_hat)  # (26)-(28)
+    S_new = UAVState(True, y_p, y_o, R, e_v, a_d, e, Dp_hat, n_o, Do_hat, e_w, e_R, b1_prev, R_d, w_f, wd_f)
+    out = UAVOut(f_B, M_B, Dp_hat, Do_hat, A, R_d, w_d, w_d_dot, e_P, e_v, e_R, e_w)
+    return f_B, M_B, S_new, out
+
+
+# ------------------------------------------------------------------------------------------------
+# Arm: NDOB controller (E, P33-P35) and the baselines
+# ------------------------------------------------------------------------------------------------
+class ArmParams(NamedTuple):
+    """Constant parameters of :func:`ndob_arm_step` (per joint, (n,), unless noted)."""
+
+    gamma: np.ndarray  # [1/s] Lambda_q
+    gamma_v: np.ndarray  # [N m s/rad]
+    gamma_p: np.ndarray  # [N m/rad]
+    K_o: np.ndarray  # (n, n) X^-1 [N m s/rad]: omega_o H0 (nominal_inertia) or diag(k_m) (paper)
+    Dm0: np.ndarray  # initial estimate [N m]
+    dt: float  # [s]
+
+
+class ArmState(NamedTuple):
+    started: bool
+    y: np.ndarray  # (34) observer state [N m]
+    prev_H: np.ndarray  # inputs of (35) at the previous sample
+    prev_n: np.ndarray  # C qd + G
+    prev_Dm: np.ndarray
+
+
+class ArmOut(NamedTuple):
+    tau: np.ndarray
+    Dm_hat: np.ndarray
+    e_q: np.ndarray
+    ed_q: np.ndarray
+    s: np.ndarray
+
+
+def arm_initial_state(n: int) -> ArmState:
+    z = np.zeros(n)
+    return ArmState(False, z, np.eye(n), z, z)
+
+
+def arm_observer_rate(K_o, H, n_qd, tau, Dm_hat):
+    """``y_dot`` of (35), corrected: ``X^-1 H^-1 (C qd + G - tau - Dm_hat)``; ``tau`` is the applied torque."""
+    return K_o @ np.linalg.solve(H, n_qd - tau - Dm_hat)  # (35)
+
+
+def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app):
+    """One step of the arm NDOB controller. ``H, C, G`` are the controller's model at ``(q, qd, R)``.
+
+    Returns ``tau``, the new state and an :class:`ArmOut`.
+    """
+    y = S.y
+    if S.started:
+        y = y + P.dt * arm_observer_rate(P.K_o, S.prev_H, S.prev_n, tau_app, S.prev_Dm)  # (35)
+    e = q - q_d  # E: e_q
+    ed = qd - qd_d
+    qd_r = qd_d - P.gamma * e  # qd_r = qd_d - gamma e_q
+    qdd_r = qdd_d - P.gamma * ed  # qdd_r = qdd_d - gamma ed_q
+    s = ed + P.gamma * e  # s = qd - qd_r
+    p_x = P.K_o @ qd  # p(qd) = X^-1 qd
+    if not S.started:
+        y = P.Dm0 - p_x  # estimate starts at Dm0
+    Dm_hat = y + p_x  # (34)
+    tau = H @ qdd_r + C @ qd_r + G - P.gamma_p * e - P.gamma_v * ed - Dm_hat  # (33)
+    S_new = ArmState(True, y, H, C @ qd + G, Dm_hat)
+    return tau, S_new, ArmOut(tau, Dm_hat, e, ed, s)
+
+
+def computed_torque_law(K_p, K_v, H, C, G, q, qd, q_d, qd_d, qdd_d):
+    """Computed torque: ``H (qdd_d - K_v ed - K_p e) + C qd + G``; closed loop ``e_dd + K_v e_d + K_p e = 0``."""
+    e = q - q_d
+    ed = qd - qd_d
+    return H @ (qdd_d - K_v * ed - K_p * e) + C @ qd + G, e, ed
+
+
+def pd_gravity_law(K_p, K_v, G, q, qd, q_d, qd_d):
+    """PD plus gravity compensation: ``-K_p e - K_v ed + G(q)``."""
+    e = q - q_d
+    ed = qd - qd_d
+    return -K_p * e - K_v * ed + G, e, ed
