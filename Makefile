@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/aeroarm run --demo --out runs/demo
+	$(VENV)/bin/aeroarm run hover_open_loop --out runs/demo
 
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2

@@ -206,3 +206,26 @@ def test_uncertainty_scales_the_plant_not_the_controller(tmp_path):
     assert r["p_z"][-1] < -0.05
     b0 = load_and_build({"platform": "hexa", "sim": {"duration": 0.5}})
     assert abs(run_built(b0)["p_z"][-1]) < 1e-9
+
+
+def test_branch_acts_through_the_loop_on_both_plants(tmp_path):
+    # The UAV is pushed forward (open-loop +x force) while the EE holds a branch grasped at
+    # t = 0.1 s whose hinge is 0.5 m in +y (branch along y): bending pulls the EE back (-x), the log shows it,
+    # and on the coupled plant the UAV is held back compared with a free run.
+    base = {"platform": "hexa", "sim": {"duration": 0.6, "log_rate": 1000},
+            "controller": {"open_loop": {"script": [[0.0, 4.0, 0, 0, 0, 0, 0, 0, 0, 0]]}}}
+    branch = {"type": "branch", "contact_time": 0.1, "stiffness": 24.0, "damping": 0.026,
+              "base_offset": [0.0, 0.5, 0.0], "rest_direction": [0.0, -1.0, 0.0]}
+    for plant in ("coupled", "decoupled"):
+        free = run_built(load_and_build({**base, "sim": {**base["sim"], "plant": plant, "reaction": plant == "decoupled"}}))
+        held = run_built(load_and_build({**base, "sim": {**base["sim"], "plant": plant, "reaction": plant == "decoupled"},
+                                         "disturbances": [branch]}))
+        F = held["dist_ee_F_x"]
+        assert np.all(F[held.t < 0.1 - 1e-9] == 0.0)
+        assert F[-1] < -0.003  # restoring, toward the rest position (the open-loop arm yields)
+        assert held["p_x"][-1] < free["p_x"][-1]
+        # Force consistent with the model: about K/L^2 times the lateral EE displacement since contact.
+        k = int(np.searchsorted(held.t, 0.1))
+        dy = held["ee_x"][-1] - held["ee_x"][k]
+        assert abs(dy) > 1e-4
+        assert F[-1] == pytest.approx(-24.0 / 0.25 * dy, rel=0.05, abs=0.03)

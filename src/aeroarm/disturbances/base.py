@@ -78,3 +78,18 @@ def total_wrench(disturbances, t: float, ctx: DisturbanceContext, n_joints: int)
     for d in disturbances:
         d.add_to(t, ctx, out)
     return out
+
+
+class DisturbanceBase:
+    """Shared behaviour: ``wrench(t, ctx)`` returns this disturbance's own wrench.
+
+    ``needs_ee`` tells the loop to compute the end-effector position and velocity for the
+    context (it costs a forward-kinematics pass per step).
+    """
+
+    needs_ee = False
+
+    def wrench(self, t: float, ctx: DisturbanceContext) -> DisturbanceWrench:
+        out = DisturbanceWrench(ctx.q.size)
+        self.add_to(t, ctx, out)
+        return out

@@ -25,7 +25,7 @@ from typing import Literal, Optional, Sequence
 import numpy as np
 
 from ..errors import ConfigError
-from .base import DisturbanceContext, DisturbanceWrench
+from .base import DisturbanceBase, DisturbanceContext, DisturbanceWrench
 
 Target = Literal["uav_force", "uav_moment", "joint", "ee_force"]
 
@@ -91,7 +91,7 @@ def _window(t_start: float, t_stop: Optional[float]) -> tuple[float, float]:
     return t0, t1
 
 
-class Constant:
+class Constant(DisturbanceBase):
     """A constant wrench switched on over ``[t_start, t_stop)``.
 
     Parameters
@@ -141,7 +141,7 @@ class Constant:
                 target += value
 
 
-class Sinusoid:
+class Sinusoid(DisturbanceBase):
     """Per-axis sinusoid ``a_i = s * A_i sin(2 pi f_i t + phi_i) + c_i`` on one target.
 
     Spec Part 2 Table D ``dist.*``: ``Delta_p = F o sin(2 pi f t + phi)`` (``t`` is absolute time,
@@ -225,7 +225,7 @@ def table_d_sinusoids(*, scale: float = 1.0) -> list[Sinusoid]:
     ]
 
 
-class Gust:
+class Gust(DisturbanceBase):
     """Discrete "1 - cos" gust on Delta_p (spec Part 2 Table D ``hover.gust``).
 
     ``Delta_p += (F/2) (1 - cos(2 pi (t - t_g) / T_g)) n_g`` for ``t_g <= t <= t_g + T_g``, else 0.
@@ -291,7 +291,7 @@ class Gust:
         target[2] += c * h[2]
 
 
-class CuttingLoad:
+class CuttingLoad(DisturbanceBase):
     """A force switched on with a linear onset and released at once (Table D ``hover.branch``).
 
     ``F(t) = s * F0 * min(1, (t - t_start)/onset)`` for ``t_start <= t < t_stop``, else 0.
@@ -443,7 +443,7 @@ def _angles(u: np.ndarray) -> tuple[float, float]:
     return math.atan2(u[2], math.hypot(u[0], u[1])), math.atan2(u[1], u[0])
 
 
-class Branch:
+class Branch(DisturbanceBase):
     """A branch in contact with the end effector (spec Part 1 F, [P36-P37] corrected).
 
     The branch is a massless rigid rod hinged at ``p_B`` with a 2-axis torsional spring-damper.
@@ -484,6 +484,8 @@ class Branch:
     n_c : (3,) approach direction for ``push`` (normalised here)
     theta_max : clamp of |theta_b| in sec(theta_b) [rad], in (0, pi/2)
     """
+
+    needs_ee = True  # reads the end-effector position and velocity
 
     def __init__(
         self,

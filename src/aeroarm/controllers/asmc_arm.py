@@ -1,0 +1,163 @@
+"""Adaptive sliding-mode control of the arm, Slotine-Li form (spec Part 2 B; paper eqs. 59-66, corrected).
+
+``tau = H^ q_r'' + C^ q_r' + G^ - K_vq e' - K_pq e - Delta_hat_m``, ``Delta_hat_m' = +Gamma_q S_q``.
+The hats are the controller's OWN nominal model (an :class:`~aeroarm.models.arm.ArmModel` given
+to the constructor; the plant may differ). ``G^`` uses the measured UAV attitude
+(``gravity: attitude``, default) or a level base (``gravity: level``). The actuators clip ``tau``
+to ``+-tau_max``; adaptation is frozen on the joints they clipped in the last period.
+
+The law is :func:`~aeroarm.controllers.laws_asmc.arm_asmc` (pure); :class:`ArmASMC` keeps its state.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal, Optional, Union
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from ..config import Strict
+from ..references.base import Reference
+from . import laws_asmc as _laws
+from .base import Measurement
+
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+PosVec = Union[Positive, tuple[Positive, ...]]  # one value for every joint, or one per joint
+NonNegVec = Union[NonNeg, tuple[NonNeg, ...]]
+
+
+class ArmASMCOptions(Strict):
+    """Options shared by :class:`ArmASMCPoles` and :class:`ArmASMCGains`."""
+
+    gravity: Literal["attitude", "level"] = "attitude"  # G^ with the measured UAV attitude, or level (spec B)
+    bound: PosVec = 2.0  # N m, |Delta_hat_m,i| (Table D adapt.bounds)
+    projection: bool = True
+    freeze_on_saturation: bool = True
+    k_s: NonNegVec = 0.0  # N m, boundary-layer gain (0 = paper)
+    eps: Positive = 0.1  # rad/s, boundary-layer width
+
+
+class ArmASMCGains(ArmASMCOptions):
+    """Explicit arm ASMC gains, per joint: ``lambda_q`` [1/s], ``k_v`` [N m s], ``k_p`` [N m], ``gamma`` [N m]."""
+
+    lambda_q: PosVec
+    k_v: PosVec
+    k_p: PosVec
+    gamma: PosVec
+
+
+class ArmASMCPoles(ArmASMCOptions):
+    """Gains from the Table D ``asmc.arm`` rule: triple pole ``pole`` [1/s], slope ``lambda_q`` [1/s];
+    ``K_vq = H_ii (3p - lambda)``, ``Gamma_q = H_ii p^3 / lambda``, ``K_pq = 3 H_ii p^2 - Gamma_q`` with
+    ``H_ii = diag H(q_home)`` of the controller's nominal model."""
+
+    pole: Positive = 12.0
+    lambda_q: Positive = 10.0
+
+    @model_validator(mode="after")
+    def _slope(self):
+        if not (self.pole / 3.0 < self.lambda_q < 3.0 * self.pole):
+            raise ValueError(
+                f"lambda_q between pole/3 and 3*pole so that K_vq, K_pq > 0 (got pole {self.pole:g}, "
+                f"lambda_q {self.lambda_q:g})"
+            )
+        return self
+
+    def gains(self, H_diag) -> ArmASMCGains:
+        """Explicit gains for the joint inertias ``H_diag`` (n,) [kg m^2 or kg]."""
+        k_v, k_p, gamma = _laws.cubic_pole_gains(H_diag, self.pole, self.lambda_q)
+        opts = {k: getattr(self, k) for k in ArmASMCOptions.model_fields}
+        t = lambda a: tuple(float(x) for x in a)  # noqa: E731
+        return ArmASMCGains(lambda_q=self.lambda_q, k_v=t(k_v), k_p=t(k_p), gamma=t(gamma), **opts)
+
+
+#: What a scenario may give under ``controller.gains`` for the arm ASMC.
+ArmASMCGainsSpec = Union[ArmASMCGains, ArmASMCPoles]
+
+
+def _per_joint(name: str, value, n: int) -> np.ndarray:
+    a = np.atleast_1d(np.asarray(value, dtype=float))
+    if a.size == 1:
+        return np.full(n, float(a[0]))
+    if a.size != n:
+        raise ValueError(f"{name}: expected one value or {n} values (one per joint), got {a.size}")
+    return a.copy()
+
+
+class ArmASMC:
+    """ASMC of the arm (spec Part 2 B). An arm controller for ``DecoupledController``.
+
+    Parameters
+    ----------
+    arm : ArmModel
+        The controller's nominal model (``H``, ``C``, ``G``, ``q_home``).
+    dt : float
+        Control period [s] (forward-Euler adaptation).
+    gains : ArmASMCPoles or ArmASMCGains, optional
+        Default ``ArmASMCPoles()`` (Table D: ``p_q = 12``, ``Lambda_q = 10``), evaluated with
+        ``diag H(q_home)`` of ``arm``.
+    """
+
+    name = "asmc"
+
+    def __init__(self, arm, *, dt: float, gains: Optional[ArmASMCGainsSpec] = None):
+        if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+            raise ValueError(f"dt: expected a positive control period in seconds, got {dt!r}")
+        self.dt = float(dt)
+        self.arm = arm
+        self.n = n = int(arm.n)
+        self.H_home_diag = np.diag(arm.H(arm.q_home)).copy()
+        if gains is None:
+            gains = ArmASMCPoles()
+        if isinstance(gains, ArmASMCPoles):
+            gains = gains.gains(self.H_home_diag)
+        if not isinstance(gains, ArmASMCGains):
+            raise TypeError(f"gains: expected ArmASMCGains, ArmASMCPoles or None, got {type(gains).__name__}")
+        self.gains = gains
+        self.lam = _per_joint("lambda_q", gains.lambda_q, n)
+        self.k_v = _per_joint("k_v", gains.k_v, n)
+        self.k_p = _per_joint("k_p", gains.k_p, n)
+        self.gamma = _per_joint("gamma", gains.gamma, n)
+        self.k_s = _per_joint("k_s", gains.k_s, n)
+        self.bound = _per_joint("bound", gains.bound, n) if gains.projection else np.full(n, np.inf)
+        self.eps = float(gains.eps)
+        self.attitude_gravity = gains.gravity == "attitude"
+        self.freeze = bool(gains.freeze_on_saturation)
+        self.adapt_sign = 1.0  # +1: spec B (63) as corrected; tests set -1 to show the printed sign fails
+        self._nofreeze = np.zeros(n, dtype=bool)
+        self.reset()
+
+    @property
+    def dhat(self) -> np.ndarray:
+        """Current ``Delta_hat_m`` (n,) [N m]."""
+        return self._dhat.copy()
+
+    def reset(self) -> None:
+        """Restore ``Delta_hat_m = 0``."""
+        self._dhat = np.zeros(self.n)
+        self._S = np.zeros(self.n)
+        self._dhat_used = self._dhat
+
+    def update(self, t: float, meas: Measurement, ref: Reference) -> np.ndarray:
+        """Joint torques ``tau`` (n,) [N m] (before the actuators' clip)."""
+        q, qd = meas.q, meas.qd
+        arm = self.arm
+        H = arm.H(q)
+        C = arm.C(q, qd)
+        G = arm.G(q, meas.R_WB) if self.attitude_gravity else arm.G(q)
+        freeze = self._nofreeze
+        if self.freeze:
+            js = np.asarray(meas.joint_saturated, dtype=bool)
+            if js.size == self.n and js.any():
+                freeze = js
+        tau, S, _, dhat_next = _laws.arm_asmc(H, C, G, self.lam, self.k_v, self.k_p, self.gamma, self.k_s,
+                                              self.eps, self.bound, self.dt, q, qd, ref.q, ref.qd, ref.qdd,
+                                              self._dhat, freeze, self.adapt_sign)  # (59)-(63)
+        self._dhat_used, self._S, self._dhat = self._dhat, S, dhat_next
+        return tau
+
+    def log_values(self) -> dict[str, np.ndarray]:
+        """``S_q`` [rad/s] and ``Dhat_m`` [N m] used by the last command."""
+        return {"S_q": self._S, "Dhat_m": self._dhat_used}

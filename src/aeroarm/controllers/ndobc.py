@@ -1,0 +1,259 @@
+"""NDOBC for the UAV (spec Part 1 D, paper eqs. 20-32) and Lee's geometric SE(3) baseline.
+
+:class:`NDOBC` is the paper's controller: the position loop (20) with a nonlinear disturbance
+observer for ``Delta_p`` (22)-(23), the desired attitude (24)-(25), the moment law (28) and an
+attitude observer for ``Delta_o`` (29)-(30). The law that applies follows from the platform:
+parallel rotors (under-actuated) command a thrust ``f = A^T R e3`` (21) and track ``R_d`` built
+from ``A``; tilted rotors (fully actuated) command the body force ``R^T A`` (31) and hold the
+attitude of the reference's ``rpy`` (level by default).
+
+:class:`Geometric` is Lee, Leok & McClamroch (CDC 2010) without observers: the same loop with
+``Delta_hat = 0`` written with Lee's gains ``k_x = k1 k2``, ``k_v = m k1 + k2`` (D.1).
+
+Both are UAV controllers for :class:`~aeroarm.controllers.composite.DecoupledController`:
+``reset()``, ``update(t, meas, ref) -> (f_B, M_B)``, ``log_values()``. The per-step law is the pure
+function :func:`~aeroarm.controllers.laws_ndob.uav_step`; these classes hold its state.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal, Optional, Union
+
+import numpy as np
+from pydantic import Field, NonNegativeFloat, PositiveFloat, model_validator
+
+from ..config import Strict
+from ..errors import ConfigError
+from ..geometry import R_to_euler_zyx, R_to_quat
+from . import laws_ndob as laws
+from .base import Measurement
+
+#: Forward-Euler observers need ``dt * lambda_max <= EULER_MAX`` (spec D.4, E).
+EULER_MAX = 0.2
+#: The vertical force demand is kept above this fraction of ``m g`` (under-actuated guard).
+AZ_MIN_FRACTION = 0.1
+
+Gain3 = Union[PositiveFloat, Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]]
+NonNeg3 = Union[NonNegativeFloat, Annotated[list[NonNegativeFloat], Field(min_length=3, max_length=3)]]
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+OmegaMode = Literal["analytic", "numeric", "ff"]
+_OMEGA = {"analytic": laws.OMEGA_ANALYTIC, "numeric": laws.OMEGA_NUMERIC, "ff": laws.OMEGA_FF}
+
+
+def _vec3(x) -> np.ndarray:
+    return np.broadcast_to(np.asarray(x, dtype=float), (3,)).copy()
+
+
+class AttitudeGainsMixin(Strict):
+    """Attitude PD gains: explicit, or from per-axis natural frequency and damping and ``J``."""
+
+    omega_n: Gain3 = [20.0, 20.0, 8.0]  # rad/s, attitude loop natural frequency per axis
+    zeta: Gain3 = 0.9  # damping ratio per axis
+
+    def _attitude_gains(self, J: np.ndarray, K_R, K_w) -> tuple[np.ndarray, np.ndarray]:
+        if (K_R is None) != (K_w is None):
+            raise ValueError("give both attitude gains or neither (then they follow from omega_n, zeta and J)")
+        Jd = np.diag(J)
+        wn, z = _vec3(self.omega_n), _vec3(self.zeta)
+        if K_R is None:
+            return Jd * wn**2, 2.0 * z * wn * Jd  # K_R = J w_n^2, K_w = 2 zeta w_n J
+        return _vec3(K_R), _vec3(K_w)
+
+
+class NDOBCGains(AttitudeGainsMixin):
+    """NDOBC gains (spec Part 2 Table D ``ndobc.pos``, ``ndobc.att``; Part 1 D names). Per axis.
+
+    ``k2`` defaults to ``k2_over_m * m`` (Table D: ``8 m`` = 60 N s/m for 7.5 kg). ``K_R``,
+    ``K_omega`` default to ``J omega_n^2`` and ``2 zeta omega_n J`` (Table D: [144, 144, 39.7] N m/rad,
+    [12.96, 12.96, 8.93] N m s/rad). Per-axis closed-loop poles of the fully actuated position loop:
+    ``-k1`` and the roots of ``s^2 + (k2/m + K_dp) s + (k2 K_dp + beta_p)/m`` (D.1).
+    """
+
+    k1: Gain3 = 4.0  # 1/s
+    k2: Optional[Gain3] = None  # N s/m; None -> k2_over_m * m
+    k2_over_m: PositiveFloat = 8.0  # 1/s, rule for k2
+    K_dp: Gain3 = 20.0  # 1/s, position observer gain (paper k_p)
+    beta_p: NonNeg3 = 1.0  # N/(m/s) per s, cross-term weight (0: pure Chen NDOB)
+    K_R: Optional[Gain3] = None  # N m/rad
+    K_omega: Optional[Gain3] = None  # N m s/rad
+    K_do: Gain3 = 40.0  # 1/s, attitude observer gain (paper k_o)
+    beta_o: NonNeg3 = 1.0  # cross-term weight
+    c: NonNegativeFloat = 1.0  # kg m^2/s, paper k_3 (D.4 bound checked at construction)
+    omega_d: OmegaMode = "analytic"  # desired body rate: analytic (D.2 steps 1-4), numeric, ff
+    numeric_tau: Optional[PositiveFloat] = None  # s, filter time constant of `numeric`; None -> 3 dt
+    tilt_max_deg: Annotated[float, Field(gt=0.0, lt=90.0)] = 35.0  # deg, clip of the tilt of A
+    Delta_p_hat0: Vec3 = [0.0, 0.0, 0.0]  # N, initial estimate (e.g. a known arm weight), inertial
+    Delta_o_hat0: Vec3 = [0.0, 0.0, 0.0]  # N m, initial estimate, body frame
+
+    @model_validator(mode="after")
+    def _pairs(self):
+        if (self.K_R is None) != (self.K_omega is None):
+            raise ValueError("give both K_R and K_omega or neither")
+        return self
+
+
+class GeometricGains(AttitudeGainsMixin):
+    """Gains of Lee's geometric controller; the defaults equal NDOBC's loop without observers.
+
+    ``k_x`` and ``k_v`` default to ``k1 k2 = 32 m`` [N/m] and ``m k1 + k2 = 12 m`` [N s/m] (NDOBC's
+    ``k1 = 4``, ``k2 = 8 m``; D.1); ``k_R``, ``k_Omega`` to ``J omega_n^2``, ``2 zeta omega_n J``.
+    """
+
+    k_x: Optional[Gain3] = None  # N/m
+    k_v: Optional[Gain3] = None  # N s/m
+    k_x_over_m: PositiveFloat = 32.0  # 1/s^2, rule for k_x
+    k_v_over_m: PositiveFloat = 12.0  # 1/s, rule for k_v
+    k_R: Optional[Gain3] = None  # N m/rad
+    k_Omega: Optional[Gain3] = None  # N m s/rad
+    omega_d: OmegaMode = "analytic"
+    numeric_tau: Optional[PositiveFloat] = None  # s; None -> 3 dt
+    tilt_max_deg: Annotated[float, Field(gt=0.0, lt=90.0)] = 35.0
+
+    @model_validator(mode="after")
+    def _pairs(self):
+        if (self.k_R is None) != (self.k_Omega is None):
+            raise ValueError("give both k_R and k_Omega or neither")
+        return self
+
+
+def c_bound(K_R, K_w, J: np.ndarray) -> float:
+    """Upper bound on ``c`` of D.4 with the smallest gains (``W > 0`` and ``V_o > 0``)."""
+    kR, kw = float(np.min(K_R)), float(np.min(K_w))
+    lam = np.linalg.eigvalsh(J)
+    lm, lM = float(lam[0]), float(lam[-1])
+    return min(kw, 4.0 * kw * kR * lm**2 / (kw**2 * lM + 4.0 * kR * lm**2), math.sqrt(kR * lm))
+
+
+def _uav_model(model, g):
+    """``(uav, g)`` from a Platform or a Multirotor-like object (``mass``, ``J``, ``fully_actuated``)."""
+    uav = getattr(model, "uav", model)
+    if g is None:
+        g = float(getattr(model, "g", 9.81))
+    return uav, float(g)
+
+
+def _check_dt(dt) -> float:
+    if dt is None or not (float(dt) > 0.0) or not math.isfinite(float(dt)):
+        raise ConfigError("dt", dt, "the controller period, a positive number of seconds")
+    return float(dt)
+
+
+class _UAVController:
+    """Shared machinery: state handling around :func:`laws.uav_step`."""
+
+    name = "uav"
+    P: laws.UAVParams
+
+    def reset(self) -> None:
+        """Restore the initial state (observers, guards, filters)."""
+        self.S = laws.uav_initial_state()
+        self.out: laws.UAVOut | None = None
+
+    def update(self, t: float, meas: Measurement, ref) -> tuple[np.ndarray, np.ndarray]:
+        r = (ref.p, ref.v, ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd, ref.rpy, ref.rpy_d, ref.rpy_dd)
+        f_B, M_B, self.S, self.out = laws.uav_step(self.P, self.S, (meas.p_W, meas.v_W, meas.R_WB, meas.w_B),
+                                                   (meas.applied_f_B, meas.applied_M_B), r)
+        return f_B, M_B
+
+    def log_values(self) -> dict[str, np.ndarray]:
+        """Estimates, desired attitude (ZYX rpy and quaternion xyzw), desired rate and errors."""
+        o = self.out
+        if o is None:
+            z = np.zeros(3)
+            return {"Delta_p_hat": z, "Delta_o_hat": z, "rpy_d": z, "quat_d": np.array([0.0, 0.0, 0.0, 1.0]),
+                    "omega_d": z, "e_R": z, "e_omega": z, "e_p": z}
+        return {"Delta_p_hat": o.Dp_hat, "Delta_o_hat": o.Do_hat, "rpy_d": R_to_euler_zyx(o.R_d),
+                "quat_d": R_to_quat(o.R_d), "omega_d": o.w_d, "e_R": o.e_R, "e_omega": o.e_w, "e_p": o.e_P}
+
+
+class NDOBC(_UAVController):
+    """The paper's NDOB-based controller of the UAV (spec Part 1 D.1-D.4; P31-P32 when fully actuated).
+
+    Parameters
+    ----------
+    model : Platform or Multirotor
+        The controller's *nominal* UAV: ``mass`` [kg], ``J`` (3, 3) [kg m^2] and
+        ``fully_actuated`` (which law applies). A Platform also gives ``g``.
+    gains : NDOBCGains, optional
+        Table D defaults if omitted.
+    dt : float
+        Controller period [s]; the observers are integrated by forward Euler at this period.
+    g : float, optional
+        Gravity [m/s^2] (default: the platform's, else 9.81).
+
+    Raises
+    ------
+    ConfigError (a ValueError)
+        If ``dt * K_dp`` or ``dt * K_do`` exceeds 0.2 (explicit Euler), or ``c`` breaks the D.4 bound.
+    """
+
+    name = "ndobc"
+
+    def __init__(self, model, gains: NDOBCGains | None = None, *, dt: float, g: float | None = None):
+        uav, g = _uav_model(model, g)
+        gains = NDOBCGains() if gains is None else gains
+        dt = _check_dt(dt)
+        m = float(uav.mass)
+        J = np.array(uav.J, dtype=float)
+        k1 = _vec3(gains.k1)
+        k2 = _vec3(gains.k2) if gains.k2 is not None else _vec3(gains.k2_over_m * m)
+        K_dp, K_do = _vec3(gains.K_dp), _vec3(gains.K_do)
+        K_R, K_w = gains._attitude_gains(J, gains.K_R, gains.K_omega)
+        for name, K in (("K_dp", K_dp), ("K_do", K_do)):
+            if dt * float(np.max(K)) > EULER_MAX:
+                raise ConfigError(f"gains.{name}", float(np.max(K)),
+                                  f"dt * {name} <= {EULER_MAX} for forward Euler (dt = {dt:g} s, so "
+                                  f"{name} <= {EULER_MAX / dt:g} 1/s)")
+        beta_o = _vec3(gains.beta_o)
+        if np.any(beta_o > 0.0):
+            cb = c_bound(K_R, K_w, J)
+            if gains.c >= cb:
+                raise ConfigError("gains.c", gains.c, f"c < {cb:.4g} (D.4 bound with the smallest K_R, K_omega)")
+        self.gains = gains
+        self.dt = dt
+        self.fully_actuated = bool(uav.fully_actuated)
+        tau_f = gains.numeric_tau if gains.numeric_tau is not None else 3.0 * dt
+        self.P = laws.UAVParams(
+            m=m, g=g, J=J, J_inv=np.linalg.inv(J), k1=k1, k2=k2, kx=k1 * k2, kv=m * k1 + k2,
+            K_dp=K_dp, beta_p=_vec3(gains.beta_p), K_R=K_R, K_w=K_w, K_do=K_do, beta_o=beta_o, c=float(gains.c),
+            Dp0=np.array(gains.Delta_p_hat0, dtype=float), Do0=np.array(gains.Delta_o_hat0, dtype=float),
+            dt=dt, fully_actuated=self.fully_actuated, observers=True, omega_mode=_OMEGA[gains.omega_d],
+            tan_tilt=math.tan(math.radians(gains.tilt_max_deg)), Az_min=AZ_MIN_FRACTION * m * g,
+            alpha_f=dt / (tau_f + dt),
+        )
+        self.reset()
+
+
+class Geometric(_UAVController):
+    """Lee, Leok & McClamroch (2010) geometric tracking on SE(3), z-up, without observers.
+
+    ``A = m (a_d + g e3) - k_x e_P - k_v e_v``; thrust ``A^T R e3`` and ``R_d`` from ``A`` (parallel
+    rotors) or body force ``R^T A`` with the reference's attitude (tilted rotors); moment (28) with
+    ``Delta_hat_o = 0``. Same signature as :class:`NDOBC` (``dt`` is used by ``omega_d: numeric``).
+    """
+
+    name = "geometric"
+
+    def __init__(self, model, gains: GeometricGains | None = None, *, dt: float, g: float | None = None):
+        uav, g = _uav_model(model, g)
+        gains = GeometricGains() if gains is None else gains
+        dt = _check_dt(dt)
+        m = float(uav.mass)
+        J = np.array(uav.J, dtype=float)
+        kx = _vec3(gains.k_x) if gains.k_x is not None else _vec3(gains.k_x_over_m * m)
+        kv = _vec3(gains.k_v) if gains.k_v is not None else _vec3(gains.k_v_over_m * m)
+        K_R, K_w = gains._attitude_gains(J, gains.k_R, gains.k_Omega)
+        self.gains = gains
+        self.dt = dt
+        self.fully_actuated = bool(uav.fully_actuated)
+        tau_f = gains.numeric_tau if gains.numeric_tau is not None else 3.0 * dt
+        nan3 = np.full(3, np.nan)
+        z = np.zeros(3)
+        self.P = laws.UAVParams(
+            m=m, g=g, J=J, J_inv=np.linalg.inv(J), k1=nan3, k2=nan3, kx=kx, kv=kv, K_dp=z, beta_p=z,
+            K_R=K_R, K_w=K_w, K_do=z, beta_o=z, c=0.0, Dp0=z, Do0=z, dt=dt, fully_actuated=self.fully_actuated,
+            observers=False, omega_mode=_OMEGA[gains.omega_d], tan_tilt=math.tan(math.radians(gains.tilt_max_deg)),
+            Az_min=AZ_MIN_FRACTION * m * g, alpha_f=dt / (tau_f + dt),
+        )
+        self.reset()
