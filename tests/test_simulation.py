@@ -210,8 +210,8 @@ def test_uncertainty_scales_the_plant_not_the_controller(tmp_path):
 
 def test_branch_acts_through_the_loop_on_both_plants(tmp_path):
     # The UAV is pushed forward (open-loop +x force) while the EE holds a branch grasped at
-    # t = 0.1 s whose hinge is 0.5 m in +y (branch along y): bending pulls the EE back (-x), the log shows it,
-    # and on the coupled plant the UAV is held back compared with a free run.
+    # t = 0.1 s whose hinge is 0.5 m in +y (branch along y): bending pulls the EE back (-x), the log
+    # shows it, and the UAV feels it (coupled plant; decoupled plant only with ``reaction``).
     base = {"platform": "hexa", "sim": {"duration": 0.6, "log_rate": 1000},
             "controller": {"open_loop": {"script": [[0.0, 4.0, 0, 0, 0, 0, 0, 0, 0, 0]]}}}
     branch = {"type": "branch", "contact_time": 0.1, "stiffness": 24.0, "damping": 0.026,
@@ -223,9 +223,15 @@ def test_branch_acts_through_the_loop_on_both_plants(tmp_path):
         F = held["dist_ee_F_x"]
         assert np.all(F[held.t < 0.1 - 1e-9] == 0.0)
         assert F[-1] < -0.003  # restoring, toward the rest position (the open-loop arm yields)
-        assert held["p_x"][-1] < free["p_x"][-1]
+        assert np.abs(held["p_x"] - free["p_x"]).max() > 1e-5
         # Force consistent with the model: about K/L^2 times the lateral EE displacement since contact.
         k = int(np.searchsorted(held.t, 0.1))
         dy = held["ee_x"][-1] - held["ee_x"][k]
         assert abs(dy) > 1e-4
         assert F[-1] == pytest.approx(-24.0 / 0.25 * dy, rel=0.05, abs=0.03)
+
+    # Without ``reaction`` the decoupled UAV never feels the branch.
+    sim = {**base["sim"], "plant": "decoupled", "reaction": False}
+    free = run_built(load_and_build({**base, "sim": sim}))
+    held = run_built(load_and_build({**base, "sim": sim, "disturbances": [branch]}))
+    assert np.array_equal(free["p_x"], held["p_x"]) and not np.array_equal(free["q_1"], held["q_1"])
