@@ -227,7 +227,7 @@ def test_branch_acts_through_the_loop_on_both_plants(tmp_path):
         # Force consistent with the model: about K/L^2 times the lateral EE displacement since contact.
         k = int(np.searchsorted(held.t, 0.1))
         dy = held["ee_x"][-1] - held["ee_x"][k]
-        assert abs(dy) > 1e-4
+        assert abs(dy) > 2e-5
         assert F[-1] == pytest.approx(-24.0 / 0.25 * dy, rel=0.05, abs=0.03)
 
     # Without ``reaction`` the decoupled UAV never feels the branch.

@@ -33,55 +33,79 @@ _Z3 = np.zeros(3)
 
 
 # ------------------------------------------------------------------------------------------------
-# Small building blocks
+# Small building blocks. The desired-attitude chain works on 3-tuples of floats: a few dozen
+# 3-vector operations per step cost ~0.3 us each this way, against ~1-3 us as NumPy calls.
 # ------------------------------------------------------------------------------------------------
-def unit_rates(a: np.ndarray, a_d: np.ndarray, a_dd: np.ndarray):
-    """``u = a / |a|`` and its first two time derivatives (spec D.2).
+def _add(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+def _lin(sa, a, sb, b):
+    """``sa a + sb b``."""
+    return (sa * a[0] + sb * b[0], sa * a[1] + sb * b[1], sa * a[2] + sb * b[2])
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _cross_rates(a, a_d, a_dd, b, b_d, b_dd):
+    """``a x b`` and its first two time derivatives (product rule)."""
+    c = _cross(a, b)
+    c_d = _add(_cross(a_d, b), _cross(a, b_d))
+    c_dd = _add(_add(_cross(a_dd, b), _lin(2.0, _cross(a_d, b_d), 0.0, a)), _cross(a, b_dd))
+    return c, c_d, c_dd
+
+
+def unit_rates(a, a_d, a_dd):
+    """``u = a / |a|`` and its first two time derivatives (spec D.2); 3-sequences in, 3-tuples out.
 
     ``u_d = (a_d - u alpha_d) / alpha``, ``u_dd = (a_dd - u alpha_dd - 2 u_d alpha_d) / alpha`` with
     ``alpha = |a|``, ``alpha_d = u . a_d`` and ``alpha_dd = u_d . a_d + u . a_dd``.
     """
-    alpha = math.sqrt(float(a @ a))
-    u = a / alpha
-    alpha_d = float(u @ a_d)
-    u_d = (a_d - u * alpha_d) / alpha
-    alpha_dd = float(u_d @ a_d) + float(u @ a_dd)
-    u_dd = (a_dd - u * alpha_dd - 2.0 * alpha_d * u_d) / alpha
+    alpha = math.sqrt(_dot(a, a))
+    ia = 1.0 / alpha
+    u = (a[0] * ia, a[1] * ia, a[2] * ia)
+    alpha_d = _dot(u, a_d)
+    u_d = _lin(ia, a_d, -alpha_d * ia, u)
+    alpha_dd = _dot(u_d, a_d) + _dot(u, a_dd)
+    u_dd = _add(_lin(ia, a_dd, -alpha_dd * ia, u), _lin(-2.0 * alpha_d * ia, u_d, 0.0, u))
     return u, u_d, u_dd
 
 
-def tilt_clip(A: np.ndarray, A_d: np.ndarray, A_dd: np.ndarray, tan_max: float, Az_min: float):
+def tilt_clip(A, A_d, A_dd, tan_max: float, Az_min: float):
     """Clip the tilt of the force demand ``A`` to ``atan(tan_max)`` and its vertical part to ``Az_min``.
 
-    Returns the clipped ``A`` and the time derivatives of the clipped map (chain rule), so that the
-    analytic ``omega_d`` stays consistent while the clip is active (D.2 guard).
-    Inactive: returns the inputs unchanged.
+    3-sequences in, 3-tuples out: the clipped ``A`` and the time derivatives of the clipped map
+    (chain rule), so that the analytic ``omega_d`` stays consistent while the clip is active (D.2
+    guard). Also returns whether the clip was active.
     """
-    Az, Az_d, Az_dd = float(A[2]), float(A_d[2]), float(A_dd[2])
-    if Az < Az_min:
+    Az, Az_d, Az_dd = A[2], A_d[2], A_dd[2]
+    active = Az < Az_min
+    if active:
         Az, Az_d, Az_dd = Az_min, 0.0, 0.0
-    h2 = float(A[0] * A[0] + A[1] * A[1])
     lim = tan_max * Az
-    if h2 <= lim * lim:
-        if Az == float(A[2]):
-            return A, A_d, A_dd
-        return (np.array([A[0], A[1], Az]), np.array([A_d[0], A_d[1], Az_d]), np.array([A_dd[0], A_dd[1], Az_dd]))
+    if A[0] * A[0] + A[1] * A[1] <= lim * lim:
+        return (A[0], A[1], Az), (A_d[0], A_d[1], Az_d), (A_dd[0], A_dd[1], Az_dd), active
     # A_xy,c = tan_max Az u with u = A_xy / |A_xy|.
-    u, u_d, u_dd = unit_rates(np.array([A[0], A[1], 0.0]), np.array([A_d[0], A_d[1], 0.0]),
-                              np.array([A_dd[0], A_dd[1], 0.0]))
-    h = tan_max * Az * u
-    h_d = tan_max * (Az_d * u + Az * u_d)
-    h_dd = tan_max * (Az_dd * u + 2.0 * Az_d * u_d + Az * u_dd)
-    return (np.array([h[0], h[1], Az]), np.array([h_d[0], h_d[1], Az_d]), np.array([h_dd[0], h_dd[1], Az_dd]))
+    u, u_d, u_dd = unit_rates((A[0], A[1], 0.0), (A_d[0], A_d[1], 0.0), (A_dd[0], A_dd[1], 0.0))
+    h = _lin(lim, u, 0.0, u)
+    h_d = _lin(tan_max * Az_d, u, tan_max * Az, u_d)
+    h_dd = _add(_lin(tan_max * Az_dd, u, 2.0 * tan_max * Az_d, u_d), _lin(tan_max * Az, u_dd, 0.0, u))
+    return (h[0], h[1], Az), (h_d[0], h_d[1], Az_d), (h_dd[0], h_dd[1], Az_dd), True
 
 
 def force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clip):
     """``A_dot`` and ``A_ddot`` from the model-predicted acceleration (spec D.2, steps 1-4).
 
     The force law is written in PD form, ``A = m (a_d + g e3) - kx e_P - kv e_v - Dp_hat``; NDOBC's
-    (20) is this with ``kx = k1 k2``, ``kv = m k1 + k2`` (D.1), Lee's with ``Dp_hat = 0``. ``A`` is
-    the (clipped) demand whose projection is commanded; ``clip = (tan_max, Az_min, A_raw)`` when the
-    tilt clip is active, else ``None``. ``Dp_hat_dot`` is neglected (D.2). Returns ``(A_d, A_dd)``.
+    (20) is this with ``kx = k1 k2``, ``kv = m k1 + k2`` (D.1), Lee's with ``Dp_hat = 0``. ``A`` (3,)
+    is the (clipped) demand whose projection is commanded; ``clip = (tan_max, Az_min, A_raw)`` when
+    the tilt clip is active, else ``None``. ``Dp_hat_dot`` is neglected (D.2). Returns ``(A_d, A_dd)``.
     """
     b3 = R[:, 2]
     f = float(A @ b3)  # (21)
@@ -91,14 +115,14 @@ def force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clip):
     A_d = m * j_d - kx * e_v - kv * ev_d  # step 2: = m (j_d - k1 ev_d) - k2 e_d
     A_d_raw = A_d
     if clip is not None:
-        A_d = tilt_clip(clip[2], A_d_raw, _Z3, clip[0], clip[1])[1]
+        A_d = np.array(tilt_clip(clip[2], A_d_raw, _Z3, clip[0], clip[1])[1])
     Rwe3 = R @ np.array([w[1], -w[0], 0.0])  # R hat(w) e3
     f_d = float(A_d @ b3) + float(A @ Rwe3)  # step 3
     Fu_d = f_d * b3 + f * Rwe3
     ev_dd = Fu_d / m - j_d  # step 4
     A_dd = m * s_d - kx * ev_d - kv * ev_dd  # step 4: = m (s_d - k1 ev_dd) - k2 e_dd
     if clip is not None:
-        A_dd = tilt_clip(clip[2], A_d_raw, A_dd, clip[0], clip[1])[2]
+        A_dd = np.array(tilt_clip(clip[2], A_d_raw, A_dd, clip[0], clip[1])[2])
     return A_d, A_dd
 
 
@@ -106,33 +130,31 @@ def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     """``R_d`` of (24) and its body rate and acceleration (25), with the D.2 guards.
 
     ``b3d = A/|A|``, ``b2d = (b3d x b1c)/|b3d x b1c|``, ``b1d = b2d x b3d``; if ``|b3d x b1c|`` is
-    degenerate the previous ``b1d`` replaces ``b1c`` (its rates taken as zero).
-    Returns ``R_d, w_d, w_d_dot, b1d``.
+    degenerate the previous ``b1d`` replaces ``b1c`` (its rates taken as zero). ``A`` and its rates
+    are 3-sequences. Returns ``R_d`` (3, 3), ``w_d``, ``w_d_dot`` (3,) and ``b1d`` (3-tuple).
     """
     b3, b3_d, b3_dd = unit_rates(A, A_d, A_dd)  # (24) b3d = A / |A| (z-up)
     cp, sp = math.cos(psi), math.sin(psi)
-    b1c = np.array([cp, sp, 0.0])
-    t1 = np.array([-sp, cp, 0.0])
-    b1c_d = psi_d * t1
-    b1c_dd = psi_dd * t1 - (psi_d * psi_d) * b1c
-    c = cross(b3, b1c)
-    if float(c @ c) < EPS_DEGENERATE**2:
-        b1c, b1c_d, b1c_dd = b1_prev, _Z3, _Z3  # guard: keep the previous b1d
-        c = cross(b3, b1c)
-    c_d = cross(b3_d, b1c) + cross(b3, b1c_d)
-    c_dd = cross(b3_dd, b1c) + 2.0 * cross(b3_d, b1c_d) + cross(b3, b1c_dd)
+    b1c = (cp, sp, 0.0)
+    b1c_d = (-sp * psi_d, cp * psi_d, 0.0)
+    b1c_dd = (-sp * psi_dd - cp * psi_d * psi_d, cp * psi_dd - sp * psi_d * psi_d, 0.0)
+    c = _cross(b3, b1c)
+    if _dot(c, c) < EPS_DEGENERATE**2:
+        b1c, b1c_d, b1c_dd = tuple(b1_prev), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # guard: keep the previous b1d
+    c, c_d, c_dd = _cross_rates(b3, b3_d, b3_dd, b1c, b1c_d, b1c_dd)
     b2, b2_d, b2_dd = unit_rates(c, c_d, c_dd)  # (24) b2d = b3d x b1c / |b3d x b1c|
-    b1 = cross(b2, b3)  # (24) b1d = b2d x b3d (corrected sign)
-    b1_d = cross(b2_d, b3) + cross(b2, b3_d)
-    b1_dd = cross(b2_dd, b3) + 2.0 * cross(b2_d, b3_d) + cross(b2, b3_dd)
+    b1, b1_d, b1_dd = _cross_rates(b2, b2_d, b2_dd, b3, b3_d, b3_dd)  # (24) b1d = b2d x b3d (corrected sign)
+    # (25) w_d = (R_d^T R_d_dot)^vee, entries (R_d^T R_d_dot)_ij = b_i . b_j_dot.
+    w_d = (0.5 * (_dot(b3, b2_d) - _dot(b2, b3_d)),
+           0.5 * (_dot(b1, b3_d) - _dot(b3, b1_d)),
+           0.5 * (_dot(b2, b1_d) - _dot(b1, b2_d)))
+    # (25) w_d_dot = (R_d^T R_d_ddot - hat(w_d)^2)^vee; hat(w_d)^2 is symmetric, so its vee is zero
+    # and only the skew part of R_d^T R_d_ddot remains.
+    w_d_dot = (0.5 * (_dot(b3, b2_dd) - _dot(b2, b3_dd)),
+               0.5 * (_dot(b1, b3_dd) - _dot(b3, b1_dd)),
+               0.5 * (_dot(b2, b1_dd) - _dot(b1, b2_dd)))
     R_d = np.array([b1, b2, b3]).T
-    Rd_d = np.array([b1_d, b2_d, b3_d]).T
-    Rd_dd = np.array([b1_dd, b2_dd, b3_dd]).T
-    RdT = R_d.T
-    w_d = vee(RdT @ Rd_d)  # (25) w_d = (R_d^T R_d_dot)^vee
-    W = np.array([[0.0, -w_d[2], w_d[1]], [w_d[2], 0.0, -w_d[0]], [-w_d[1], w_d[0], 0.0]])
-    w_d_dot = vee(RdT @ Rd_dd - W @ W)  # (25) w_d_dot = (R_d^T R_d_ddot - hat(w_d)^2)^vee
-    return R_d, w_d, w_d_dot, b1
+    return R_d, np.array(w_d), np.array(w_d_dot), b1
 
 
 def attitude_from_euler(rpy, rpy_d, rpy_dd):
@@ -303,14 +325,17 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
         b1_prev = S.b1_prev
     else:
         A_raw = A
-        A = tilt_clip(A, _Z3, _Z3, P.tan_tilt, P.Az_min)[0]
-        clip = None if A is A_raw else (P.tan_tilt, P.Az_min, A_raw)
+        A_c, _, _, clipped = tilt_clip(A_raw, _Z3, _Z3, P.tan_tilt, P.Az_min)
+        clip = None
+        if clipped:
+            A = np.array(A_c)
+            clip = (P.tan_tilt, P.Az_min, A_raw)
         if P.omega_mode == OMEGA_ANALYTIC:
             A_d, A_dd = force_rates(m, g, P.kx, P.kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clip)
         else:  # ff, or numeric (rates unused there)
             A_d, A_dd = m * j_d, m * s_d
-            if clip is not None:
-                _, A_d, A_dd = tilt_clip(A_raw, A_d, A_dd, P.tan_tilt, P.Az_min)
+            if clipped:
+                _, A_d, A_dd, _ = tilt_clip(A_raw, A_d, A_dd, P.tan_tilt, P.Az_min)
         R_d, w_d, w_d_dot, b1_prev = desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, S.b1_prev)
         f_B = np.array([0.0, 0.0, float(A @ R[:, 2])])  # (21) f = A^T R e3
     w_f, wd_f = S.w_f, S.wd_f
