@@ -50,3 +50,13 @@ def test_every_library_scenario_loads_and_runs(tmp_path):
         r = run_built(b)
         assert r.status == "completed", (f.name, r.message)
         assert np.isfinite(r["p_x"]).all()
+
+
+def test_report_cli(tmp_path, capsys):
+    for name in ("a", "b"):
+        assert main(["run", "hover_open_loop", "--out", str(tmp_path / name), "--set", "sim.duration=0.3",
+                     "--set", "sim.log_rate=100"]) == 0
+    assert main(["report", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "rep")]) == 0
+    assert (tmp_path / "rep" / "index.html").is_file()
+    assert main(["report", str(tmp_path / "missing"), "--out", str(tmp_path / "rep2")]) == 2
+    assert "missing" in capsys.readouterr().err

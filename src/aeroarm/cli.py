@@ -73,6 +73,14 @@ def _cmd_scenarios(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    from .reporting.runs import main_report
+
+    path = main_report([Path(p) for p in args.runs], Path(args.out))
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="aeroarm", description="Aerial manipulator modelling, simulation and control.")
     ap.add_argument("--version", action="version", version=f"aeroarm {__version__}")
@@ -96,6 +104,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--format", default="urdf", help="output format (default: urdf)")
     e.add_argument("--out", required=True, help="output file")
     e.set_defaults(func=_cmd_export)
+
+    rp = sub.add_parser("report", help="one self-contained HTML page for a set of run folders")
+    rp.add_argument("runs", nargs="+", help="run folders written by 'aeroarm run'")
+    rp.add_argument("--out", required=True, help="output folder for index.html, figures and tables")
+    rp.set_defaults(func=_cmd_report)
 
     s = sub.add_parser("scenarios", help="the scenario library")
     s.add_argument("action", choices=["list", "show"])

@@ -1,0 +1,244 @@
+"""Reporting: figures (PNG/SVG), tables (CSV/Markdown), the self-contained report page, run reports."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import io
+import json
+import xml.etree.ElementTree as ET
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aeroarm import __version__
+from aeroarm.errors import ConfigError
+from aeroarm.metrics import ee_error, paper_table
+from aeroarm.reporting import (
+    Claim,
+    controller_columns,
+    load_run,
+    main_report,
+    plot_controls,
+    plot_ee_error,
+    plot_estimates,
+    plot_ideal_vs_disturbed,
+    plot_states,
+    render_report,
+    report_runs,
+    save_figure,
+    write_table,
+)
+from aeroarm.scenarios.build import load_and_build, run_built, run_to_dir
+from aeroarm.simulation.result import SimResult
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+class _Page(HTMLParser):
+    """Collects tags, attributes and text of a page."""
+
+    def __init__(self):
+        super().__init__()
+        self.tags: list[str] = []
+        self.imgs: list[str] = []
+        self.links: list[tuple[str, str, str]] = []  # (tag, attribute, value) of every src / href
+        self.text: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        for k, v in attrs:
+            if k in ("src", "href"):
+                self.links.append((tag, k, v or ""))
+            if tag == "img" and k == "src":
+                self.imgs.append(v or "")
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def _parse(path: Path) -> _Page:
+    p = _Page()
+    p.feed(path.read_text(encoding="utf-8"))
+    p.close()
+    return p
+
+
+def _check_png(data: bytes) -> None:
+    assert data[:8] == PNG_MAGIC
+
+
+def _check_svg(path: Path) -> None:
+    root = ET.parse(path).getroot()
+    assert root.tag.endswith("svg")
+
+
+@pytest.fixture(scope="module")
+def runs():
+    base = {"platform": "hexa", "sim": {"duration": 1.0, "plant": "decoupled", "log_rate": 200}}
+    b0 = load_and_build(base)
+    ideal = run_built(b0)
+    dist = run_built(load_and_build({**base, "disturbances": [{"type": "sinusoid", "target": "uav_force"}]}))
+    return b0.platform, ideal, dist
+
+
+# -- figures ------------------------------------------------------------------------------------------
+def test_plots_return_figure_and_axes_with_units(runs, tmp_path):
+    platform, ideal, dist = runs
+    fig, axes = plot_ideal_vs_disturbed(ideal, dist)
+    assert axes.shape == (3, 3)
+    assert axes[0, 0].get_ylabel() == "position [m]" and axes[1, 0].get_ylabel() == "Euler angles [deg]"
+    assert axes[2, 2].get_ylabel() == "joints [deg]" and axes[2, 2].get_xlabel() == "t [s]"
+    labels = [t.get_text() for t in axes[0, 1].get_legend().get_texts()]
+    assert labels == ["ideal", "disturbed", "reference"]
+    # the disturbed line carries the data (y in m; short run: no decimation), angles in deg
+    assert np.array_equal(axes[0, 1].get_lines()[1].get_ydata(), dist["p_y"])
+    assert np.allclose(axes[2, 1].get_lines()[0].get_ydata(), np.degrees(ideal["q_2"]))
+    fig2, ax2 = plot_controls(dist)
+    assert ax2.shape == (3, 3) and ax2[0, 2].get_ylabel() == "force f (body) [N]"
+    assert ax2[2, 0].get_ylabel() == "joint torque τ [N m]"
+    fig3, ax3 = plot_states(ideal, groups=("position",))
+    assert ax3.shape == (1, 3)
+    with pytest.raises(ValueError, match="groups"):
+        plot_states(ideal, groups=("velocity",))
+    fig4, ax4 = plot_ee_error({"ideal": ee_error(ideal, platform), "disturbed": ee_error(dist, platform)})
+    assert ax4.shape == (1, 4) and ax4[0, 3].get_ylabel() == "‖e_ee‖ [cm]"
+    png, svg = save_figure((fig, axes), tmp_path / "sub" / "states")
+    _check_png(png.read_bytes())
+    _check_svg(svg)
+    # nothing else (no temporary files) in the folder
+    assert sorted(p.name for p in (tmp_path / "sub").iterdir()) == ["states.png", "states.svg"]
+
+
+def test_plot_estimates_against_true_disturbance():
+    t = np.arange(0, 2.0, 0.01)
+    true = np.sin(2 * np.pi * t)
+    cols = {"t": t, "dist_p_x": true, "est_dp_x": 0.9 * true, "est_dp_y": 0 * t}
+    res = SimResult(cols, "completed", "", 2.0)
+    fig, axes = plot_estimates(res, ["est_dp_x", "est_dp_y"], ["dist_p_x", np.zeros_like(t)], unit="N",
+                               labels=["Δp x", "Δp y"])
+    assert axes.shape == (1, 2)
+    assert axes[0, 0].get_ylabel() == "disturbance [N]" and axes[0, 0].get_title() == "Δp x"
+    lines = axes[0, 0].get_lines()
+    assert np.allclose(lines[0].get_ydata(), true) and np.allclose(lines[1].get_ydata(), 0.9 * true)
+    assert controller_columns(res) == ["est_dp_x", "est_dp_y"]
+    with pytest.raises(ValueError, match="one truth each"):
+        plot_estimates(res, ["est_dp_x"], [])
+    with pytest.raises(ValueError, match="not in the log"):
+        plot_estimates(res, ["est_nope"], ["dist_p_x"])
+
+
+# -- tables -------------------------------------------------------------------------------------------
+def test_write_table_csv_and_markdown(tmp_path):
+    rows = [{"state": "x", "Mean": 0.123456789, "N": 3}, {"state": "roll", "Mean": 13.6, "N": 3}]
+    c, m = write_table(rows, tmp_path / "t1")
+    back = list(csv.DictReader(io.StringIO(c.read_text())))
+    assert back[0]["state"] == "x" and float(back[0]["Mean"]) == 0.123456789 and back[1]["N"] == "3"
+    md = m.read_text().splitlines()
+    assert md[0] == "| state | Mean | N |" and md[1] == "|---|---|---|" and md[2] == "| x | 0.1235 | 3 |"
+    # a mapping of columns and a PaperTable are table-like too
+    write_table({"a": [1.0, 2.0], "b": ["u", "v"]}, tmp_path / "t2")
+    assert (tmp_path / "t2.csv").read_text().splitlines() == ["a,b", "1.0,u", "2.0,v"]
+    with pytest.raises(ValueError, match="different lengths"):
+        write_table({"a": [1.0, 2.0], "b": ["u"]}, tmp_path / "t3")
+
+
+# -- the page -----------------------------------------------------------------------------------------
+def test_render_report_is_self_contained(runs, tmp_path):
+    platform, ideal, dist = runs
+    tab = paper_table(ideal, dist, ("x", "y", "roll"))
+    claims = [
+        Claim("5", "position is insensitive", "Mean(x,y,z) = 0.4 cm", "<= 2 cm", "yes", "decoupled"),
+        {"id": "8", "claim": "ASMC keeps the heading", "measured": "0.7 deg", "check": "<= 1 deg",
+         "holds": False, "plant": "coupled"},
+        Claim("16", "ratios logged", "1.3", "in [0.25, 4]", "soft"),
+    ]
+    fig, _ = plot_states({"ideal": ideal, "disturbed": dist})
+    out = tmp_path / "rep"
+    index = render_report(
+        out, title="Table 1 <analogue>", sections={"About": "First paragraph.\n\nSecond & last."},
+        tables={"Table 1": tab, "extra": {"k": ["a"], "v": [1.5]}},
+        figures={"states": (fig, "ideal vs disturbed"), "controls": plot_controls(dist)},
+        claims=claims, scenarios={"hover": "name: hover\nsim: {duration: 1}\n", "as dict": {"a": [1, 2]}},
+        version="9.9.9",
+    )
+    assert index == out / "index.html"
+    page = _parse(index)
+    html_text = index.read_text(encoding="utf-8")
+    assert len(page.imgs) == 2
+    for src in page.imgs:
+        assert src.startswith("data:image/png;base64,")
+        _check_png(base64.b64decode(src.split(",", 1)[1]))
+    for tag, attr, v in page.links:
+        assert "http://" not in v and "https://" not in v, (tag, attr, v)
+    assert not {"script", "link", "iframe"} & set(page.tags)
+    assert "@import" not in html_text and "url(" not in html_text
+    text = " ".join(page.text)
+    assert "Table 1 <analogue>" in text and "9.9.9" in text and "Second & last." in text
+    # the tables: values as displayed
+    for row in tab.as_rows():
+        assert f"{row['Mean']:.4g}" in text and f"{row['SD']:.4g}" in text
+    assert "roll" in text and "deg" in text and "cm" in text
+    # the claims table: every claim with its verdict
+    for c in ("position is insensitive", "ASMC keeps the heading", "ratios logged", "<= 2 cm",
+              "in [0.25, 4]"):
+        assert c in text
+    for verdict in ("yes", "no", "soft"):
+        assert f'<tr class="{verdict}">' in html_text
+    assert "name: hover" in text and "- 1" in text
+    # files beside the page
+    for stem in ("Table-1", "extra", "claims"):
+        assert (out / "tables" / f"{stem}.csv").is_file() and (out / "tables" / f"{stem}.md").is_file()
+    for stem in ("states", "controls"):
+        _check_png((out / "figures" / f"{stem}.png").read_bytes())
+        _check_svg(out / "figures" / f"{stem}.svg")
+    assert "| 5 | position is insensitive |" in (out / "tables" / "claims.md").read_text()
+
+
+def test_claims_refuse_an_unknown_verdict(tmp_path):
+    with pytest.raises(ValueError, match="expected one of"):
+        Claim("1", "x", "y", "z", "maybe")
+    with pytest.raises(ValueError, match="unknown keys"):
+        render_report(tmp_path, title="t", claims=[{"id": 1, "claim": "c", "measured": "m", "check": "k",
+                                                    "holds": "yes", "verdict": "?"}])
+
+
+# -- run folders --------------------------------------------------------------------------------------
+def test_report_runs_on_two_run_folders(tmp_path):
+    a, b = tmp_path / "hover", tmp_path / "octo_gust"
+    run_to_dir("hover_open_loop", a, ["sim.duration=0.5", "sim.log_rate=100"])
+    run_to_dir({"name": "octo_sine", "platform": "octo",
+                "sim": {"duration": 0.5, "plant": "decoupled", "log_rate": 100},
+                "disturbances": [{"type": "sinusoid", "target": "uav_force"}]}, b)
+    out = tmp_path / "report"
+    index = main_report([a, b], out)
+    assert index == out / "index.html" and index.is_file()
+    page = _parse(index)
+    assert len(page.imgs) == 6  # states, controls, end-effector error per run
+    assert all(s.startswith("data:image/png;base64,") for s in page.imgs)
+    assert all("http://" not in v and "https://" not in v for _, _, v in page.links)
+    text = " ".join(page.text)
+    assert "hover_open_loop" in text and "octo_sine" in text and "completed 0.5 s" in text
+    assert "coupled" in text and "decoupled" in text and __version__ in text
+    assert "aeroarm_version: " + __version__ in text  # the resolved scenario in <pre>
+    figs = sorted(p.name for p in (out / "figures").iterdir())
+    assert len(figs) == 12 and not [f for f in figs if f.endswith(".tmp")]
+    for f in (out / "figures").iterdir():
+        if f.suffix == ".png":
+            _check_png(f.read_bytes())
+        else:
+            _check_svg(f)
+    rows = list(csv.DictReader(io.StringIO((out / "tables" / "run-summary.csv").read_text())))
+    assert [r["run"] for r in rows] == ["hover", "octo_gust"]
+    summary = json.loads((a / "summary.json").read_text())
+    assert float(rows[0]["position_error_max_m"]) == summary["metrics"]["position_error_max_m"]
+    assert rows[1]["status"] == "completed" and float(rows[1]["ee_error_max_m"]) > 0.0
+
+
+def test_load_run_refuses_a_folder_without_a_log(tmp_path):
+    with pytest.raises(ConfigError, match="no log.parquet"):
+        load_run(tmp_path)
+    with pytest.raises(ConfigError, match="no such folder"):
+        report_runs([tmp_path / "missing"], tmp_path / "out")
