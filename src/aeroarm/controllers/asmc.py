@@ -17,9 +17,10 @@ import math
 from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Discriminator, Field, Tag, model_validator
 
 from ..config import Strict
+from ..errors import ConfigError
 from ..references.base import Reference
 from . import laws_asmc as _laws
 from .base import Measurement
@@ -41,7 +42,9 @@ class ASMCOptions(Strict):
     bound_p: PosVec3 = (30.0, 30.0, 30.0)  # N, |Delta_hat_p,i| (Table D adapt.bounds)
     bound_o: PosVec3 = (5.0, 5.0, 5.0)  # N m, |Delta_hat_o,i|
     projection: bool = True  # A.3 option (default on)
-    freeze_on_saturation: bool = True  # A.3 / C.3 anti-windup
+    # A.3 / C.3 anti-windup: hold Delta_hat on saturated axes, chi on saturated moment axes (beyond the
+    # spec: without it chi winds up and the octorotor flips), Delta_hat_p while a clamp of A acts.
+    freeze_on_saturation: bool = True
     k_s_p: NonNegVec3 = (0.0, 0.0, 0.0)  # N, boundary-layer gain (A.3 option; 0 = paper)
     eps_p: Positive = 0.1  # m/s, boundary-layer width
     k_s_o: NonNegVec3 = (0.0, 0.0, 0.0)  # N m
@@ -110,17 +113,42 @@ class ASMCPoles(ASMCOptions):
                          gamma_o=t(gamma_o), **opts)
 
 
-#: What a scenario may give under ``controller.gains`` for the UAV ASMC.
-ASMCGainsSpec = Union[ASMCGains, ASMCPoles]
+_EXPLICIT_ONLY = frozenset(ASMCGains.model_fields) - frozenset(ASMCPoles.model_fields)
 
 
-def _check_dt(dt) -> float:
-    if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt: expected a positive control period in seconds, got {dt!r}")
+def _gains_form(v) -> str:
+    if isinstance(v, dict):
+        return "explicit" if _EXPLICIT_ONLY & set(v) else "poles"
+    return "explicit" if isinstance(v, ASMCGains) else "poles"
+
+
+#: What a scenario may give for the UAV ASMC gains: explicit gains when any explicit-only key
+#: (``k_v``, ``k_p``, ``gamma_p``, ``lambda_p``, ``k_po``, ``k_i``, ``gamma_o``, ``lambda_o``) is
+#: present, else poles (an empty mapping = Table D).
+ASMCGainsSpec = Annotated[
+    Union[Annotated[ASMCGains, Tag("explicit")], Annotated[ASMCPoles, Tag("poles")]],
+    Discriminator(_gains_form),
+]
+
+
+def check_dt(dt) -> float:
+    """The control period as a float; anything but a positive finite number is a ConfigError."""
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+        raise ConfigError("dt", dt, "a positive control period in seconds")
     return float(dt)
 
 
-def resolve_gains(gains: Optional[ASMCGainsSpec], mass: float, J) -> ASMCGains:
+def uav_model(model, g):
+    """``(uav, g)`` from a Platform (its ``uav`` and ``g``) or a Multirotor (``g`` default 9.81)."""
+    uav = getattr(model, "uav", model)
+    if g is None:
+        g = getattr(model, "g", 9.81)
+    if isinstance(g, bool) or not isinstance(g, (int, float)) or not math.isfinite(g) or g <= 0:
+        raise ConfigError("g", g, "a positive gravity in m/s^2")
+    return uav, float(g)
+
+
+def resolve_gains(gains: Union[ASMCGains, ASMCPoles, None], mass: float, J) -> ASMCGains:
     """``ASMCGains`` as given, the rules of ``ASMCPoles`` evaluated, or the Table D default."""
     if gains is None:
         gains = ASMCPoles()
@@ -132,26 +160,27 @@ def resolve_gains(gains: Optional[ASMCGainsSpec], mass: float, J) -> ASMCGains:
 
 
 class ASMC:
-    """ASMC of the UAV (spec Part 2 A). A UAV controller for :class:`~aeroarm.controllers.composite.DecoupledController`.
+    """ASMC of the UAV (spec Part 2 A); a UAV controller of
+    :class:`~aeroarm.controllers.composite.DecoupledController`.
 
     Parameters
     ----------
-    uav : Multirotor
+    model : Platform or Multirotor
         The controller's nominal model (``mass``, ``J``, ``fully_actuated``, rotor limits).
-    dt : float
-        Control period [s]; the integrators (``chi``, ``Delta_hat``, command filters) are forward Euler at it.
     gains : ASMCPoles or ASMCGains, optional
         Default ``ASMCPoles()`` (Table D), evaluated with ``uav.mass`` and ``uav.J``.
-    g : float
-        Gravity [m/s^2].
+    dt : float
+        Control period [s]; the integrators (``chi``, ``Delta_hat``, command filters) are forward Euler at it.
+    g : float, optional
+        Gravity [m/s^2]; default the platform's (9.81 for a bare Multirotor).
     """
 
     name = "asmc"
 
-    def __init__(self, uav, *, dt: float, gains: Optional[ASMCGainsSpec] = None, g: float = 9.81):
-        self.dt = _check_dt(dt)
-        if not (isinstance(g, (int, float)) and math.isfinite(g) and g > 0):
-            raise ValueError(f"g: expected a positive gravity in m/s^2, got {g!r}")
+    def __init__(self, model, gains: Union[ASMCGains, ASMCPoles, None] = None, *, dt: float,
+                 g: Optional[float] = None):
+        self.dt = check_dt(dt)
+        uav, g = uav_model(model, g)
         self.uav = uav
         self.gains = resolve_gains(gains, uav.mass, uav.J)
         gn = self.gains
@@ -162,9 +191,11 @@ class ASMC:
         self.params = _laws.UAVParams(
             m=m, g=float(g), J=np.array(uav.J, dtype=float), fully_actuated=bool(uav.fully_actuated),
             thrust_norm=gn.thrust_mode == "norm", paper_outer=gn.attitude_outer == "paper",
-            lam_p=a(gn.lambda_p), k_v=a(gn.k_v), k_p=a(gn.k_p), gamma_p=a(gn.gamma_p), k_s_p=a(gn.k_s_p),
+            lam_p=a(gn.lambda_p), k_v=a(gn.k_v), k_p=a(gn.k_p), gamma_p=a(gn.gamma_p),
+            k_s_p=a(gn.k_s_p) if any(gn.k_s_p) else None,
             eps_p=float(gn.eps_p), bound_p=a(gn.bound_p) if gn.projection else inf3, k_phi=a(gn.k_phi),
-            lam_o=a(gn.lambda_o), k_po=a(gn.k_po), k_i=a(gn.k_i), gamma_o=a(gn.gamma_o), k_s_o=a(gn.k_s_o),
+            lam_o=a(gn.lambda_o), k_po=a(gn.k_po), k_i=a(gn.k_i), gamma_o=a(gn.gamma_o),
+            k_s_o=a(gn.k_s_o) if any(gn.k_s_o) else None,
             eps_o=float(gn.eps_o), bound_o=a(gn.bound_o) if gn.projection else inf3, wn=float(gn.filter_wn),
             zeta=float(gn.filter_zeta), dt=self.dt, f_max=f_max, az_min=gn.az_min_ratio * m * float(g),
             tan_tilt_max=math.tan(math.radians(gn.tilt_max_deg)), freeze=bool(gn.freeze_on_saturation),
@@ -199,6 +230,7 @@ class ASMC:
     def update(self, t: float, meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
         """Body force ``f_B`` (3,) [N] and moment ``M_B`` (3,) [N m] for this control period."""
         sat = np.asarray(meas.axis_saturated, dtype=bool)
+        sat = sat if sat.any() else None
         if self.params.fully_actuated:
             rpy_ref = ref.rpy
         else:
@@ -209,11 +241,16 @@ class ASMC:
         return f_B, M_B
 
     def log_values(self) -> dict[str, np.ndarray]:
-        """Values used by the last command: ``A`` [N], ``S_p`` [m/s], ``Dhat_p`` [N], ``rpy_d`` [rad]
-        (filtered), ``w_d`` [rad/s], ``S_o`` [rad/s], ``chi`` [rad], ``Dhat_o`` [N m]."""
+        """Values used by the last command: ``Delta_p_hat`` [N] (inertial), ``Delta_o_hat`` [N m] (body),
+        ``A`` [N], ``S_p`` [m/s], ``rpy_d`` [rad] (filtered), ``omega_d`` [rad/s], ``S_o`` [rad/s],
+        ``chi`` [rad]."""
         d = self._diag
         if d is None:
             z = np.zeros(3)
-            return {k: z for k in ("A", "S_p", "Dhat_p", "rpy_d", "w_d", "S_o", "chi", "Dhat_o")}
-        return {"A": d.A, "S_p": d.S_p, "Dhat_p": d.dhat_p, "rpy_d": d.rpy_d, "w_d": d.w_d, "S_o": d.S_o,
-                "chi": d.chi, "Dhat_o": d.dhat_o}
+            return {k: z for k in LOG_KEYS}
+        return {"Delta_p_hat": d.dhat_p, "Delta_o_hat": d.dhat_o, "A": d.A, "S_p": d.S_p, "rpy_d": d.rpy_d,
+                "omega_d": d.w_d, "S_o": d.S_o, "chi": d.chi}
+
+
+#: Keys of :meth:`ASMC.log_values` (each a 3-vector).
+LOG_KEYS = ("Delta_p_hat", "Delta_o_hat", "A", "S_p", "rpy_d", "omega_d", "S_o", "chi")

@@ -11,15 +11,15 @@ The law is :func:`~aeroarm.controllers.laws_asmc.arm_asmc` (pure); :class:`ArmAS
 
 from __future__ import annotations
 
-import math
-from typing import Annotated, Literal, Optional, Union
+from typing import Annotated, Literal, Union
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Discriminator, Field, Tag, model_validator
 
 from ..config import Strict
 from ..references.base import Reference
 from . import laws_asmc as _laws
+from .asmc import check_dt
 from .base import Measurement
 
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
@@ -40,7 +40,8 @@ class ArmASMCOptions(Strict):
 
 
 class ArmASMCGains(ArmASMCOptions):
-    """Explicit arm ASMC gains, per joint: ``lambda_q`` [1/s], ``k_v`` [N m s], ``k_p`` [N m], ``gamma`` [N m]."""
+    """Explicit arm ASMC gains, per joint (one value for all, or one each):
+    ``lambda_q`` [1/s], ``k_v`` [N m s], ``k_p`` [N m], ``gamma`` [N m]."""
 
     lambda_q: PosVec
     k_v: PosVec
@@ -73,8 +74,21 @@ class ArmASMCPoles(ArmASMCOptions):
         return ArmASMCGains(lambda_q=self.lambda_q, k_v=t(k_v), k_p=t(k_p), gamma=t(gamma), **opts)
 
 
-#: What a scenario may give under ``controller.gains`` for the arm ASMC.
-ArmASMCGainsSpec = Union[ArmASMCGains, ArmASMCPoles]
+_EXPLICIT_ONLY = frozenset(ArmASMCGains.model_fields) - frozenset(ArmASMCPoles.model_fields)
+
+
+def _gains_form(v) -> str:
+    if isinstance(v, dict):
+        return "explicit" if _EXPLICIT_ONLY & set(v) else "poles"
+    return "explicit" if isinstance(v, ArmASMCGains) else "poles"
+
+
+#: What a scenario may give for the arm ASMC gains: explicit gains when ``k_v``, ``k_p`` or
+#: ``gamma`` is present, else poles (an empty mapping = Table D).
+ArmASMCGainsSpec = Annotated[
+    Union[Annotated[ArmASMCGains, Tag("explicit")], Annotated[ArmASMCPoles, Tag("poles")]],
+    Discriminator(_gains_form),
+]
 
 
 def _per_joint(name: str, value, n: int) -> np.ndarray:
@@ -93,19 +107,17 @@ class ArmASMC:
     ----------
     arm : ArmModel
         The controller's nominal model (``H``, ``C``, ``G``, ``q_home``).
-    dt : float
-        Control period [s] (forward-Euler adaptation).
     gains : ArmASMCPoles or ArmASMCGains, optional
         Default ``ArmASMCPoles()`` (Table D: ``p_q = 12``, ``Lambda_q = 10``), evaluated with
         ``diag H(q_home)`` of ``arm``.
+    dt : float
+        Control period [s] (forward-Euler adaptation).
     """
 
     name = "asmc"
 
-    def __init__(self, arm, *, dt: float, gains: Optional[ArmASMCGainsSpec] = None):
-        if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
-            raise ValueError(f"dt: expected a positive control period in seconds, got {dt!r}")
-        self.dt = float(dt)
+    def __init__(self, arm, gains: Union[ArmASMCGains, ArmASMCPoles, None] = None, *, dt: float):
+        self.dt = check_dt(dt)
         self.arm = arm
         self.n = n = int(arm.n)
         self.H_home_diag = np.diag(arm.H(arm.q_home)).copy()
@@ -120,13 +132,13 @@ class ArmASMC:
         self.k_v = _per_joint("k_v", gains.k_v, n)
         self.k_p = _per_joint("k_p", gains.k_p, n)
         self.gamma = _per_joint("gamma", gains.gamma, n)
-        self.k_s = _per_joint("k_s", gains.k_s, n)
+        k_s = _per_joint("k_s", gains.k_s, n)
+        self.k_s = k_s if k_s.any() else None
         self.bound = _per_joint("bound", gains.bound, n) if gains.projection else np.full(n, np.inf)
         self.eps = float(gains.eps)
         self.attitude_gravity = gains.gravity == "attitude"
         self.freeze = bool(gains.freeze_on_saturation)
         self.adapt_sign = 1.0  # +1: spec B (63) as corrected; tests set -1 to show the printed sign fails
-        self._nofreeze = np.zeros(n, dtype=bool)
         self.reset()
 
     @property
@@ -147,7 +159,7 @@ class ArmASMC:
         H = arm.H(q)
         C = arm.C(q, qd)
         G = arm.G(q, meas.R_WB) if self.attitude_gravity else arm.G(q)
-        freeze = self._nofreeze
+        freeze = None
         if self.freeze:
             js = np.asarray(meas.joint_saturated, dtype=bool)
             if js.size == self.n and js.any():
@@ -159,5 +171,5 @@ class ArmASMC:
         return tau
 
     def log_values(self) -> dict[str, np.ndarray]:
-        """``S_q`` [rad/s] and ``Dhat_m`` [N m] used by the last command."""
-        return {"S_q": self._S, "Dhat_m": self._dhat_used}
+        """``Delta_m_hat`` [N m] and the surface ``S_q`` [rad/s] used by the last command."""
+        return {"Delta_m_hat": self._dhat_used, "S_q": self._S}

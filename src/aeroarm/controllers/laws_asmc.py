@@ -95,10 +95,12 @@ def clamp_force(A: np.ndarray, az_min: float, tan_tilt_max: float) -> tuple[np.n
     return np.array([ax, ay, az]), True
 
 
-def adapt(dhat: np.ndarray, rate: np.ndarray, dt: float, bound: np.ndarray, freeze: np.ndarray) -> np.ndarray:
-    """Forward-Euler adaptation ``dhat + dt rate`` held on frozen axes, projected on ``|dhat_i| <= bound_i``."""
+def adapt(dhat: np.ndarray, rate: np.ndarray, dt: float, bound: np.ndarray, freeze) -> np.ndarray:
+    """Forward-Euler adaptation ``dhat + dt rate`` held on frozen axes, projected on ``|dhat_i| <= bound_i``.
+
+    ``freeze`` is a bool array (True = hold that axis) or ``None`` (nothing frozen)."""
     nxt = dhat + dt * rate
-    if freeze.any():
+    if freeze is not None:
         nxt = np.where(freeze, dhat, nxt)
     return np.minimum(np.maximum(nxt, -bound), bound)
 
@@ -113,8 +115,8 @@ def position_asmc(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d, v_
         Nominal mass [kg], gravity [m/s^2].
     lam, k_v, k_p, gamma : (3,)
         ``Lambda_p`` [1/s], force gains ``K_v`` [N s/m], ``K_p`` [N/m], ``Gamma_p`` [N/(m s)].
-    k_s, eps : (3,), float
-        Boundary-layer gain [N] and width [m/s] (``k_s = 0``: no switching term).
+    k_s, eps : (3,) or None, float
+        Boundary-layer gain [N] and width [m/s] (``None``: no switching term, the paper's law).
     bound : (3,)
         Projection bound on ``|Delta_hat_p|`` [N] (``inf``: none).
     dt : float
@@ -123,8 +125,8 @@ def position_asmc(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d, v_
         Position, velocity (inertial) and their references.
     dhat : (3,)
         ``Delta_hat_p`` [N], inertial.
-    freeze : (3,) bool
-        Axes whose adaptation is held (saturation).
+    freeze : (3,) bool or None
+        Axes whose adaptation is held (saturation); ``None``: none.
 
     Returns
     -------
@@ -135,24 +137,26 @@ def position_asmc(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d, v_
     ed = v - v_d  # (38)
     xr_dd = a_d - lam * ed  # (39) x_r'' = a_d - Lambda_p e'
     S = ed + lam * e  # (39) S_p = e' + Lambda_p e = v - x_r'
-    A = m * xr_dd - k_v * ed - k_p * e - dhat  # (40) corrected: A = m g e3 + m x_r'' - K_v e' - K_p e - Delta_hat
+    # (40) corrected: A = m g e3 + m x_r'' - K_v e' - K_p e - Delta_hat
+    A = m * xr_dd - k_v * ed - k_p * e - dhat
     A[2] += m * g
-    if k_s.any():
+    if k_s is not None:
         A -= k_s * np.minimum(np.maximum(S / eps, -1.0), 1.0)  # boundary layer -K_s sat(S/eps) (A.3 option)
     dhat_next = adapt(dhat, adapt_sign * gamma * S, dt, bound, freeze)  # (40) Delta_hat' = +Gamma_p S_p
     return A, S, e, dhat_next
 
 
-def position_freeze(sat_f: np.ndarray, R: np.ndarray, fully_actuated: bool) -> np.ndarray:
+def position_freeze(sat_f: np.ndarray, R: np.ndarray, fully_actuated: bool):
     """Which inertial axes of ``A`` to freeze given the saturated body force rows ``sat_f`` (3,) bool.
 
     Under-actuated: all three when ``f_z`` is saturated (``f = A^T R e3`` mixes all of them).
     Fully actuated (``A = R f``): axis i when ``sum_k sat_k |R_ik| > FREEZE_COUPLING``.
+    Returns a (3,) bool array, or ``None`` when nothing is frozen.
     """
-    if not sat_f.any():
-        return np.zeros(3, bool)
     if not fully_actuated:
-        return np.full(3, bool(sat_f[2]))
+        return np.ones(3, bool) if sat_f[2] else None
+    if not sat_f.any():
+        return None
     return (np.abs(R) @ sat_f.astype(float)) > FREEZE_COUPLING
 
 
@@ -189,8 +193,10 @@ def attitude_asmc(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_dot
         Nominal inertia [kg m^2], body frame.
     lam, k_po, k_i, gamma : (3,)
         ``Lambda_o`` [1/s], ``K_po`` [N m s], ``K_i`` [N m], ``Gamma_o`` [N m].
-    k_s, eps : (3,), float
-        Boundary-layer gain [N m] and width [rad/s].
+    k_s, eps : (3,) or None, float
+        Boundary-layer gain [N m] and width [rad/s] (``None``: none).
+    freeze : (3,) bool or None
+        Moment axes saturated last period: ``Delta_hat_o`` and ``chi`` are held there (anti-windup).
     bound : (3,)
         Projection bound on ``|Delta_hat_o|`` [N m].
     w, w_d, w_d_dot : (3,)
@@ -209,9 +215,11 @@ def attitude_asmc(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_dot
     S = e_w + lam * chi  # (51) S_o = w - w_r
     Jw = J @ w
     M = J @ wr_dot + cross(w, Jw) - k_po * e_w - k_i * chi - dhat  # (52)-(53) corrected (-Delta_hat)
-    if k_s.any():
+    if k_s is not None:
         M -= k_s * np.minimum(np.maximum(S / eps, -1.0), 1.0)  # boundary layer (A.3 option)
     chi_next = chi + dt * e_w  # chi' = e_w
+    if freeze is not None:
+        chi_next = np.where(freeze, chi, chi_next)  # anti-windup: hold chi on saturated moment axes
     dhat_next = adapt(dhat, adapt_sign * gamma * S, dt, bound, freeze)  # (53) Delta_hat_o' = +Gamma_o S_o
     return M, S, e_w, chi_next, dhat_next
 
@@ -228,16 +236,16 @@ def arm_asmc(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_
         Nominal gravity torques at the measured (or level) UAV attitude [N m].
     lam, k_v, k_p, gamma : (n,)
         ``Lambda_q`` [1/s], ``K_vq`` [N m s], ``K_pq`` [N m], ``Gamma_q`` [N m].
-    k_s, eps : (n,), float
-        Boundary-layer gain [N m] and width [rad/s].
+    k_s, eps : (n,) or None, float
+        Boundary-layer gain [N m] and width [rad/s] (``None``: none).
     bound : (n,)
         Projection bound on ``|Delta_hat_m|`` [N m].
     q, qd, q_d, qd_d, qdd_d : (n,)
         Joint state and reference.
     dhat : (n,)
         ``Delta_hat_m`` [N m].
-    freeze : (n,) bool
-        Joints whose adaptation is held (torque clipped last period).
+    freeze : (n,) bool or None
+        Joints whose adaptation is held (torque clipped last period); ``None``: none.
 
     Returns
     -------
@@ -249,7 +257,7 @@ def arm_asmc(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_
     qr_dd = qdd_d - lam * ed  # (60) q_r'' = q_d'' - Lambda_q e'
     S = ed + lam * e  # (61) S_q = q' - q_r'
     tau = H @ qr_dd + C @ qr_d + G - k_v * ed - k_p * e - dhat  # (62) corrected (-Delta_hat)
-    if k_s.any():
+    if k_s is not None:
         tau = tau - k_s * np.minimum(np.maximum(S / eps, -1.0), 1.0)  # boundary layer (A.3 option)
     dhat_next = adapt(dhat, adapt_sign * gamma * S, dt, bound, freeze)  # (63) Delta_hat_m' = +Gamma_q S_q
     return tau, S, e, dhat_next
@@ -285,7 +293,7 @@ class UAVParams(NamedTuple):
     k_v: np.ndarray
     k_p: np.ndarray
     gamma_p: np.ndarray
-    k_s_p: np.ndarray
+    k_s_p: np.ndarray | None  # None: no boundary layer
     eps_p: float
     bound_p: np.ndarray
     k_phi: np.ndarray
@@ -293,7 +301,7 @@ class UAVParams(NamedTuple):
     k_po: np.ndarray
     k_i: np.ndarray
     gamma_o: np.ndarray
-    k_s_o: np.ndarray
+    k_s_o: np.ndarray | None
     eps_o: float
     bound_o: np.ndarray
     wn: float  # command filter natural frequency [rad/s]
@@ -350,7 +358,8 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
     p, v : (3,) position [m], velocity [m/s], inertial
     R : (3, 3) attitude, body to inertial
     w : (3,) body rate [rad/s]
-    axis_sat : (6,) bool, allocation saturation flags of the last period ``[f_x, f_y, f_z, M_x, M_y, M_z]``
+    axis_sat : (6,) bool or None, allocation saturation flags of the last period
+        ``[f_x, f_y, f_z, M_x, M_y, M_z]`` (``None``: nothing saturated)
     p_d, v_d, a_d : (3,) reference
     rpy_ref : (3,) commanded attitude (fully actuated); only the heading ``rpy_ref[2]`` (under-actuated)
 
@@ -358,8 +367,10 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
     -------
     f_B : (3,) body force [N]; M_B : (3,) body moment [N m]; st_next : UAVState; diag : UAVDiag
     """
-    freeze_p = position_freeze(axis_sat[:3], R, prm.fully_actuated) if prm.freeze else np.zeros(3, bool)
-    freeze_o = axis_sat[3:6] if prm.freeze else np.zeros(3, bool)
+    freeze_p = freeze_o = None
+    if prm.freeze and axis_sat is not None:
+        freeze_p = position_freeze(axis_sat[:3], R, prm.fully_actuated)
+        freeze_o = axis_sat[3:6] if axis_sat[3:6].any() else None
     A, S_p, e_p, dhat_p = position_asmc(prm.m, prm.g, prm.lam_p, prm.k_v, prm.k_p, prm.gamma_p, prm.k_s_p,
                                         prm.eps_p, prm.bound_p, prm.dt, p, v, p_d, v_d, a_d, st.dhat_p,
                                         freeze_p, prm.adapt_sign_p)  # (38)-(40)

@@ -25,6 +25,7 @@ from pydantic import Field
 from ..config import Strict
 from ..geometry import R_to_euler_zyx, cross, euler_rate_matrix
 from ..references.base import Reference
+from .asmc import check_dt, uav_model
 from .base import Measurement
 from .laws_asmc import clamp_force, desired_roll_pitch, position_freeze, wrap
 
@@ -125,10 +126,15 @@ def pid_step(prm: PIDParams, st: PIDState, p, v, R, w, axis_sat, p_d, v_d, a_d, 
         f_B = np.array([0.0, 0.0, f])
         phi_d, theta_d = desired_roll_pitch(F, float(rpy_ref[2]))  # spec A.4
         rpy_d = np.array([phi_d, theta_d, float(rpy_ref[2])])
-    freeze_p = position_freeze(axis_sat[:3], R, prm.fully_actuated) if prm.freeze else np.zeros(3, bool)
-    i_p = st.i_p + prm.dt * e
-    if clamped or freeze_p.any():
-        i_p = st.i_p if clamped else np.where(freeze_p, st.i_p, i_p)  # conditional integration
+    freeze_p = None
+    if prm.freeze and axis_sat is not None:
+        freeze_p = position_freeze(axis_sat[:3], R, prm.fully_actuated)
+    if clamped and prm.freeze:
+        i_p = st.i_p  # conditional integration: hold while a controller-side clamp acts
+    else:
+        i_p = st.i_p + prm.dt * e
+        if freeze_p is not None:
+            i_p = np.where(freeze_p, st.i_p, i_p)
     i_p = _bound(i_p, prm.ip_max)
     rpy = R_to_euler_zyx(R)
     e_att = rpy_d - rpy
@@ -144,7 +150,7 @@ def pid_step(prm: PIDParams, st: PIDState, p, v, R, w, axis_sat, p_d, v_d, a_d, 
     if prm.gyro:
         M_B = M_B + cross(w, Jw)
     i_r = st.i_r + prm.dt * e_w
-    if prm.freeze and axis_sat[3:6].any():
+    if prm.freeze and axis_sat is not None and axis_sat[3:6].any():
         i_r = np.where(axis_sat[3:6], st.i_r, i_r)
     i_r = _bound(i_r, prm.ir_max)
     return f_B, M_B, PIDState(i_p, i_r, w, d, True), PIDDiag(F, rpy_d, w_c, st.i_p, st.i_r)
@@ -155,22 +161,20 @@ class PID:
 
     Parameters
     ----------
-    uav : Multirotor
+    model : Platform or Multirotor
         Nominal model (``mass``, ``J``, ``fully_actuated``, rotor limits).
+    gains : PIDGains, optional
     dt : float
         Control period [s].
-    gains : PIDGains, optional
-    g : float
-        Gravity [m/s^2].
+    g : float, optional
+        Gravity [m/s^2]; default the platform's.
     """
 
     name = "pid"
 
-    def __init__(self, uav, *, dt: float, gains: Optional[PIDGains] = None, g: float = 9.81):
-        if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
-            raise ValueError(f"dt: expected a positive control period in seconds, got {dt!r}")
-        if not (isinstance(g, (int, float)) and math.isfinite(g) and g > 0):
-            raise ValueError(f"g: expected a positive gravity in m/s^2, got {g!r}")
+    def __init__(self, model, gains: Optional[PIDGains] = None, *, dt: float, g: Optional[float] = None):
+        dt = check_dt(dt)
+        uav, g = uav_model(model, g)
         gains = PIDGains() if gains is None else gains
         if not isinstance(gains, PIDGains):
             raise TypeError(f"gains: expected PIDGains or None, got {type(gains).__name__}")
@@ -206,6 +210,7 @@ class PID:
 
     def update(self, t: float, meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
         sat = np.asarray(meas.axis_saturated, dtype=bool)
+        sat = sat if sat.any() else None
         if self.params.fully_actuated:
             rpy_ref = ref.rpy
         else:
@@ -216,9 +221,10 @@ class PID:
         return f_B, M_B
 
     def log_values(self) -> dict[str, np.ndarray]:
-        """``F`` [N] desired force, ``rpy_d`` [rad], ``w_c`` [rad/s] rate command, integrals ``i_p``, ``i_r``."""
+        """``F`` [N] desired force, ``rpy_d`` [rad], ``omega_c`` [rad/s] rate command, integrals
+        ``i_p`` [m s], ``i_r`` [rad]."""
         d = self._diag
         if d is None:
             z = np.zeros(3)
-            return {"F": z, "rpy_d": z, "w_c": z, "i_p": z, "i_r": z}
-        return {"F": d.F, "rpy_d": d.rpy_d, "w_c": d.w_c, "i_p": d.i_p, "i_r": d.i_r}
+            return {"F": z, "rpy_d": z, "omega_c": z, "i_p": z, "i_r": z}
+        return {"F": d.F, "rpy_d": d.rpy_d, "omega_c": d.w_c, "i_p": d.i_p, "i_r": d.i_r}

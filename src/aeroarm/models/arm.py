@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError
-from ..geometry import E3, euler_zyx_to_R
+from ..geometry import E3, cross, euler_zyx_to_R
 from .dh import dh_transform
 from .schema import ArmSpec, BodySpec, Pose, inertia_matrix
 
@@ -205,7 +205,8 @@ class ArmModel:
             [x * (scale if types[i] == "revolute" else 1.0) for i, x in enumerate(spec.q_home)], dtype=float
         )
         self.tau_max = np.array(spec.tau_max, dtype=float)
-        self._gravity = self.model.gravity.copy()
+        self._lower = np.tril_indices(self.n, -1)
+        self._mg = self.moving_mass * self.g
 
     @property
     def joint_types(self) -> list[str]:
@@ -233,31 +234,30 @@ class ArmModel:
         p_B, R_Bee = self.fk(q)
         Jp, Jo = self.jacobian(q)
         p_ee = p_W + R_WB @ p_B
-        v_ee = v_W + R_WB @ (np.cross(w_B, p_B) + Jp @ qd)
+        v_ee = v_W + R_WB @ (cross(w_B, p_B) + Jp @ qd)
         w_ee = R_WB @ (w_B + Jo @ qd)
         return p_ee, R_WB @ R_Bee, v_ee, w_ee
 
     # -- dynamics ---------------------------------------------------------------------------------
     def H(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix ``H(q)`` [kg m^2] (P16), symmetric."""
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        H = pin.crba(self.model, self.data, q).copy()  # CRBA fills the upper triangle
+        H[self._lower] = H.T[self._lower]
+        return H
 
     def C(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Christoffel-consistent Coriolis matrix (P19): ``H_dot - 2 C`` is skew-symmetric."""
         return pin.computeCoriolisMatrix(self.model, self.data, q, qd).copy()
 
     def G(self, q: np.ndarray, R_WB: np.ndarray | None = None) -> np.ndarray:
-        """Gravity torques ``G = sum m_k g J_pck^T R^T e3`` [N m] (P17, z-up) for UAV attitude ``R_WB``."""
-        if R_WB is None:
-            self.model.gravity = self._gravity
-        else:
-            self.model.gravity = pin.Motion(-self.g * (R_WB.T @ E3), np.zeros(3))
-        try:
-            return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
-        finally:
-            self.model.gravity = self._gravity
+        """Gravity torques ``G = sum m_k g J_pck^T R^T e3`` [N m] (P17, z-up) for UAV attitude ``R_WB``.
 
+        Computed as ``m g J_com^T R^T e3`` with the arm's centre-of-mass Jacobian (one Pinocchio
+        call); the tests check it against ``dU/dq`` and against RNEA.
+        """
+        Jc = pin.jacobianCenterOfMass(self.model, self.data, q)
+        g_B = E3 if R_WB is None else R_WB[2]  # R^T e3 is the third row of R
+        return (self._mg * g_B) @ Jc
     def potential(self, q: np.ndarray, R_WB: np.ndarray | None = None) -> float:
         """``U = sum m_k g e3^T R p_ck`` [J] (P17, z-up, UAV position at the origin)."""
         R = np.eye(3) if R_WB is None else R_WB
