@@ -17,6 +17,7 @@ from .. import __version__
 from ..config import atomic_write_text, read_yaml, validate
 from ..controllers.actuators import Actuators
 from ..controllers.open_loop import OpenLoop, read_script_csv
+from ..controllers.registry import build_controller
 from ..disturbances.schema import build_disturbances
 from ..errors import ConfigError
 from ..geometry import euler_zyx_to_R
@@ -266,7 +267,9 @@ def _build_controller(spec: ScenarioSpec, platform: Platform, base: Path):
         script = np.array(ol.script, float)
         if np.any(np.diff(script[:, 0]) <= 0):
             raise ConfigError("controller.open_loop.script", script[:, 0].tolist(), "strictly increasing times")
-    return OpenLoop(base_wrench=w, base_tau=tau, script=script, parallel_rotors=not platform.uav.fully_actuated)
+    ol = OpenLoop(base_wrench=w, base_tau=tau, script=script, parallel_rotors=not platform.uav.fully_actuated)
+    return build_controller(c.uav, c.arm, platform=platform, dt=1.0 / spec.sim.ctrl_rate, uav_gains=c.uav_gains,
+                            arm_gains=c.arm_gains, open_loop=ol)
 
 
 # -- running and files ------------------------------------------------------------------------------

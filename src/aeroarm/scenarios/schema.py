@@ -117,10 +117,16 @@ class OpenLoopSpec(Strict):
 
 
 class ControllerSpec(Strict):
-    """UAV and arm controllers, chosen independently (the paper's decoupled architecture)."""
+    """UAV and arm controllers, chosen independently (the paper's decoupled architecture).
 
-    uav: Literal["open_loop"] = "open_loop"
-    arm: Literal["open_loop"] = "open_loop"
+    ``uav_gains`` and ``arm_gains`` are validated against the chosen controller's gain schema
+    (:mod:`aeroarm.controllers.registry`); empty means the Table D defaults.
+    """
+
+    uav: Literal["open_loop", "ndobc", "asmc", "geometric", "pid"] = "open_loop"
+    arm: Literal["open_loop", "ndob", "asmc", "computed_torque", "pd_gravity"] = "open_loop"
+    uav_gains: dict[str, Any] = {}
+    arm_gains: dict[str, Any] = {}
     open_loop: OpenLoopSpec = OpenLoopSpec()
 
 

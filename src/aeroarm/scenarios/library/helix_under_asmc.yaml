@@ -1,0 +1,35 @@
+name: helix_under_asmc
+description: "Paper 4.1: helix, under-actuated octorotor, ASMC (UAV) + asmc (arm), disturbed run (Table D dist + uncertain)"
+seed: 0
+platform: octo
+sim:
+  plant: decoupled          # the paper's plant; --set sim.plant=coupled for the ground truth
+  actuator_model: rotors
+  dt: 0.001                 # s
+  duration: 30.0            # s, three turns
+  ctrl_rate: 1000           # Hz
+  log_rate: 1000            # Hz, every control sample (Section E statistics)
+  reaction: false
+initial:                    # helix.start: matched
+  position: [0.0, 0.0, 0.0]
+  velocity: [0.4, 0.9424777960769379, 0.0]   # v_d(0) = [v, r w, 0], m/s
+reference:
+  type: helix               # x = v t, y = r sin(w t), z = r (1 - cos(w t))
+  speed: 0.4                # m/s
+  radius: 1.5               # m
+  period: 10.0              # s
+  psi_deg: 0.0
+  arm_amplitude: [10.0, 10.0, 10.0]   # deg, q_d = q_home + A sin(2 pi t / T_q)
+  arm_period: [12.0, 10.0, 8.0]       # s
+controller:
+  uav: asmc
+  arm: asmc
+disturbances:               # Table D dist.*, scale 1
+  - {type: sinusoid, target: uav_force}    # [8, 10, 8] N at [0.20, 0.25, 0.30] Hz, inertial
+  - {type: sinusoid, target: uav_moment}   # [0.5, 0.5, 0.15] N m at [0.5, 0.4, 0.3] Hz, body
+  - {type: sinusoid, target: joint}        # [0.20, 0.40, 0.15] N m at [0.5, 0.8, 1.0] Hz
+uncertainty:                # Table D uncertain: plant = nominal x factor, controllers nominal
+  uav_mass: 1.2
+  uav_inertia: 1.2
+  arm_mass: 1.2
+  tool_mass: 1.5
