@@ -36,6 +36,15 @@ _Z3 = np.zeros(3)
 # Small building blocks. The desired-attitude chain works on 3-tuples of floats: a few dozen
 # 3-vector operations per step cost ~0.3 us each this way, against ~1-3 us as NumPy calls.
 # ------------------------------------------------------------------------------------------------
+def _t(x):
+    """A 3-vector as a tuple of Python floats."""
+    return tuple(x.tolist()) if isinstance(x, np.ndarray) else x
+
+
+def _scale(s, a):
+    return (s * a[0], s * a[1], s * a[2])
+
+
 def _add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
@@ -57,7 +66,7 @@ def _cross_rates(a, a_d, a_dd, b, b_d, b_dd):
     """``a x b`` and its first two time derivatives (product rule)."""
     c = _cross(a, b)
     c_d = _add(_cross(a_d, b), _cross(a, b_d))
-    c_dd = _add(_add(_cross(a_dd, b), _lin(2.0, _cross(a_d, b_d), 0.0, a)), _cross(a, b_dd))
+    c_dd = _add(_add(_cross(a_dd, b), _scale(2.0, _cross(a_d, b_d))), _cross(a, b_dd))
     return c, c_d, c_dd
 
 
@@ -73,7 +82,7 @@ def unit_rates(a, a_d, a_dd):
     alpha_d = _dot(u, a_d)
     u_d = _lin(ia, a_d, -alpha_d * ia, u)
     alpha_dd = _dot(u_d, a_d) + _dot(u, a_dd)
-    u_dd = _add(_lin(ia, a_dd, -alpha_dd * ia, u), _lin(-2.0 * alpha_d * ia, u_d, 0.0, u))
+    u_dd = _add(_lin(ia, a_dd, -alpha_dd * ia, u), _scale(-2.0 * alpha_d * ia, u_d))
     return u, u_d, u_dd
 
 
@@ -84,6 +93,7 @@ def tilt_clip(A, A_d, A_dd, tan_max: float, Az_min: float):
     (chain rule), so that the analytic ``omega_d`` stays consistent while the clip is active (D.2
     guard). Also returns whether the clip was active.
     """
+    A, A_d, A_dd = _t(A), _t(A_d), _t(A_dd)
     Az, Az_d, Az_dd = A[2], A_d[2], A_dd[2]
     active = Az < Az_min
     if active:
@@ -93,9 +103,9 @@ def tilt_clip(A, A_d, A_dd, tan_max: float, Az_min: float):
         return (A[0], A[1], Az), (A_d[0], A_d[1], Az_d), (A_dd[0], A_dd[1], Az_dd), active
     # A_xy,c = tan_max Az u with u = A_xy / |A_xy|.
     u, u_d, u_dd = unit_rates((A[0], A[1], 0.0), (A_d[0], A_d[1], 0.0), (A_dd[0], A_dd[1], 0.0))
-    h = _lin(lim, u, 0.0, u)
+    h = _scale(lim, u)
     h_d = _lin(tan_max * Az_d, u, tan_max * Az, u_d)
-    h_dd = _add(_lin(tan_max * Az_dd, u, 2.0 * tan_max * Az_d, u_d), _lin(tan_max * Az, u_dd, 0.0, u))
+    h_dd = _add(_lin(tan_max * Az_dd, u, 2.0 * tan_max * Az_d, u_d), _scale(tan_max * Az, u_dd))
     return (h[0], h[1], Az), (h_d[0], h_d[1], Az_d), (h_dd[0], h_dd[1], Az_dd), True
 
 
@@ -133,7 +143,7 @@ def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     degenerate the previous ``b1d`` replaces ``b1c`` (its rates taken as zero). ``A`` and its rates
     are 3-sequences. Returns ``R_d`` (3, 3), ``w_d``, ``w_d_dot`` (3,) and ``b1d`` (3-tuple).
     """
-    b3, b3_d, b3_dd = unit_rates(A, A_d, A_dd)  # (24) b3d = A / |A| (z-up)
+    b3, b3_d, b3_dd = unit_rates(_t(A), _t(A_d), _t(A_dd))  # (24) b3d = A / |A| (z-up)
     cp, sp = math.cos(psi), math.sin(psi)
     b1c = (cp, sp, 0.0)
     b1c_d = (-sp * psi_d, cp * psi_d, 0.0)
@@ -158,7 +168,8 @@ def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
 
 
 def attitude_from_euler(rpy, rpy_d, rpy_dd):
-    """Fully actuated target: ``R_d = R(eta_d)`` (1), ``w_d = W eta_d_dot``, ``w_d_dot = W eta_dd + W_dot eta_d``."""
+    """Fully actuated target: ``R_d = R(eta_d)`` (1), ``w_d = W eta_d_dot``,
+    ``w_d_dot = W eta_dd + W_dot eta_d`` (spec D.2)."""
     phi, th = float(rpy[0]), float(rpy[1])
     R_d = euler_zyx_to_R(phi, th, float(rpy[2]))  # (1)
     W = euler_rate_matrix(phi, th)
@@ -196,12 +207,16 @@ def attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
 
 
 def position_observer_rate(K_dp, beta_p, m, g, k1, F_u, e_v, a_d, Dp_hat, e):
-    """``y_p_dot`` of (23)/(32), with the corrected ``+beta_p e`` term (D.1). ``F_u`` is the applied force, inertial."""
+    """``y_p_dot`` of (23)/(32), with the corrected ``+beta_p e`` term (D.1).
+
+    ``F_u`` is the applied force, inertial."""
     return -K_dp * (F_u - m * g * E3 + m * (k1 * e_v - a_d) + Dp_hat) + beta_p * e  # (23)
 
 
 def attitude_observer_rate(K_do, beta_o, c, J_inv, M, n_o, Do_hat, e_w, e_R):
-    """``y_o_dot`` of (30): ``-K_do (M - n_o + Do_hat) + beta_o (e_w + c J^-1 e_R)``; ``M`` is the applied moment."""
+    """``y_o_dot`` of (30): ``-K_do (M - n_o + Do_hat) + beta_o (e_w + c J^-1 e_R)``.
+
+    ``M`` is the applied moment (body frame)."""
     return -K_do * (M - n_o + Do_hat) + beta_o * (e_w + c * (J_inv @ e_R))  # (30)
 
 
@@ -220,11 +235,11 @@ class UAVParams(NamedTuple):
     kx: np.ndarray  # [N/m] PD form: k1 k2 (NDOBC) or Lee's k_x
     kv: np.ndarray  # [N s/m] PD form: m k1 + k2 (NDOBC) or Lee's k_v
     K_dp: np.ndarray  # [1/s]
-    beta_p: np.ndarray  # [N/(m/s) per s]
+    beta_p: np.ndarray  # [N/m]
     K_R: np.ndarray  # [N m/rad]
     K_w: np.ndarray  # [N m s/rad]
     K_do: np.ndarray  # [1/s]
-    beta_o: np.ndarray
+    beta_o: np.ndarray  # [N m/rad]
     c: float  # [kg m^2/s]
     Dp0: np.ndarray  # initial estimates [N], [N m]
     Do0: np.ndarray
@@ -252,7 +267,7 @@ class UAVState(NamedTuple):
     prev_Do: np.ndarray
     prev_e_w: np.ndarray
     prev_e_R: np.ndarray
-    b1_prev: np.ndarray  # last b1d (D.2 guard)
+    b1_prev: tuple  # last b1d (D.2 guard)
     R_d_prev: np.ndarray  # numeric mode: last R_d and filter states
     w_f: np.ndarray
     wd_f: np.ndarray
@@ -277,7 +292,7 @@ class UAVOut(NamedTuple):
 
 def uav_initial_state() -> UAVState:
     z = np.zeros(3)
-    return UAVState(False, z, z, np.eye(3), z, z, z, z, z, z, z, z, np.array([1.0, 0.0, 0.0]), np.eye(3), z, z)
+    return UAVState(False, z, z, np.eye(3), z, z, z, z, z, z, z, z, (1.0, 0.0, 0.0), np.eye(3), z, z)
 
 
 def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
@@ -303,8 +318,8 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
         F_u = S.prev_R @ u_app[0]  # F_u = R f (C.1), applied
         y_p = y_p + dt * position_observer_rate(P.K_dp, P.beta_p, m, g, P.k1, F_u, S.prev_e_v, S.prev_a_d,
                                                 S.prev_Dp, S.prev_e)  # (23)/(32)
-        y_o = y_o + dt * attitude_observer_rate(P.K_do, P.beta_o, P.c, P.J_inv, u_app[1], S.prev_n_o, S.prev_Do,
-                                                S.prev_e_w, S.prev_e_R)  # (30)
+        y_o = y_o + dt * attitude_observer_rate(P.K_do, P.beta_o, P.c, P.J_inv, u_app[1], S.prev_n_o,
+                                                S.prev_Do, S.prev_e_w, S.prev_e_R)  # (30)
     # -- position loop (D.1) ----------------------------------------------------------------------
     e_P = p - p_d
     e_v = v - v_d
@@ -393,7 +408,8 @@ def arm_initial_state(n: int) -> ArmState:
 
 
 def arm_observer_rate(K_o, H, n_qd, tau, Dm_hat):
-    """``y_dot`` of (35), corrected: ``X^-1 H^-1 (C qd + G - tau - Dm_hat)``; ``tau`` is the applied torque."""
+    """``y_dot`` of (35), corrected: ``X^-1 H^-1 (C qd + G - tau - Dm_hat)``; ``tau`` is the applied torque.
+    """
     return K_o @ np.linalg.solve(H, n_qd - tau - Dm_hat)  # (35)
 
 
@@ -420,7 +436,9 @@ def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, t
 
 
 def computed_torque_law(K_p, K_v, H, C, G, q, qd, q_d, qd_d, qdd_d):
-    """Computed torque: ``H (qdd_d - K_v ed - K_p e) + C qd + G``; closed loop ``e_dd + K_v e_d + K_p e = 0``."""
+    """Computed torque: ``H (qdd_d - K_v ed - K_p e) + C qd + G``.
+
+    Closed loop with an exact model: ``e_dd + K_v e_d + K_p e = 0``."""
     e = q - q_d
     ed = qd - qd_d
     return H @ (qdd_d - K_v * ed - K_p * e) + C @ qd + G, e, ed

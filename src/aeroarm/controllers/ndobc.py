@@ -53,7 +53,7 @@ class AttitudeGainsMixin(Strict):
 
     def _attitude_gains(self, J: np.ndarray, K_R, K_w) -> tuple[np.ndarray, np.ndarray]:
         if (K_R is None) != (K_w is None):
-            raise ValueError("give both attitude gains or neither (then they follow from omega_n, zeta and J)")
+            raise ValueError("give both attitude gains or neither (then they follow from omega_n, zeta, J)")
         Jd = np.diag(J)
         wn, z = _vec3(self.omega_n), _vec3(self.zeta)
         if K_R is None:
@@ -74,11 +74,11 @@ class NDOBCGains(AttitudeGainsMixin):
     k2: Optional[Gain3] = None  # N s/m; None -> k2_over_m * m
     k2_over_m: PositiveFloat = 8.0  # 1/s, rule for k2
     K_dp: Gain3 = 20.0  # 1/s, position observer gain (paper k_p)
-    beta_p: NonNeg3 = 1.0  # N/(m/s) per s, cross-term weight (0: pure Chen NDOB)
+    beta_p: NonNeg3 = 1.0  # N/m (Delta_hat_p rate per unit e), cross-term weight (0: pure Chen NDOB)
     K_R: Optional[Gain3] = None  # N m/rad
     K_omega: Optional[Gain3] = None  # N m s/rad
     K_do: Gain3 = 40.0  # 1/s, attitude observer gain (paper k_o)
-    beta_o: NonNeg3 = 1.0  # cross-term weight
+    beta_o: NonNeg3 = 1.0  # N m/rad, cross-term weight (0: pure Chen NDOB)
     c: NonNegativeFloat = 1.0  # kg m^2/s, paper k_3 (D.4 bound checked at construction)
     omega_d: OmegaMode = "analytic"  # desired body rate: analytic (D.2 steps 1-4), numeric, ff
     numeric_tau: Optional[PositiveFloat] = None  # s, filter time constant of `numeric`; None -> 3 dt
@@ -151,7 +151,8 @@ class _UAVController:
         self.out: laws.UAVOut | None = None
 
     def update(self, t: float, meas: Measurement, ref) -> tuple[np.ndarray, np.ndarray]:
-        r = (ref.p, ref.v, ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd, ref.rpy, ref.rpy_d, ref.rpy_dd)
+        r = (ref.p, ref.v, ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd,
+             ref.rpy, ref.rpy_d, ref.rpy_dd)
         f_B, M_B, self.S, self.out = laws.uav_step(self.P, self.S, (meas.p_W, meas.v_W, meas.R_WB, meas.w_B),
                                                    (meas.applied_f_B, meas.applied_M_B), r)
         return f_B, M_B
@@ -209,14 +210,16 @@ class NDOBC(_UAVController):
         if np.any(beta_o > 0.0):
             cb = c_bound(K_R, K_w, J)
             if gains.c >= cb:
-                raise ConfigError("gains.c", gains.c, f"c < {cb:.4g} (D.4 bound with the smallest K_R, K_omega)")
+                raise ConfigError("gains.c", gains.c,
+                                  f"c < {cb:.4g} (D.4 bound with the smallest K_R, K_omega)")
         self.gains = gains
         self.dt = dt
         self.fully_actuated = bool(uav.fully_actuated)
         tau_f = gains.numeric_tau if gains.numeric_tau is not None else 3.0 * dt
         self.P = laws.UAVParams(
             m=m, g=g, J=J, J_inv=np.linalg.inv(J), k1=k1, k2=k2, kx=k1 * k2, kv=m * k1 + k2,
-            K_dp=K_dp, beta_p=_vec3(gains.beta_p), K_R=K_R, K_w=K_w, K_do=K_do, beta_o=beta_o, c=float(gains.c),
+            K_dp=K_dp, beta_p=_vec3(gains.beta_p), K_R=K_R, K_w=K_w, K_do=K_do, beta_o=beta_o,
+            c=float(gains.c),
             Dp0=np.array(gains.Delta_p_hat0, dtype=float), Do0=np.array(gains.Delta_o_hat0, dtype=float),
             dt=dt, fully_actuated=self.fully_actuated, observers=True, omega_mode=_OMEGA[gains.omega_d],
             tan_tilt=math.tan(math.radians(gains.tilt_max_deg)), Az_min=AZ_MIN_FRACTION * m * g,
@@ -252,8 +255,9 @@ class Geometric(_UAVController):
         z = np.zeros(3)
         self.P = laws.UAVParams(
             m=m, g=g, J=J, J_inv=np.linalg.inv(J), k1=nan3, k2=nan3, kx=kx, kv=kv, K_dp=z, beta_p=z,
-            K_R=K_R, K_w=K_w, K_do=z, beta_o=z, c=0.0, Dp0=z, Do0=z, dt=dt, fully_actuated=self.fully_actuated,
-            observers=False, omega_mode=_OMEGA[gains.omega_d], tan_tilt=math.tan(math.radians(gains.tilt_max_deg)),
+            K_R=K_R, K_w=K_w, K_do=z, beta_o=z, c=0.0, Dp0=z, Do0=z, dt=dt,
+            fully_actuated=self.fully_actuated, observers=False, omega_mode=_OMEGA[gains.omega_d],
+            tan_tilt=math.tan(math.radians(gains.tilt_max_deg)),
             Az_min=AZ_MIN_FRACTION * m * g, alpha_f=dt / (tau_f + dt),
         )
         self.reset()
