@@ -52,7 +52,10 @@ def _hover(extra: dict | None = None, *, platform="hexa", duration=0.5):
          "initial": {"position": [0.0, 0.0, 0.0]}, "reference": {"type": "hold"},
          "controller": {"open_loop": {"wrench": "hover", "tau": "gravity"}}, "disturbances": []}
     for k, v in (extra or {}).items():
-        d[k] = v
+        if k == "sim_extra":
+            d["sim"].update(v)
+        else:
+            d[k] = v
     b = load_and_build(d)
     return b, run_built(b)
 
@@ -246,18 +249,23 @@ def test_lumped_joint_torque_and_moment_recover_injected_constants():
     Mo = [0.2, -0.1, 0.05]
     b, r = _hover({"disturbances": [{"type": "constant", "joint": tau, "uav_moment": Mo}]}, duration=0.4)
     assert np.abs(r["qd_2"]).max() > 1e-2  # the arm moved (open loop)
-    # the decoupled plant's arm has a level base (spec Part 2 B): a level-gravity model recovers tau
-    Dm = lumped_joint_torque_eq(r, b.platform, attitude_gravity=False)
-    assert np.allclose(Dm[2:-2], tau, atol=2e-3)
-    # the controller's model G(q, R) (measured attitude) sees G(q, R) - G(q, I) on top (the UAV rolled)
+    # the decoupled plant's arm feels gravity in the body frame (sim.arm_gravity: attitude, the
+    # default): the controller's model G(q, R) (measured attitude) recovers tau
     Dm_R = lumped_joint_torque_eq(r, b.platform)
+    assert np.allclose(Dm_R[2:-2], tau, atol=2e-3)
+    # a level-gravity model sees G(q, I) - G(q, R) on top (the UAV rolled)
+    Dm = lumped_joint_torque_eq(r, b.platform, attitude_gravity=False)
     k = r.t.size - 3
     R = rotations_from_quat(r)[k]
     assert math.degrees(abs(r["roll"][k])) > 0.5
     q = r.stack("q_1", "q_2", "q_3")[k]
     arm = b.platform.arm
     assert np.allclose(Dm_R[k] - Dm[k], arm.G(q, R) - arm.G(q), atol=1e-9)
-    assert not np.allclose(Dm_R[k], tau, atol=2e-3)
+    assert not np.allclose(Dm[k], tau, atol=2e-3)
+    # with a level arm base (sim.arm_gravity: level) it is the level model that recovers tau
+    b2, r2 = _hover({"disturbances": [{"type": "constant", "joint": tau, "uav_moment": Mo}],
+                     "sim_extra": {"arm_gravity": "level"}}, duration=0.4)
+    assert np.allclose(lumped_joint_torque_eq(r2, b2.platform, attitude_gravity=False)[2:-2], tau, atol=2e-3)
     Do = lumped_moment_eq(r, b.platform.uav.J)
     assert np.allclose(Do[2:-2], Mo, atol=2e-3)
     with pytest.raises(ValueError, match="columns"):

@@ -85,11 +85,11 @@ class HoverUAV:
         return {}
 
 
-def run_arm(platform, arm_ctrl, joints, duration, q0, qd0=None, *, dist=(), uav=None):
+def run_arm(platform, arm_ctrl, joints, duration, q0, qd0=None, *, dist=(), uav=None, arm_gravity="attitude"):
     init = PlantState(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), np.array(q0, float),
                       np.zeros(platform.n_joints) if qd0 is None else np.array(qd0, float))
     ctrl = DecoupledController(HoverUAV(platform) if uav is None else uav, arm_ctrl)
-    return simulate(DecoupledPlant(platform), ctrl, Hold(np.zeros(3), joints),
+    return simulate(DecoupledPlant(platform, arm_gravity=arm_gravity), ctrl, Hold(np.zeros(3), joints),
                     actuators=Actuators(platform, "ideal_wrench"), initial=init,
                     sim=SimConfig(dt=DT, duration=duration), disturbances=list(dist))
 
@@ -361,21 +361,22 @@ def test_reset_gives_identical_runs(hexa, kind):
 
 # -- gravity on the decoupled plant with a tilted UAV (spec Part 2 B) ---------------------------------
 def test_attitude_gravity_on_the_decoupled_plant_is_a_model_mismatch_when_the_uav_tilts(octo):
-    # Spec Part 2 B says that on the decoupled plant "both forms coincide". They do not once the
-    # UAV tilts: the decoupled arm plant keeps a level base (plants/decoupled.py), while the
-    # controller reads the measured UAV attitude. An octorotor holding against a lateral force tilts
-    # (about 10 deg here), and computed torque with `gravity: attitude` then settles at
-    # e = H^-1 (G(q, R) - G(q, I)) / K_p; with `gravity: level` the error stays at the sampling level.
+    # Spec Part 2 B says that on the decoupled plant "both forms coincide". They do only when the
+    # decoupled arm plant feels gravity in the body frame (plants/decoupled.py, arm_gravity =
+    # "attitude", the default). With a level arm base (arm_gravity = "level") a controller that
+    # reads the measured UAV attitude settles at e = H^-1 (G(q, R) - G(q, I)) / K_p. An octorotor
+    # holding against a lateral force tilts (about 10 deg here).
     arm = octo.arm
     F = np.array([0.0, 13.0, 0.0])  # -> roll of about atan(13 / 73.6) = 10 deg
     out = {}
-    for gravity in ("attitude", "level"):
-        ctrl = ComputedTorque(arm, ComputedTorqueGains(gravity=gravity))
-        res = run_arm(octo, ctrl, JointHold(arm.q_home), 1.5, arm.q_home, dist=[ConstantForce(F)],
-                      uav=NDOBC(octo, dt=DT))
-        assert res.status == "completed"
-        out[gravity] = res
-    res = out["attitude"]
+    for plant_gravity in ("attitude", "level"):
+        for gravity in ("attitude", "level"):
+            ctrl = ComputedTorque(arm, ComputedTorqueGains(gravity=gravity))
+            res = run_arm(octo, ctrl, JointHold(arm.q_home), 1.5, arm.q_home, dist=[ConstantForce(F)],
+                          uav=NDOBC(octo, dt=DT), arm_gravity=plant_gravity)
+            assert res.status == "completed"
+            out[plant_gravity, gravity] = res
+    res = out["level", "attitude"]
     R = euler_zyx_to_R(res["roll"][-1], res["pitch"][-1], res["yaw"][-1])
     q = cols(res, "q")[-1]
     e_pred = np.linalg.solve(arm.H(q), arm.G(q, R) - arm.G(q)) / 259.2
@@ -383,4 +384,8 @@ def test_attitude_gravity_on_the_decoupled_plant_is_a_model_mismatch_when_the_ua
     assert np.degrees(abs(res["roll"][-1])) > 8.0
     assert np.allclose(e, e_pred, rtol=0.05, atol=1e-4), (e, e_pred)
     assert np.degrees(np.abs(e).max()) > 1.0  # a degree and more on joint 1 (yaw joint, roll tilt)
-    assert np.degrees(np.abs(joint_error(out["level"])[-1]).max()) < 0.01
+    # Matching forms give no error; the mismatch the other way round is as large.
+    assert np.degrees(np.abs(joint_error(out["level", "level"])[-1]).max()) < 0.01
+    assert np.degrees(np.abs(joint_error(out["attitude", "attitude"])[-1]).max()) < 0.01
+    assert np.degrees(np.abs(joint_error(out["attitude", "level"])[-1]).max()) > 1.0
+

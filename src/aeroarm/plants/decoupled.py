@@ -1,9 +1,14 @@
 """The decoupled plant (the paper's simulation, spec Part 1 C.3).
 
 The UAV rigid body (C.1) and the fixed-base arm (C.2) are integrated separately; all coupling
-lives in the disturbance terms Delta_p, Delta_o, Delta_m. The arm's base is inertial and level
-(``G`` with ``R = I``, spec Part 2 B), and end-effector forces reach the arm as
-``Delta_m += J_p^T R^T F_ee`` (spec Part 1 F); with ``reaction=True`` the UAV also feels them.
+lives in the disturbance terms Delta_p, Delta_o, Delta_m. The arm's base does not accelerate.
+Its gravity follows the UAV attitude by default (``arm_gravity="attitude"``: the arm feels
+``g`` in the body frame, ``G(q, R)``), so that a controller with the attitude-dependent ``G`` of
+spec Part 2 B has the plant's own model; ``arm_gravity="level"`` keeps a level base (``R = I``)
+and the tilt's gravity change then acts as a disturbance. (Spec Part 2 B says that on the
+decoupled plant the two forms "coincide"; they do only with the first choice, see the tests.)
+End-effector forces reach the arm as ``Delta_m += J_p^T R^T F_ee`` (spec Part 1 F); with
+``reaction=True`` the UAV also feels them.
 The end-effector pose is still composed from both states, ``p_ee = p + R p_ee^B(q)``.
 """
 
@@ -23,9 +28,14 @@ class DecoupledPlant:
 
     name = "decoupled"
 
-    def __init__(self, platform: Platform, *, integrator: str = "rk4", reaction: bool = False):
+    def __init__(self, platform: Platform, *, integrator: str = "rk4", reaction: bool = False,
+                 arm_gravity: str = "attitude"):
+        if arm_gravity not in ("attitude", "level"):
+            raise ValueError(f"arm_gravity: got {arm_gravity!r}, expected 'attitude' or 'level'")
         self.platform = platform
         self.reaction = bool(reaction)
+        self.arm_gravity = arm_gravity
+        self._g = float(platform.g)
         uav = platform.uav
         m = pin.Model()
         m.name = "uav"
@@ -80,6 +90,10 @@ class DecoupledPlant:
         return Qu, Qa
 
     def step(self, dt: float, u: PlantInput) -> None:
+        if self.n_joints and self.arm_gravity == "attitude":
+            # Gravity in the arm base (body) frame, R^T (-g e3), held over the step.
+            R = quat_to_R(self.qu[3:7])
+            self.arm_model.gravity = pin.Motion(-self._g * R[2], np.zeros(3))
         Qu, Qa = self._forces(u)
         self.qu, self.vu = self._step(self.uav_model, self.uav_data, self.qu, self.vu, Qu, dt, True)
         if self.n_joints:

@@ -192,7 +192,7 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
     sim = spec.sim
     truth = scaled_platform(platform, spec.uncertainty)
     plant = CoupledPlant(truth, integrator=sim.integrator) if sim.plant == "coupled" else \
-        DecoupledPlant(truth, integrator=sim.integrator, reaction=sim.reaction)
+        DecoupledPlant(truth, integrator=sim.integrator, reaction=sim.reaction, arm_gravity=sim.arm_gravity)
     ini = spec.initial
     q0 = platform.arm.q_home.copy() if (n and ini.q is None) else (
         _joint_values(platform, ini.q, "initial.q") if n else np.zeros(0))

@@ -30,6 +30,7 @@ class SimSpec(Strict):
     ctrl_rate: Positive = 1000.0  # Hz
     log_rate: Positive = 1000.0  # Hz
     reaction: bool = False  # decoupled plant: EE forces also reach the UAV (spec Part 1 F)
+    arm_gravity: Literal["attitude", "level"] = "attitude"  # decoupled plant: arm gravity from the UAV attitude
 
     @model_validator(mode="after")
     def _rates(self):
