@@ -1,0 +1,50 @@
+"""Every UAV controller with every arm controller, on both plants, through the scenario file."""
+
+import numpy as np
+import pytest
+
+from aeroarm.errors import ConfigError
+from aeroarm.scenarios.build import load_and_build, run_built
+
+UAV = ["ndobc", "asmc", "geometric", "pid"]
+ARM = ["ndob", "asmc", "computed_torque", "pd_gravity"]
+
+
+@pytest.mark.parametrize("plant", ["decoupled", "coupled"])
+@pytest.mark.parametrize("platform", ["octo", "hexa"])
+def test_every_controller_pair_runs_and_tracks(platform, plant):
+    # A short matched-start helix with the arm moving: each pair completes and tracks to a few cm.
+    for uav, arm in zip(UAV, ARM):
+        b = load_and_build({"platform": platform, "sim": {"plant": plant, "duration": 2.0, "log_rate": 100},
+                            "initial": {"velocity": [0.4, 0.9424777960769379, 0.0]},
+                            "reference": {"type": "helix", "arm_amplitude": [10, 10, 10], "arm_period": [12, 10, 8]},
+                            "controller": {"uav": uav, "arm": arm}})
+        r = run_built(b)
+        assert r.status == "completed", (uav, arm, r.message)
+        e = np.sqrt(sum((r[f"p_{c}"] - r[f"ref_p_{c}"]) ** 2 for c in "xyz"))
+        eq = np.abs(np.column_stack([r[f"q_{i}"] - r[f"ref_q_{i}"] for i in (1, 2, 3)]))
+        assert e.max() < 0.05, (uav, arm, e.max())
+        assert np.degrees(eq.max()) < 2.0, (uav, arm, np.degrees(eq.max()))
+
+
+def test_gains_are_validated_with_their_field_names():
+    with pytest.raises(ConfigError, match=r"controller\.uav_gains\.k9: got 'an unknown key'"):
+        load_and_build({"controller": {"uav": "ndobc", "uav_gains": {"k9": 1.0}}})
+    with pytest.raises(ConfigError, match=r"controller\.arm_gains\.omega_o: got -3"):
+        load_and_build({"controller": {"uav": "ndobc", "arm": "ndob", "arm_gains": {"omega_o": -3}}})
+    b = load_and_build({"controller": {"uav": "asmc", "uav_gains": {"pos_pole": 4.0}, "arm": "pd_gravity"}})
+    assert b.controller.uav is not None
+
+
+def test_gains_change_the_behaviour():
+    # Softer position poles give a larger error on the same helix: the gains reach the law.
+    errs = []
+    for pole in (5.0, 2.0):
+        b = load_and_build({"platform": "hexa", "sim": {"plant": "decoupled", "duration": 3.0, "log_rate": 100},
+                            "initial": {"velocity": [0.4, 0.9424777960769379, 0.0]},
+                            "reference": {"type": "helix"}, "disturbances": [{"type": "sinusoid", "target": "uav_force"}],
+                            "controller": {"uav": "asmc", "arm": "asmc", "uav_gains": {"pos_pole": pole,
+                                                                                       "pos_lambda": pole * 0.6}}})
+        r = run_built(b)
+        errs.append(np.abs(r["p_y"] - r["ref_p_y"]).max())
+    assert errs[1] > 3 * errs[0]
