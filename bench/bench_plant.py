@@ -2,6 +2,9 @@
 against a floor measured in the same run: a bare Python loop of Pinocchio ``aba`` calls on the
 same model (four per step, the evaluations one RK4 step needs; one per step is printed too).
 
+The scenario is the library's ``hover_open_loop`` (arm hanging, total weight through the system
+CoM, G(q) at the joints), which holds still for the whole run.
+
 Run by hand: ``make bench`` or ``.venv/bin/python bench/bench_plant.py [--seconds 20] [--repeat 3]``.
 Prints medians over the repeats and the ratios; asserts nothing.
 """

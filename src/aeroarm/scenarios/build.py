@@ -201,7 +201,7 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
     initial = PlantState(np.array(ini.position, float), R0, np.array(ini.velocity, float),
                          np.array(ini.omega, float), q0, qd0)
     reference = _build_reference(spec, platform, initial)
-    controller = _build_controller(spec, platform, base)
+    controller = _build_controller(spec, platform, base, q0)
     disturbances = build_disturbances(spec.disturbances, n)
     simcfg = SimConfig(sim.dt, sim.duration, sim.ctrl_rate, sim.log_rate)
     lim = spec.limits
@@ -234,14 +234,14 @@ def _build_reference(spec: ScenarioSpec, platform: Platform, initial: PlantState
                    t0=r.start_time, psi=psi)
 
 
-def _build_controller(spec: ScenarioSpec, platform: Platform, base: Path):
+def _build_controller(spec: ScenarioSpec, platform: Platform, base: Path, q0: np.ndarray):
     c = spec.controller
     ol = c.open_loop
     n = platform.n_joints
     coupled = spec.sim.plant == "coupled"
-    if ol.wrench == "hover":
+    if ol.wrench == "hover":  # at the initial arm configuration
         if coupled:
-            w = platform.static_hover_wrench()
+            w = platform.static_hover_wrench(q0 if n else None)
         else:
             w = np.array([0.0, 0.0, platform.uav.mass * platform.g, 0.0, 0.0, 0.0])
     elif ol.wrench == "zero":
@@ -249,7 +249,7 @@ def _build_controller(spec: ScenarioSpec, platform: Platform, base: Path):
     else:
         w = np.array(ol.wrench, float)
     if ol.tau == "gravity":
-        tau = platform.arm.G(platform.arm.q_home) if n else np.zeros(0)
+        tau = platform.arm.G(q0) if n else np.zeros(0)
     elif ol.tau == "zero":
         tau = np.zeros(n)
     else:

@@ -103,7 +103,11 @@ ReferenceSpec = Annotated[Union[HoldRef, HelixRef, QuinticRef], Field(discrimina
 
 
 class OpenLoopSpec(Strict):
-    """Scripted command: base wrench and torques plus an optional script (inline rows or CSV)."""
+    """Scripted command: base wrench and torques plus an optional script (inline rows or CSV).
+
+    ``hover``: the total weight through the system CoM (coupled plant) or the UAV weight
+    (decoupled), and ``gravity``: ``G(q)``, both at the initial arm configuration.
+    """
 
     wrench: Union[Literal["hover", "zero"], Annotated[list[Finite], Field(min_length=6, max_length=6)]] = "hover"
     tau: Union[Literal["gravity", "zero"], list[Finite]] = "gravity"

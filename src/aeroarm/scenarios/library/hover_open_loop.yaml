@@ -11,6 +11,9 @@ sim:
   log_rate: 100      # Hz
 initial:
   position: [0.0, 0.0, 0.0]
+  q: [0.0, -90.0, 0.0]   # deg: the arm hanging straight down. Open loop, the platform is in an
+                         # unstable equilibrium; with the arm at q_home round-off grows enough to
+                         # tip it after about 15 s, hanging it holds for minutes.
 reference: {type: hold}
 controller:
   uav: open_loop
