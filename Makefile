@@ -12,17 +12,19 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
+# demo: the paper's reproduction on both plants (about 2-3 minutes on 2 cores)
 demo: $(STAMP)
-	$(VENV)/bin/aeroarm run hover_open_loop --out runs/demo
+	$(VENV)/bin/aeroarm reproduce --out runs/reproduce
 
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2
 
 test-slow: $(STAMP)
-	$(PY) -m pytest -q -n 2 -m slow
+	$(PY) -m pytest -q -m slow
 
 bench: $(STAMP)
 	$(PY) bench/bench_plant.py
+	$(PY) bench/bench_controllers.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

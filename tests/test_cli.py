@@ -60,3 +60,12 @@ def test_report_cli(tmp_path, capsys):
     assert (tmp_path / "rep" / "index.html").is_file()
     assert main(["report", str(tmp_path / "missing"), "--out", str(tmp_path / "rep2")]) == 2
     assert "missing" in capsys.readouterr().err
+
+
+def test_reproduce_command_line_defaults():
+    from aeroarm.cli import build_parser
+
+    a = build_parser().parse_args(["reproduce", "--out", "x"])
+    assert a.plant == "both" and a.duration is None and a.func.__name__ == "_cmd_reproduce"
+    a = build_parser().parse_args(["reproduce", "--out", "x", "--plant", "coupled", "--duration", "3"])
+    assert a.plant == "coupled" and a.duration == 3.0

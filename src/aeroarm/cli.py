@@ -81,6 +81,12 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    from .reproduce import main_reproduce
+
+    return int(main_reproduce(args.out, args.plant, processes=args.processes, duration=args.duration))
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="aeroarm", description="Aerial manipulator modelling, simulation and control.")
     ap.add_argument("--version", action="version", version=f"aeroarm {__version__}")
@@ -104,6 +110,15 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--format", default="urdf", help="output format (default: urdf)")
     e.add_argument("--out", required=True, help="output file")
     e.set_defaults(func=_cmd_export)
+
+    rr = sub.add_parser("reproduce", help="run the paper's scenarios and write its tables, figures and claims")
+    rr.add_argument("--out", required=True, help="output folder (index.html, tables/, figures/, runs/)")
+    rr.add_argument("--plant", choices=["decoupled", "coupled", "both"], default="both",
+                    help="plant(s) to run (default: both)")
+    rr.add_argument("--processes", type=int, default=None, help="worker processes (default: the CPU count)")
+    rr.add_argument("--duration", type=float, default=None,
+                    help="shorten every run to this many seconds (claim windows scale with it; default: 30 s)")
+    rr.set_defaults(func=_cmd_reproduce)
 
     rp = sub.add_parser("report", help="one self-contained HTML page for a set of run folders")
     rp.add_argument("runs", nargs="+", help="run folders written by 'aeroarm run'")

@@ -1,0 +1,209 @@
+"""The figures that answer the paper's Figs. 3-20, per plant.
+
+Helix (section 4.1), for each of the four scenarios: states ideal vs disturbed (Figs. 3, 6, 9,
+...), applied control signals ideal vs disturbed (Fig. 4), the disturbance estimates of the
+disturbed run against the injected disturbance *and* the lumped disturbance in the controller's
+model ``Delta^eq`` (Figs. 5, 10; E.3 item 10), and the end-effector error (E.2). Hover sampling
+(section 4.2): NDOBC and ASMC side by side (states, controls, end-effector error) and the
+estimates of each. Long runs are decimated to :data:`MAX_POINTS` points per line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..reporting import (
+    figure_bytes,
+    plot_controls,
+    plot_ee_error,
+    plot_estimates,
+    plot_ideal_vs_disturbed,
+    plot_states,
+)
+from .data import RunData
+from .jobs import DISTURBED, HELIX, HOVER, IDEAL, RunRecord
+
+#: Points per plotted line (a 30 s log at 1 kHz is drawn every 20th sample).
+MAX_POINTS = 1500
+#: Resolution of the figures on the page and in the PNG files [dots per inch].
+DPI = 80
+
+_CTRL = {"ndobc": "NDOBC", "asmc": "ASMC"}
+_ACT = {"under": "under-actuated", "full": "fully actuated"}
+
+
+def lighten(fig):
+    """Lighter figures: data lines without anti-aliasing (PNGs about 2.5x smaller, so the page stays
+    a few MB) and one legend, in the first panel (all panels show the same runs; legends are the
+    slowest part of the layout)."""
+    first = True
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            line.set_antialiased(False)
+        leg = ax.get_legend()
+        if leg is not None and ax.get_visible():
+            if first:
+                first = False
+            else:
+                leg.remove()
+    return fig
+
+
+def estimates_figure(run: RunData, title: str, *, max_points: int = MAX_POINTS):
+    """Estimates ``uav_Delta_p_hat``, ``uav_Delta_o_hat``, ``arm_Delta_m_hat`` of a run against
+    ``Delta^eq`` (dashed) and the injected disturbance (dotted). Returns ``(fig, axes)``."""
+    eq = run.lumped
+    n = run.platform.n_joints
+    est = [f"uav_Delta_p_hat_{i}" for i in (1, 2, 3)] + [f"uav_Delta_o_hat_{i}" for i in (1, 2, 3)]
+    truths = [eq["p"][:, i] for i in range(3)] + [eq["o"][:, i] for i in range(3)]
+    labels = [f"Δp_{a} (inertial)" for a in "xyz"] + [f"Δo_{a} (body)" for a in "xyz"]
+    injected = [f"dist_p_{a}" for a in "xyz"] + [f"dist_o_{a}" for a in "xyz"]
+    units = ["N"] * 3 + ["N m"] * 3
+    if n and "m" in eq:
+        est += [f"arm_Delta_m_hat_{i + 1}" for i in range(n)]
+        truths += [eq["m"][:, i] for i in range(n)]
+        labels += [f"Δm_{i + 1} (joint {i + 1})" for i in range(n)]
+        injected += [f"dist_m_{i + 1}" for i in range(n)]
+        units += ["N m"] * n
+    fig, axes = plot_estimates(run.result, est, truths, labels=labels, unit="N", title=title,
+                               truth_label="Δ^eq (controller's model)", max_points=max_points)
+    t = run.t
+    s = max(1, int(np.ceil(t.size / max_points)))
+    nc = axes.shape[1]
+    for k, (col, unit) in enumerate(zip(injected, units)):
+        ax = axes[k // nc, k % nc]
+        if col in run.result.columns:
+            ax.plot(t[::s], run.col(col)[::s], color="tab:red", lw=0.9, ls=":", label="injected Δ")
+        ax.set_ylabel(f"disturbance [{unit}]")
+        ax.legend(fontsize=6, loc="best")
+    return fig, axes
+
+
+def helix_figures(plant: str, runs: dict, *, max_points: int = MAX_POINTS) -> list[tuple[str, tuple]]:
+    """Figures of the four helix scenarios of one plant (``runs``: (scenario, case) -> RunData)."""
+    out = []
+    for (act, ctrl), scen in HELIX.items():
+        ideal, dist = runs.get((scen, IDEAL)), runs.get((scen, DISTURBED))
+        if ideal is None or dist is None or len(ideal.t) < 2 or len(dist.t) < 2:
+            continue
+        what = f"{_ACT[act]} helix, {_CTRL[ctrl]}, {plant} plant"
+        out.append((f"{scen} {plant} states",
+                    (plot_ideal_vs_disturbed(ideal.result, dist.result, title=f"States: {what}",
+                                             max_points=max_points)[0],
+                     ("ideal (solid) vs disturbed (dashed); positions [m], Euler angles [deg], joints [deg]; "
+                      "reference dotted"))))
+        out.append((f"{scen} {plant} controls",
+                    (plot_controls({"ideal": ideal.result, "disturbed": dist.result},
+                                   title=f"Applied control signals: {what}", max_points=max_points)[0],
+                     "body force f [N], body moment M [N m], joint torques τ [N m], after allocation")))
+        out.append((f"{scen} {plant} estimates",
+                    (estimates_figure(dist, f"Disturbance estimates (disturbed run): {what}",
+                                      max_points=max_points)[0],
+                     ("estimate (solid) vs the lumped disturbance in the controller's nominal model Δ^eq "
+                      "(dashed, computed from plant data: injected disturbance + model mismatch + coupling) "
+                      "and the injected disturbance (dotted)"))))
+        out.append((f"{scen} {plant} end-effector error",
+                    (plot_ee_error({"ideal": ideal.ee, "disturbed": dist.ee},
+                                   title=f"End-effector error: {what}", max_points=max_points)[0],
+                     "e_ee = p_ee - p_ee,d against the level task target (E.2), inertial, cm")))
+    return [(name, (lighten(fig), cap)) for name, (fig, cap) in out]
+
+
+def hover_figures(plant: str, runs: dict, *, max_points: int = MAX_POINTS) -> list[tuple[str, tuple]]:
+    """Figures of the two hover-sampling runs of one plant, NDOBC and ASMC side by side."""
+    have = {_CTRL[c]: runs[(s, DISTURBED)] for c, s in HOVER.items()
+            if (s, DISTURBED) in runs and len(runs[(s, DISTURBED)].t) >= 2}
+    if not have:
+        return []
+    what = f"hover sampling (gust 8-11 s, grasp 12 s, cutting load 16-20 s, cut 20 s), {plant} plant"
+    out = [
+        (f"hover_sampling {plant} states",
+         (plot_states({k: r.result for k, r in have.items()}, title=f"States: {what}", max_points=max_points)[0],
+          "NDOBC (solid) vs ASMC (dashed), disturbed runs; positions [m], Euler angles [deg], joints [deg]")),
+        (f"hover_sampling {plant} controls",
+         (plot_controls({k: r.result for k, r in have.items()}, title=f"Applied control signals: {what}",
+                        max_points=max_points)[0],
+          "body force f [N], body moment M [N m], joint torques τ [N m]")),
+        (f"hover_sampling {plant} end-effector error",
+         (plot_ee_error({k: r.ee for k, r in have.items()}, title=f"End-effector error: {what}",
+                        max_points=max_points)[0],
+          "e_ee against the task target (E.2), cm; E.3 item 17 reads t in [6, 30] s")),
+    ]
+    for k, r in have.items():
+        out.append((f"hover_sampling {plant} estimates {k}",
+                    (estimates_figure(r, f"Disturbance estimates: {what}, {k}", max_points=max_points)[0],
+                     ("estimate (solid), Δ^eq in the controller's model (dashed), injected (dotted); the "
+                      "branch and cutting forces act at the end effector and reach the estimates through "
+                      "the arm and (coupled plant, or reaction on) the UAV"))))
+    return [(name, (lighten(fig), cap)) for name, (fig, cap) in out]
+
+
+# -- rendering in worker processes ------------------------------------------------------------------
+@dataclass(frozen=True)
+class FigureTask:
+    """The figures of one group of runs of one plant: a helix scenario, or ``hover`` (both hover runs)."""
+
+    plant: str
+    group: str
+    records: tuple[RunRecord, ...]
+
+
+@dataclass(frozen=True)
+class RenderedFigure:
+    """A figure rendered to PNG and SVG bytes, with its name and caption."""
+
+    name: str
+    caption: str
+    png: bytes
+    svg: bytes
+
+
+class Prerendered:
+    """A rendered figure in the place of a Matplotlib figure for :func:`aeroarm.reporting.render_report`.
+
+    ``render_report`` renders each figure through :func:`aeroarm.reporting.figure_bytes`, which
+    calls ``savefig(buffer, format=..., dpi=..., metadata=...)`` and ``get_layout_engine()``; this
+    object answers both with the bytes rendered in a worker process, so that the figures of a
+    reproduction are drawn in parallel with the runs.
+    """
+
+    def __init__(self, fig: RenderedFigure):
+        self._fig = fig
+
+    def savefig(self, buf, *, format: str, dpi=None, metadata=None) -> None:
+        if format not in ("png", "svg"):
+            raise ValueError(f"format {format!r}: expected 'png' or 'svg'")
+        buf.write(self._fig.png if format == "png" else self._fig.svg)
+
+    def get_layout_engine(self):
+        return None
+
+
+def figure_group(job) -> str | None:
+    """The figure group of a run: its helix scenario (ideal and disturbed), ``hover`` (the disturbed
+    hover runs), or None (runs without figures: the extra runs of the soft checks)."""
+    if job.scenario in HELIX.values() and job.case in (IDEAL, DISTURBED):
+        return job.scenario
+    if job.scenario in HOVER.values() and job.case == DISTURBED:
+        return "hover"
+    return None
+
+
+def figure_groups(jobs) -> dict[tuple[str, str], list]:
+    """``(plant, group) -> jobs`` in the order of ``jobs`` (the order of the figures on the page)."""
+    out: dict[tuple[str, str], list] = {}
+    for job in jobs:
+        g = figure_group(job)
+        if g is not None:
+            out.setdefault((job.plant, g), []).append(job)
+    return out
+
+
+def render_task(task: FigureTask, *, dpi: int = DPI) -> list[RenderedFigure]:
+    """Draw and render the figures of one task (this is what a worker process does)."""
+    runs = {(r.job.scenario, r.job.case): RunData(r) for r in task.records}
+    figs = hover_figures(task.plant, runs) if task.group == "hover" else helix_figures(task.plant, runs)
+    return [RenderedFigure(name, cap, figure_bytes(fig, "png", dpi=dpi), figure_bytes(fig, "svg", dpi=dpi))
+            for name, (fig, cap) in figs]

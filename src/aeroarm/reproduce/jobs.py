@@ -1,0 +1,182 @@
+"""The runs of the paper's section 4 and their execution over processes.
+
+Every run is a library scenario (spec Part 2 Table D) with a few ``--set`` overrides:
+
+- ``disturbed``: the library file as it is (Table D ``dist`` + ``uncertain``);
+- ``ideal``: the same file with ``disturbances: []`` and no uncertainty (identical references,
+  initial state and seed, E.1);
+- ``disturbed-scale2``: every ``sinusoid`` disturbance at ``scale: 2`` (E.3 item 14, soft part);
+- ``ideal-rest``: the ideal run started at rest, ``helix.start: rest`` (E.3 item 9, soft);
+
+each on the plant ``sim.plant`` asked for, written by :func:`~aeroarm.scenarios.build.run_to_dir`
+into ``runs/<scenario>__<case>__<plant>/``. A run depends only on its scenario, overrides and
+seed, never on the process that runs it or on the order of completion.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..config import read_yaml
+from ..errors import ConfigError
+from ..scenarios.build import library_path, run_to_dir
+
+PLANTS = ("decoupled", "coupled")
+
+#: The helix scenarios of the paper's section 4.1: (actuation, controller) -> library name.
+HELIX = {
+    ("under", "ndobc"): "helix_under_ndobc",
+    ("under", "asmc"): "helix_under_asmc",
+    ("full", "ndobc"): "helix_full_ndobc",
+    ("full", "asmc"): "helix_full_asmc",
+}
+#: The hover-sampling scenarios of section 4.2 (fully actuated): controller -> library name.
+HOVER = {"ndobc": "hover_sampling_ndobc", "asmc": "hover_sampling_asmc"}
+
+IDEAL, DISTURBED = "ideal", "disturbed"
+DISTURBED_SCALE2 = "disturbed-scale2"
+IDEAL_REST = "ideal-rest"
+IDEAL_OVERRIDES = ("disturbances=[]", "uncertainty={}")
+#: Table D ``dist.scale`` of the E.3 item 14 variant.
+SCALE2 = 2.0
+
+Progress = Callable[[int, int, str], None]
+
+
+@dataclass(frozen=True)
+class RunJob:
+    """One run: a library scenario, a case (ideal, disturbed, ...), a plant and its overrides."""
+
+    scenario: str
+    case: str
+    plant: str
+    overrides: tuple[str, ...]
+
+    @property
+    def name(self) -> str:
+        """The run folder's name: ``<scenario>__<case>__<plant>``."""
+        return f"{self.scenario}__{self.case}__{self.plant}"
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """A finished run: its job, folder, exit status and message, wall time [s] and simulated time [s]."""
+
+    job: RunJob
+    path: Path
+    status: str
+    message: str
+    wall_time_s: float
+    t_end: float
+
+
+def _scale2_overrides(scenario: str) -> tuple[str, ...]:
+    data = read_yaml(library_path(scenario))
+    out = [f"disturbances.{i}.scale={SCALE2:g}" for i, d in enumerate(data.get("disturbances") or [])
+           if isinstance(d, dict) and d.get("type") == "sinusoid"]
+    if not out:
+        raise ConfigError(f"{scenario}.disturbances", "no sinusoid", "the Table D dist.* sinusoids")
+    return tuple(out)
+
+
+def case_overrides(scenario: str, case: str) -> tuple[str, ...]:
+    """The ``--set`` overrides that turn the library scenario into ``case``."""
+    if case == DISTURBED:
+        return ()
+    if case == IDEAL:
+        return IDEAL_OVERRIDES
+    if case == DISTURBED_SCALE2:
+        return _scale2_overrides(scenario)
+    if case == IDEAL_REST:
+        return IDEAL_OVERRIDES + ("initial.velocity=[0.0, 0.0, 0.0]",)
+    raise ConfigError("case", case, f"one of {IDEAL}, {DISTURBED}, {DISTURBED_SCALE2}, {IDEAL_REST}")
+
+
+def check_plants(plants: Sequence[str]) -> tuple[str, ...]:
+    plants = tuple(plants)
+    bad = [p for p in plants if p not in PLANTS]
+    if bad or not plants:
+        raise ConfigError("plants", list(plants), f"one or more of {PLANTS}")
+    return tuple(dict.fromkeys(plants))
+
+
+def paper_jobs(plants: Sequence[str] = PLANTS, *, duration: float | None = None,
+               extras: bool = True) -> list[RunJob]:
+    """The runs of the paper's section 4 for each plant, in a fixed order.
+
+    Per plant: ideal and disturbed of the four helix scenarios, the two disturbed hover-sampling
+    runs and, with ``extras``, the runs of the soft parts of E.3 items 9 (ASMC under-actuated
+    ideal from rest) and 14 (under-actuated disturbed at ``dist.scale: 2``). ``duration`` [s]
+    shortens every run (``sim.duration``).
+    """
+    plants = check_plants(plants)
+    if duration is not None and not (duration > 0):
+        raise ConfigError("duration", duration, "a positive number of seconds (or None: the scenarios' own)")
+    cases: list[tuple[str, str]] = []
+    for name in HELIX.values():
+        cases += [(name, IDEAL), (name, DISTURBED)]
+    for name in HOVER.values():
+        cases.append((name, DISTURBED))
+    if extras:
+        cases.append((HELIX["under", "asmc"], IDEAL_REST))
+        cases += [(HELIX["under", c], DISTURBED_SCALE2) for c in ("ndobc", "asmc")]
+    jobs = []
+    for plant in plants:
+        for scenario, case in cases:
+            ov = case_overrides(scenario, case) + (f"sim.plant={plant}",)
+            if duration is not None:
+                ov += (f"sim.duration={duration!r}",)
+            jobs.append(RunJob(scenario, case, plant, ov))
+    return jobs
+
+
+def execute(job: RunJob, runs_dir: str | Path) -> RunRecord:
+    """Run one job into ``runs_dir/<job.name>/`` (this is what a worker process does)."""
+    out = Path(runs_dir) / job.name
+    t0 = time.perf_counter()
+    res, _ = run_to_dir(job.scenario, out, list(job.overrides))
+    return RunRecord(job, out, res.status, res.message, time.perf_counter() - t0, float(res.t_end))
+
+
+def default_progress(done: int, total: int, label: str) -> None:
+    """One line per finished run on stderr when stderr is a terminal; nothing otherwise."""
+    stream = sys.stderr
+    if stream is not None and hasattr(stream, "isatty") and stream.isatty():
+        print(f"[{done}/{total}] {label}", file=stream, flush=True)
+
+
+def default_processes() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+def run_jobs(jobs: Sequence[RunJob], runs_dir: str | Path, *, processes: int | None = None,
+             progress: Progress | None = None) -> list[RunRecord]:
+    """Run ``jobs`` over ``processes`` worker processes (default ``os.cpu_count()``; 1: in this
+    process); returns the records in the order of ``jobs``. ``progress(done, total, label)`` is
+    called once per finished run."""
+    n = default_processes() if processes is None else int(processes)
+    if n < 1:
+        raise ConfigError("processes", processes, "a positive number of worker processes (or None)")
+    total = len(jobs)
+    records: dict[int, RunRecord] = {}
+
+    def report(i: int, rec: RunRecord) -> None:
+        records[i] = rec
+        if progress is not None:
+            progress(len(records), total, f"{rec.job.name}: {rec.status} in {rec.wall_time_s:.1f} s")
+
+    if n == 1 or total <= 1:
+        for i, job in enumerate(jobs):
+            report(i, execute(job, runs_dir))
+    else:
+        with ProcessPoolExecutor(max_workers=min(n, total)) as pool:
+            futures = {pool.submit(execute, job, runs_dir): i for i, job in enumerate(jobs)}
+            for fut in as_completed(futures):
+                report(futures[fut], fut.result())
+    return [records[i] for i in range(total)]

@@ -1,0 +1,323 @@
+"""``aeroarm reproduce``: the pipeline end to end on shortened runs, determinism over process counts,
+the claim checks on synthetic inputs (each must be able to fail), and the full decoupled
+reproduction (slow) asserting the hard claims of spec Part 2 E.3 that are CI assertions."""
+
+from __future__ import annotations
+
+import csv
+import math
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aeroarm import __version__
+from aeroarm.errors import ConfigError
+from aeroarm.reproduce import CLAIMS, main_reproduce, paper_jobs, plants_of, reproduce
+from aeroarm.reproduce import checks as C
+from aeroarm.reproduce.claims import HARD, NOT_EVALUATED, SOFT
+from aeroarm.reproduce.data import Windows
+from aeroarm.reproduce.jobs import IDEAL_OVERRIDES, case_overrides, default_progress
+from aeroarm.scenarios.build import LIBRARY_DIR, load_and_build, run_built
+
+SHORT = 2.5  # s: every run of the pipeline tests
+CLAIM_IDS = [str(i) for i in range(5, 18)]
+
+
+class _Page(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.imgs: list[str] = []
+        self.links: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        for k, v in attrs:
+            if k in ("src", "href"):
+                self.links.append(v or "")
+            if tag == "img" and k == "src":
+                self.imgs.append(v or "")
+
+
+def _read_csv(path: Path) -> list[dict]:
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce") / "out"
+    calls = []
+    res = reproduce(out, plants=("decoupled",), duration=SHORT, processes=2,
+                    progress=lambda done, total, label: calls.append((done, total, label)))
+    return out, res, calls
+
+
+# -- the pipeline -----------------------------------------------------------------------------------
+def test_pipeline_writes_page_tables_claims_and_runs(short_run):
+    out, res, calls = short_run
+    jobs = paper_jobs(("decoupled",), duration=SHORT)
+    # progress: one call per finished run, counting up to the total
+    assert [c[0] for c in calls] == list(range(1, len(jobs) + 1))
+    assert all(c[1] == len(jobs) for c in calls)
+    # run folders, as `aeroarm run` writes them
+    for job in jobs:
+        d = out / "runs" / job.name
+        for f in ("log.parquet", "scenario.yaml", "summary.json"):
+            assert (d / f).is_file(), d / f
+    names = {j.name for j in jobs}
+    for scen in ("helix_under_ndobc", "helix_under_asmc", "helix_full_ndobc", "helix_full_asmc"):
+        assert f"{scen}__ideal__decoupled" in names and f"{scen}__disturbed__decoupled" in names
+    assert "hover_sampling_ndobc__disturbed__decoupled" in names
+    assert "hover_sampling_asmc__disturbed__decoupled" in names
+    assert res.all_runs_completed
+    # the page: self-contained, every image a data: URI, no network reference
+    assert res.index_html == out / "index.html"
+    text = res.index_html.read_text(encoding="utf-8")
+    page = _Page()
+    page.feed(text)
+    assert page.imgs and all(s.startswith("data:image/png;base64,") for s in page.imgs)
+    assert not [u for u in page.links if u.startswith(("http:", "https:", "//"))]
+    assert "http://" not in text and "https://" not in text
+    assert __version__ in text
+    assert "Findings" in text and "Resolved scenarios" in text
+    assert "helix_under_ndobc__disturbed__decoupled" in text  # the resolved scenarios are shown
+    assert (out / "figures").is_dir() and list((out / "figures").glob("*.svg"))
+    assert len(list((out / "figures").glob("*.png"))) == len(page.imgs)
+    # Tables 1-4 with the paper's columns, CSV and Markdown, both windows
+    for n in ("1", "2", "3", "4"):
+        for stem in (f"Table-{n}-decoupled", f"Table-{n}-t-0-416667-s-decoupled"):
+            rows = _read_csv(out / "tables" / f"{stem}.csv")
+            assert (out / "tables" / f"{stem}.md").is_file()
+            assert {"state", "Mean", "SD", "paper Mean", "paper SD"} <= set(rows[0])
+    t1 = _read_csv(out / "tables" / "Table-1-decoupled.csv")
+    assert [r["state"] for r in t1] == ["x", "y", "z", "roll", "pitch", "yaw"]
+    assert float(t1[3]["paper Mean"]) == pytest.approx(13.624)
+    t4 = _read_csv(out / "tables" / "Table-4-decoupled.csv")
+    assert [r["state"] for r in t4] == ["q1", "q2", "q3"]
+    assert float(t4[0]["paper SD"]) == pytest.approx(1.3336)
+    # E.2 for every run
+    ee = _read_csv(out / "tables" / "End-effector-error-E-2-all-runs.csv")
+    assert {r["run"] for r in ee} == names
+    # claims.csv with every claim id 5-17 for the plant, at the top level and beside the tables
+    for path in (out / "claims.csv", out / "tables" / "claims.csv"):
+        rows = _read_csv(path)
+        assert {r["id"] for r in rows if r["plant"] == "decoupled"} == set(CLAIM_IDS)
+        assert {r["holds"] for r in rows} <= {"yes", "no", "soft"}
+    assert (out / "claims.md").is_file() and (out / "reproduce.json").is_file()
+    # every claim part was evaluated (a shortened run may fail a check, but none may crash)
+    assert not [c for c in res.claims if c.measured.startswith(NOT_EVALUATED)]
+    held, total = res.hard["decoupled"]
+    assert total == sum(1 for c in res.claims if c.part == HARD) and 0 <= held <= total
+    assert res.wall_time_s > 0
+
+
+def test_claims_have_hard_and_soft_parts_as_in_e3(short_run):
+    _, res, _ = short_run
+    parts = {(c.id, c.part) for c in res.claims}
+    for spec in CLAIMS:
+        assert ((spec.id, HARD) in parts) == (spec.hard is not None)
+        assert ((spec.id, SOFT) in parts) == (spec.soft is not None)
+    soft = [c for c in res.claims if c.part == SOFT]
+    assert all(c.holds == "soft" and c.soft_holds is not None for c in soft)
+    assert all("soft check would hold" in c.measured for c in soft)
+    assert res.claim("9", "decoupled", SOFT).holds == "soft"
+
+
+def test_every_library_scenario_runs_shortened_on_both_plants():
+    names = sorted(p.stem for p in LIBRARY_DIR.glob("*.yaml"))
+    assert {"helix_under_ndobc", "helix_full_asmc", "hover_sampling_asmc", "hover_open_loop"} <= set(names)
+    for name in names:
+        for plant in ("decoupled", "coupled"):
+            for extra in ([], list(IDEAL_OVERRIDES)):
+                b = load_and_build(name, ["sim.duration=0.5", f"sim.plant={plant}", *extra])
+                res = run_built(b)
+                assert res.status == "completed", (name, plant, extra, res.message)
+                assert res.t_end == pytest.approx(0.5)
+
+
+def test_reproduce_is_deterministic_over_process_counts(tmp_path):
+    kw = {"plants": ("coupled",), "duration": 1.0, "figures": False, "extras": False,
+          "progress": lambda *a: None}
+    r1 = reproduce(tmp_path / "p1", processes=1, **kw)
+    r2 = reproduce(tmp_path / "p2", processes=2, **kw)
+    tabs = sorted(p.name for p in (tmp_path / "p1" / "tables").glob("*.csv"))
+    assert tabs == sorted(p.name for p in (tmp_path / "p2" / "tables").glob("*.csv"))
+    assert any(t.startswith("Table-1") for t in tabs)
+    for name in tabs:
+        a = (tmp_path / "p1" / "tables" / name).read_text(encoding="utf-8")
+        b = (tmp_path / "p2" / "tables" / name).read_text(encoding="utf-8")
+        if name == "Runs.csv":  # wall times differ; everything else must not
+            a, b = ([{k: v for k, v in r.items() if k not in ("wall time [s]", "real-time factor")}
+                     for r in csv.DictReader(x.splitlines())] for x in (a, b))
+        assert a == b, name
+    assert [(c.id, c.part, c.holds, c.measured) for c in r1.claims] == \
+           [(c.id, c.part, c.holds, c.measured) for c in r2.claims]
+    for job in paper_jobs(("coupled",), duration=1.0, extras=False):
+        la = (tmp_path / "p1" / "runs" / job.name / "log.parquet").read_bytes()
+        lb = (tmp_path / "p2" / "runs" / job.name / "log.parquet").read_bytes()
+        assert la == lb, job.name
+
+
+# -- inputs and entry point -------------------------------------------------------------------------
+def test_bad_plants_duration_and_processes_are_refused(tmp_path):
+    with pytest.raises(ConfigError, match="plants"):
+        reproduce(tmp_path, plants=("rigid",))
+    with pytest.raises(ConfigError, match="duration"):
+        paper_jobs(("decoupled",), duration=-1.0)
+    with pytest.raises(ConfigError, match="--plant"):
+        plants_of("all")
+    with pytest.raises(ConfigError, match="processes"):
+        reproduce(tmp_path, plants=("decoupled",), processes=0, duration=0.1, figures=False, extras=False)
+    assert plants_of("both") == ("decoupled", "coupled") and plants_of("coupled") == ("coupled",)
+
+
+def test_ideal_case_drops_disturbances_and_uncertainty():
+    b = load_and_build("hover_sampling_asmc", list(case_overrides("hover_sampling_asmc", "ideal")))
+    assert b.spec.disturbances == [] and b.plant_platform is b.platform
+    d = load_and_build("hover_sampling_asmc", list(case_overrides("hover_sampling_asmc", "disturbed")))
+    assert d.plant_platform.total_mass > d.platform.total_mass
+    s2 = load_and_build("helix_under_asmc", list(case_overrides("helix_under_asmc", "disturbed-scale2")))
+    assert [x.scale for x in s2.spec.disturbances] == [2.0, 2.0, 2.0]
+    rest = load_and_build("helix_under_asmc", list(case_overrides("helix_under_asmc", "ideal-rest")))
+    assert np.all(rest.initial.v_W == 0.0) and rest.spec.disturbances == []
+
+
+def test_windows_scale_with_shortened_runs():
+    assert Windows.for_duration(None) == Windows() and Windows.for_duration(30.0).settle == 5.0
+    w = Windows.for_duration(3.0)
+    assert w.settle == pytest.approx(0.5) and w.hover_end == pytest.approx(3.0) and w.factor == pytest.approx(0.1)
+
+
+def test_default_progress_prints_only_to_a_terminal(capsys, monkeypatch):
+    default_progress(1, 2, "run a")
+    assert capsys.readouterr().err == ""  # pytest's stderr is not a terminal
+
+    class Tty:
+        def __init__(self):
+            self.text = ""
+
+        def isatty(self):
+            return True
+
+        def write(self, s):
+            self.text += s
+
+        def flush(self):
+            pass
+
+    tty = Tty()
+    monkeypatch.setattr("sys.stderr", tty)
+    default_progress(1, 2, "run a")
+    assert tty.text == "[1/2] run a\n"
+
+
+def test_main_reproduce_prints_report_and_hard_counts(tmp_path, capsys, monkeypatch):
+    from aeroarm.reproduce import pipeline
+
+    real = pipeline.reproduce
+
+    def short(out, **kw):
+        return real(out, **{**kw, "duration": 0.2, "figures": False, "extras": False, "processes": 1})
+
+    monkeypatch.setattr(pipeline, "reproduce", short)
+    assert main_reproduce(tmp_path / "r", "decoupled") == 0
+    out = capsys.readouterr().out
+    assert f"report: {tmp_path / 'r' / 'index.html'}" in out
+    assert "decoupled: " in out and "hard claims hold" in out
+
+
+# -- the checks on synthetic inputs (each must be able to fail) ------------------------------------
+def test_sd_over_mean_rule_of_item_13():
+    t = np.linspace(0.0, 30.0, 30001)
+    d = np.sin(2 * np.pi * 0.3 * t)
+    mean, sd = float(np.mean(np.abs(d))), float(np.std(d))
+    assert sd / mean == pytest.approx(math.pi / (2 * math.sqrt(2)), rel=1e-3)
+    ok = C.sd_over_mean_sane([("A", "a", mean, sd), ("A", "b", 2 * mean, 2 * sd)])
+    assert ok.holds and ok.values["checked"] == 2
+    # a constant offset (SD/Mean ~ 0) in a large entry fails ...
+    bad = C.sd_over_mean_sane([("A", "a", 1.0, 0.1), ("A", "b", 2 * mean, 2 * sd)])
+    assert not bad.holds and "a 0.1" in bad.measured
+    # ... a spike (SD/Mean 7) too; a small entry (< 10 % of its group's largest) is not checked
+    assert not C.sd_over_mean_sane([("A", "a", 1.0, 7.0)]).holds
+    small = C.sd_over_mean_sane([("A", "a", 0.05, 0.0), ("A", "b", mean, sd)])
+    assert small.holds and small.values["checked"] == 1
+    # groups are apart: the small entry of group B is checked against B's largest only
+    assert not C.sd_over_mean_sane([("B", "c", 0.05, 0.0), ("A", "b", mean, sd)]).holds
+    assert not C.sd_over_mean_sane([]).holds
+
+
+def test_spectral_peak_of_item_7():
+    t = np.arange(0.0, 30.0 + 1e-9, 1e-3)
+    x = 0.05 * np.sin(2 * np.pi * 0.2 * t + 0.3) + 0.01 * np.sin(2 * np.pi * 0.4 * t)
+    assert C.spectral_peak_at(t, x, 0.2, t_min=5.0).holds
+    assert not C.spectral_peak_at(t, x, 0.4, t_min=5.0).holds
+    # E.3's +-0.05 Hz: 0.26 Hz is outside; (0.25 Hz, the y force, is on the edge and counts as inside)
+    assert not C.spectral_peak_at(t, x, 0.26, t_min=5.0).holds
+    y = 0.05 * np.sin(2 * np.pi * 0.3 * t)
+    assert not C.spectral_peak_at(t, y, 0.2, t_min=5.0).holds
+    assert C.pitch_settles(0.1).holds and not C.pitch_settles(0.6).holds
+
+
+def test_tilt_band_of_item_6():
+    m, g = 9.7254, 9.81
+    ref_roll = (2 / math.pi) * math.degrees(math.atan(10 / (m * g)))
+    ref_pitch = (2 / math.pi) * math.degrees(math.atan(8 / (m * g)))
+    ok = C.tilt_sensitive(ref_roll, ref_pitch, 0.5, force_x=8, force_y=10, mass=m, g=g)
+    assert ok.holds and ok.values["roll_ratio"] == pytest.approx(1.0)
+    assert not C.tilt_sensitive(1.6 * ref_roll, ref_pitch, 0.5, force_x=8, force_y=10, mass=m, g=g).holds
+    assert not C.tilt_sensitive(ref_roll, 0.4 * ref_pitch, 0.5, force_x=8, force_y=10, mass=m, g=g).holds
+    # Mean(phi)[deg] >= 2 Mean(y)[cm]
+    assert not C.tilt_sensitive(ref_roll, ref_pitch, ref_roll, force_x=8, force_y=10, mass=m, g=g).holds
+
+
+def test_other_checks_can_fail():
+    assert C.position_insensitive({"x": 1.0, "y": 2.0, "z": 0.1}).holds
+    assert not C.position_insensitive({"x": 1.0, "y": 2.01, "z": 0.1}).holds
+    assert C.ndobc_not_worse({"x": 0.1}, {"x": 0.2}).holds and not C.ndobc_not_worse({"x": 0.3}, {"x": 0.2}).holds
+    assert C.estimate_tracks({"p": 0.1, "m": 0.3}).holds and not C.estimate_tracks({"p": 0.1, "m": 0.31}).holds
+    assert C.arm_asmc_larger([0.05, 0.15, 0.2], [0.3, 0.8, 1.1]).holds
+    assert not C.arm_asmc_larger([0.05, 0.5, 0.2], [0.3, 0.8, 1.1]).holds      # q2 ratio < 2
+    assert not C.arm_asmc_larger([0.4, 0.15, 0.2], [0.3, 0.8, 1.1]).holds      # q1 ratio < 1
+    assert not C.arm_asmc_larger([0.05, 0.1, 0.2], [0.3, 3.5, 1.1]).holds      # q2 above 3 deg
+    assert C.ee_from_attitude(0.04, 0.01, 0.005).holds
+    assert not C.ee_from_attitude(0.04, 0.03, 0.005).holds and not C.ee_from_attitude(0.04, 0.01, 0.03).holds
+    assert C.full_actuated_ee(0.02, 0.035, 0.5, 0).holds
+    for args in ((0.026, 0.035, 0.5, 0), (0.02, 0.041, 0.5, 0), (0.02, 0.035, 1.1, 0), (0.02, 0.035, 0.5, 1)):
+        assert not C.full_actuated_ee(*args).holds
+    assert C.controllers_alike(0.5, 2.0, 1.0, 10.0).holds
+    assert not C.controllers_alike(0.2, 2.0, 1.0, 10.0).holds and not C.controllers_alike(0.5, 5.0, 1.0, 10.0).holds
+    assert not C.controllers_alike(0.5, 2.0, 2.1, 10.0).holds
+    f = np.column_stack([np.sin(np.linspace(0, 10, 100)), np.zeros(100), 90 + np.zeros(100)])
+    diff, spread = C.force_rms_difference(f, f + 0.01)
+    assert diff == pytest.approx(0.01) and spread == pytest.approx(np.sqrt(np.mean((f - f.mean(0)) ** 2)))
+    assert C.hover_holds(0.04, 1.0, 0.0, [1, 2, 1], [3, 7.5, 3]).holds
+    for args in ((0.06, 1.0, 0.0), (0.04, 2.1, 0.0), (0.04, 1.0, 0.02)):
+        assert not C.hover_holds(*args, [1, 2, 1], [3, 7.5, 3]).holds
+    assert not C.hover_holds(0.04, 1.0, 0.0, [1, 7.5, 1], [3, 7.5, 3]).holds  # at the clip is not below it
+    t = np.linspace(0, 10, 1001)
+    roll = np.where(t < 2, 0.1, 0.01)
+    assert C.initial_attitude_variation(t, roll).holds
+    assert not C.initial_attitude_variation(t, np.full_like(t, 0.01)).holds
+
+
+# -- the full reproduction (slow) -------------------------------------------------------------------
+#: E.3 items that the spec makes CI assertions on the decoupled plant (their hard parts).
+CI_HARD = ("5", "6", "7", "8", "10", "11", "12", "13", "14", "15", "16", "17")
+
+
+@pytest.fixture(scope="module")
+def full_decoupled(tmp_path_factory):
+    res = reproduce(tmp_path_factory.mktemp("full") / "out", plants=("decoupled",), progress=lambda *a: None)
+    assert res.all_runs_completed, [(r.job.name, r.status, r.message) for r in res.runs]
+    return res
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("claim_id", CI_HARD)
+def test_full_reproduction_decoupled_hard_claim(full_decoupled, claim_id):
+    # One test per claim, so that each finding shows with its measured values.
+    claims = [c for c in full_decoupled.claims if c.part == HARD and c.id == claim_id]
+    assert claims, claim_id
+    for c in claims:
+        assert c.holds == "yes", (c.id, c.check, c.measured)
