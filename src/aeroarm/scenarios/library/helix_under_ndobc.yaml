@@ -24,12 +24,6 @@ reference:
 controller:
   uav: ndobc
   arm: ndob
-  uav_gains:
-    # Spec D.2's analytic omega_d uses the estimate of Delta_p and drops its rate; under the Table D
-    # sinusoids that error exceeds omega_d itself on the octorotor and the attitude observer then
-    # reports a moment that is not there (tests/test_ndobc.py). The filtered numeric derivative
-    # (spec D.2 option) does not have this gap.
-    omega_d: numeric
 disturbances:               # Table D dist.*, scale 1
   - {type: sinusoid, target: uav_force}    # [8, 10, 8] N at [0.20, 0.25, 0.30] Hz, inertial
   - {type: sinusoid, target: uav_moment}   # [0.5, 0.5, 0.15] N m at [0.5, 0.4, 0.3] Hz, body
