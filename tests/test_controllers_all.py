@@ -48,3 +48,17 @@ def test_gains_change_the_behaviour():
         r = run_built(b)
         errs.append(np.abs(r["p_y"] - r["ref_p_y"]).max())
     assert errs[1] > 3 * errs[0]
+
+
+def test_numeric_omega_d_needs_a_filter_longer_than_a_few_steps_on_the_coupled_plant():
+    # Spec D.2 suggests tau_f = 2-5 dt for the numeric omega_d. On the coupled plant the octorotor
+    # with NDOBC saturates within a few hundredths of a second with 3 ms; 10 ms is stable.
+    sat = {}
+    for tau in (0.003, 0.01):
+        b = load_and_build({"platform": "octo", "sim": {"plant": "coupled", "duration": 0.6, "log_rate": 1000},
+                            "initial": {"velocity": [0.4, 0.9424777960769379, 0.0]}, "reference": {"type": "helix"},
+                            "controller": {"uav": "ndobc", "arm": "ndob",
+                                           "uav_gains": {"omega_d": "numeric", "numeric_tau": tau}}})
+        r = run_built(b)
+        sat[tau] = float(np.mean(r["saturated"][r.t > 0.1]))
+    assert sat[0.003] > 0.5 and sat[0.01] == 0.0

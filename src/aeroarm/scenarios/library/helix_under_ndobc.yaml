@@ -24,6 +24,14 @@ reference:
 controller:
   uav: ndobc
   arm: ndob
+  uav_gains:
+    # Spec D.2's analytic omega_d uses Delta_p_hat and drops its rate; under the Table D sinusoids
+    # its error exceeds omega_d on the octorotor (tests/test_ndobc.py). The filtered numeric
+    # derivative with a 10 ms filter is better on both plants (mean position error 0.31 vs 0.95 cm);
+    # the spec's 2-5 dt filter (3 ms) saturates the octorotor on the coupled plant
+    # (tests/test_controllers_all.py).
+    omega_d: numeric
+    numeric_tau: 0.01       # s
 disturbances:               # Table D dist.*, scale 1
   - {type: sinusoid, target: uav_force}    # [8, 10, 8] N at [0.20, 0.25, 0.30] Hz, inertial
   - {type: sinusoid, target: uav_moment}   # [0.5, 0.5, 0.15] N m at [0.5, 0.4, 0.3] Hz, body
