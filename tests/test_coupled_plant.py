@@ -75,21 +75,28 @@ def test_energy_with_gravity_conserved_too(hexa):
     assert abs(plant.energy() - E0) < 1e-8 * abs(plant.data.com[0][2] * 80 + E0 + 1)
 
 
+def free_motion_final_state(hexa, dt, T=1.0):
+    """State after T s of torque-free motion in zero gravity (arm and UAV spinning)."""
+    plant = zero_gravity(CoupledPlant(hexa))
+    plant.reset(start(hexa))
+    u = PlantInput(np.zeros(3), np.zeros(3), np.zeros(3))
+    for _ in range(int(round(T / dt))):
+        plant.step(dt, u)
+    return np.concatenate([plant.q, plant.v])
+
+
+def order_ratio(hexa):
+    """Error ratio of dt = 10 ms and 5 ms against a 0.1 ms reference."""
+    ref = free_motion_final_state(hexa, 1e-4)
+    e1 = np.abs(free_motion_final_state(hexa, 1e-2) - ref).max()
+    e2 = np.abs(free_motion_final_state(hexa, 5e-3) - ref).max()
+    return e1 / e2
+
+
 def test_rk4_is_fourth_order(hexa):
     # Halving dt divides the error (against a fine reference) by about 16. A Lie-group RK4
     # without the dexp^-1 correction would be second order on SE(3) here (ratio about 4).
-    def final(dt, T=1.0):
-        plant = zero_gravity(CoupledPlant(hexa))
-        plant.reset(start(hexa))
-        u = PlantInput(np.zeros(3), np.zeros(3), np.zeros(3))
-        for _ in range(int(round(T / dt))):
-            plant.step(dt, u)
-        return np.concatenate([plant.q, plant.v])
-
-    ref = final(1e-4)
-    e1 = np.abs(final(1e-2) - ref).max()
-    e2 = np.abs(final(5e-3) - ref).max()
-    assert 14.0 < e1 / e2 < 18.0
+    assert 14.0 < order_ratio(hexa) < 18.0
 
 
 def test_free_fall_com_accelerates_at_g(hexa):
@@ -193,18 +200,7 @@ def test_order_test_catches_uncorrected_lie_group_rk4(hexa, monkeypatch):
     import aeroarm.plants.integrators as integ
 
     monkeypatch.setattr(integ, "_dexpinv_ff", lambda theta, v: v)
-
-    def final(dt, T=1.0):
-        plant = zero_gravity(CoupledPlant(hexa))
-        plant.reset(start(hexa))
-        u = PlantInput(np.zeros(3), np.zeros(3), np.zeros(3))
-        for _ in range(int(round(T / dt))):
-            plant.step(dt, u)
-        return np.concatenate([plant.q, plant.v])
-
-    ref = final(1e-4)
-    ratio = np.abs(final(1e-2) - ref).max() / np.abs(final(5e-3) - ref).max()
-    assert ratio < 6.0
+    assert order_ratio(hexa) < 6.0
 
 
 def test_scalar_dexpinv_matches_pinocchio_motion_algebra(rng):
