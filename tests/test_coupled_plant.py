@@ -209,3 +209,20 @@ def test_scalar_dexpinv_matches_pinocchio_motion_algebra(rng):
     for _ in range(20):
         th, v = rng.normal(size=9), rng.normal(size=9)
         assert np.allclose(_dexpinv_ff(th, v), dexpinv_reference(th, v), atol=1e-14)
+
+
+def test_semi_implicit_euler_option_is_first_order(hexa):
+    # sim.integrator: euler is the cheap option; its free-fall error shrinks linearly with dt.
+    def com_error(dt, T=0.5):
+        plant = CoupledPlant(hexa, integrator="euler")
+        plant.reset(start(hexa, spin=False))
+        L0, _, c0 = plant.momentum()
+        z3 = np.zeros(3)
+        for _ in range(int(round(T / dt))):
+            plant.step(dt, PlantInput(z3, z3, np.zeros(3)))
+        c = plant.momentum()[2]
+        exact = c0 + L0 / hexa.total_mass * T + 0.5 * np.array([0, 0, -9.81]) * T**2
+        return np.abs(c - exact).max()
+
+    r = com_error(2e-3) / com_error(1e-3)
+    assert 1.7 < r < 2.3

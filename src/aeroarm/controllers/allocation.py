@@ -78,9 +78,6 @@ class Allocator:
         for a in (self._zero6, self._false6):
             a.setflags(write=False)
 
-    def with_hover(self, hover_thrusts: np.ndarray) -> "Allocator":
-        return Allocator(self.uav, hover_thrusts=hover_thrusts)
-
     def solve(self, w_d: np.ndarray) -> Allocation:
         """Allocate a desired body wrench ``w_d`` (6,) ``[f_x, f_y, f_z, M_x, M_y, M_z]``."""
         uav = self.uav

@@ -6,7 +6,6 @@ initial state, reference, controller and disturbances, and a seed.
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import Field, model_validator
@@ -159,7 +158,3 @@ class ScenarioSpec(Strict):
     disturbances: list[DisturbanceSpec] = []
     uncertainty: UncertaintySpec = UncertaintySpec()
     aeroarm_version: Optional[str] = None  # written into resolved scenarios; informational
-
-
-def radians_list(values, unit: str):
-    return [math.radians(v) for v in values] if unit == "deg" else list(values)
