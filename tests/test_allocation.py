@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
-from aeroarm.controllers.allocation import EPS_REG, Allocator
+from aeroarm.controllers.allocation import EPS_REG
 from aeroarm.models.authority import wrench_authority
 
 

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..models.platform import Platform
-from .allocation import Allocator
 from .base import Command
 
 

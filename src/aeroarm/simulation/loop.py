@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..controllers.actuators import Actuators
-from ..controllers.base import Command, Measurement
+from ..controllers.base import Measurement
 from ..disturbances.base import DisturbanceContext, DisturbanceWrench
 from ..geometry import R_to_euler_zyx, R_to_quat
 from ..plants.base import PlantInput, PlantState
