@@ -231,12 +231,15 @@ class ArmModel:
         Returns ``p_ee_W``, ``R_W_ee``, ``v_ee_W`` and ``w_ee_W`` where
         ``v_ee_W = v + R (w x p_ee_B) + R J_p qd`` and ``w_ee_W = R (w + J_o qd)``.
         """
-        p_B, R_Bee = self.fk(q)
-        Jp, Jo = self.jacobian(q)
+        # One kinematics pass: the EE frame velocity in B (world-aligned) is (J_p qd, J_o qd).
+        pin.forwardKinematics(self.model, self.data, q, qd)
+        M = pin.updateFramePlacement(self.model, self.data, self.ee_frame)
+        rel = pin.getFrameVelocity(self.model, self.data, self.ee_frame, pin.LOCAL_WORLD_ALIGNED)
+        p_B = M.translation
         p_ee = p_W + R_WB @ p_B
-        v_ee = v_W + R_WB @ (cross(w_B, p_B) + Jp @ qd)
-        w_ee = R_WB @ (w_B + Jo @ qd)
-        return p_ee, R_WB @ R_Bee, v_ee, w_ee
+        v_ee = v_W + R_WB @ (cross(w_B, p_B) + rel.linear)
+        w_ee = R_WB @ (w_B + rel.angular)
+        return p_ee, R_WB @ M.rotation, v_ee, w_ee
 
     # -- dynamics ---------------------------------------------------------------------------------
     def H(self, q: np.ndarray) -> np.ndarray:

@@ -129,22 +129,22 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
         else:
             p_ee, v_ee = s.p_W, s.v_W
         est = controller.log_values()
-        parts = [np.array([t]), s.p_W, s.v_W, quat, rpy, s.w_B, s.q, s.qd, p_ee, v_ee,
-                 ref.p, ref.v, ref.a, np.array([ref.psi]), ref.rpy, ref.q, ref.qd,
+        parts = [np.array([t, ref.psi, float(app.saturated)]), s.p_W, s.v_W, quat, rpy, s.w_B, s.q, s.qd,
+                 p_ee, v_ee, ref.p, ref.v, ref.a, ref.rpy, ref.q, ref.qd,
                  cmd.f_B, cmd.M_B, cmd.tau, app.f_B, app.M_B, app.tau, app.thrusts, app.unallocated,
-                 np.array([float(app.saturated)]),
                  dw.force_W, dw.moment_B, dw.joint, dw.F_ee_W, dw.tau_ee_W]
-        parts += [np.atleast_1d(np.asarray(v, dtype=float)) for v in est.values()]
+        parts += [v if (type(v) is np.ndarray and v.ndim == 1) else np.atleast_1d(np.asarray(v, dtype=float))
+                  for v in est.values()]
         if names is None:
             m = app.thrusts.size
-            names = (["t"] + _vec("p", 3, "xyz") + _vec("v", 3, "xyz") + _vec("quat", 4, "xyzw")
-                     + ["roll", "pitch", "yaw"] + _vec("w", 3, "xyz") + _vec("q", n) + _vec("qd", n)
-                     + _vec("ee", 3, "xyz") + _vec("ee_v", 3, "xyz")
+            names = (["t", "ref_psi", "saturated"] + _vec("p", 3, "xyz") + _vec("v", 3, "xyz")
+                     + _vec("quat", 4, "xyzw") + ["roll", "pitch", "yaw"] + _vec("w", 3, "xyz") + _vec("q", n)
+                     + _vec("qd", n) + _vec("ee", 3, "xyz") + _vec("ee_v", 3, "xyz")
                      + _vec("ref_p", 3, "xyz") + _vec("ref_v", 3, "xyz") + _vec("ref_a", 3, "xyz")
-                     + ["ref_psi", "ref_roll", "ref_pitch", "ref_yaw"] + _vec("ref_q", n) + _vec("ref_qd", n)
+                     + ["ref_roll", "ref_pitch", "ref_yaw"] + _vec("ref_q", n) + _vec("ref_qd", n)
                      + _vec("cmd_f", 3, "xyz") + _vec("cmd_M", 3, "xyz") + _vec("cmd_tau", n)
                      + _vec("app_f", 3, "xyz") + _vec("app_M", 3, "xyz") + _vec("app_tau", n)
-                     + _vec("T", m) + _vec("unalloc", 6) + ["saturated"]
+                     + _vec("T", m) + _vec("unalloc", 6)
                      + _vec("dist_p", 3, "xyz") + _vec("dist_o", 3, "xyz") + _vec("dist_m", n)
                      + _vec("dist_ee_F", 3, "xyz") + _vec("dist_ee_tau", 3, "xyz"))
             for key, v in est.items():
