@@ -108,3 +108,20 @@ def test_priorities_keep_attitude_before_lateral_force(hexa):
     assert sol.saturated
     rel = np.abs(sol.unallocated) / al.w_ref
     assert rel[0] > 10 * rel[4]  # the lateral force is given up first
+
+
+def test_explicit_rotor_list_with_cant_equals_the_ring(hexa):
+    # The same hexarotor written rotor by rotor with cant_deg gives the same allocation matrix.
+    from aeroarm.models.multirotor import Multirotor
+    from aeroarm.models.schema import UAVSpec
+
+    rotors = []
+    for i in range(6):
+        g = math.radians(60 * i)
+        rotors.append({"position": [0.5225 * math.cos(g), 0.5225 * math.sin(g), 0.0],
+                       "cant_deg": 30.0 * (-1) ** i, "spin": "ccw" if i % 2 == 0 else "cw",
+                       "c_tau": 0.02, "thrust_max": 30.0})
+    uav = Multirotor(UAVSpec(mass=7.5, inertia=[0.36, 0.36, 0.62], rotors=rotors))
+    assert np.allclose(uav.B, hexa.uav.B, atol=1e-12) and uav.fully_actuated
+    with pytest.raises(ValueError, match="either 'axis' or 'cant_deg'"):
+        UAVSpec(mass=7.5, inertia=0.5, rotors=[{**rotors[0], "axis": [0, 0, 1]}])

@@ -68,10 +68,16 @@ class Pose(Strict):
 
 
 class RotorSpec(Strict):
-    """One rotor: centre [m] in the body frame, unit thrust axis, spin, drag/thrust ratio, limits."""
+    """One rotor: centre [m] in the body frame, thrust axis, spin, drag/thrust ratio, limits.
+
+    The thrust axis is given as ``axis`` (a vector, normalised) or as ``cant_deg``: ``e3`` rotated
+    by that angle about the rotor's outward arm axis (its position projected on the body xy plane),
+    right-hand rule, as in spec Part 2 C.2.
+    """
 
     position: Vec3
     axis: Vec3 = [0.0, 0.0, 1.0]
+    cant_deg: Optional[Annotated[float, Field(ge=-90.0, le=90.0, allow_inf_nan=False)]] = None
     spin: Literal["cw", "ccw"]
     c_tau: NonNeg = 0.02
     thrust_min: NonNeg = 0.0
@@ -89,7 +95,23 @@ class RotorSpec(Strict):
     def _limits(self):
         if self.thrust_min >= self.thrust_max:
             raise ValueError(f"thrust_min < thrust_max, got {self.thrust_min} >= {self.thrust_max}")
+        if self.cant_deg is not None:
+            if "axis" in self.model_fields_set:
+                raise ValueError("either 'axis' or 'cant_deg', not both")
+            if math.hypot(self.position[0], self.position[1]) < 1e-9:
+                raise ValueError("a rotor off the body z axis for 'cant_deg' (its arm axis is undefined)")
         return self
+
+    def thrust_axis(self) -> np.ndarray:
+        """Unit thrust axis in the body frame."""
+        if self.cant_deg is None:
+            a = np.array(self.axis, dtype=float)
+            return a / np.linalg.norm(a)
+        arm = np.array([self.position[0], self.position[1], 0.0])
+        arm /= np.linalg.norm(arm)
+        t = np.array([-arm[1], arm[0], 0.0])  # e3 x arm
+        c = math.radians(self.cant_deg)
+        return math.cos(c) * np.array([0.0, 0.0, 1.0]) - math.sin(c) * t
 
 
 class RingSpec(Strict):
