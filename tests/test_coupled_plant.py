@@ -225,4 +225,4 @@ def test_semi_implicit_euler_option_is_first_order(hexa):
         return np.abs(c - exact).max()
 
     r = com_error(2e-3) / com_error(1e-3)
-    assert 1.7 < r < 2.3
+    assert r == pytest.approx(2.0, abs=0.3)  # first order: halving dt halves the error
