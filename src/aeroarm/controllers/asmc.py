@@ -20,10 +20,9 @@ import numpy as np
 from pydantic import Discriminator, Field, Tag, model_validator
 
 from ..config import Strict
-from ..errors import ConfigError
 from ..references.base import Reference
 from . import laws_asmc as _laws
-from .base import Measurement
+from .base import Measurement, attitude_target, check_dt, saturation_mask, uav_model
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
@@ -131,23 +130,6 @@ ASMCGainsSpec = Annotated[
 ]
 
 
-def check_dt(dt) -> float:
-    """The control period as a float; anything but a positive finite number is a ConfigError."""
-    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
-        raise ConfigError("dt", dt, "a positive control period in seconds")
-    return float(dt)
-
-
-def uav_model(model, g):
-    """``(uav, g)`` from a Platform (its ``uav`` and ``g``) or a Multirotor (``g`` default 9.81)."""
-    uav = getattr(model, "uav", model)
-    if g is None:
-        g = getattr(model, "g", 9.81)
-    if isinstance(g, bool) or not isinstance(g, (int, float)) or not math.isfinite(g) or g <= 0:
-        raise ConfigError("g", g, "a positive gravity in m/s^2")
-    return uav, float(g)
-
-
 def resolve_gains(gains: Union[ASMCGains, ASMCPoles, None], mass: float, J) -> ASMCGains:
     """``ASMCGains`` as given, the rules of ``ASMCPoles`` evaluated, or the Table D default."""
     if gains is None:
@@ -229,13 +211,8 @@ class ASMC:
 
     def update(self, t: float, meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
         """Body force ``f_B`` (3,) [N] and moment ``M_B`` (3,) [N m] for this control period."""
-        sat = np.asarray(meas.axis_saturated, dtype=bool)
-        sat = sat if sat.any() else None
-        if self.params.fully_actuated:
-            rpy_ref = ref.rpy
-        else:
-            rpy_ref = self._psi_ref
-            rpy_ref[2] = ref.psi
+        sat = saturation_mask(meas)
+        rpy_ref = attitude_target(ref, self.params.fully_actuated, self._psi_ref)
         f_B, M_B, self._st, self._diag = _laws.uav_asmc_step(
             self.params, self._st, meas.p_W, meas.v_W, meas.R_WB, meas.w_B, sat, ref.p, ref.v, ref.a, rpy_ref)
         return f_B, M_B

@@ -19,7 +19,7 @@ from pydantic import Discriminator, Field, Tag, model_validator
 from ..config import Strict
 from ..references.base import Reference
 from . import laws_asmc as _laws
-from .asmc import check_dt
+from .base import check_dt
 from .base import Measurement
 
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]

@@ -7,11 +7,13 @@ previous update (after allocation and saturation), which observers must use.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..references.base import Reference
 
 
@@ -72,3 +74,35 @@ class Controller(Protocol):
     def log_values(self) -> dict[str, np.ndarray]:
         """Internal state for the log: ``{column_prefix: array}`` (estimates, surfaces, ...)."""
         ...
+
+
+def check_dt(dt) -> float:
+    """The control period as a float; anything but a positive finite number is a ConfigError."""
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+        raise ConfigError("dt", dt, "a positive control period in seconds")
+    return float(dt)
+
+
+def uav_model(model, g):
+    """``(uav, g)`` from a Platform (its ``uav`` and ``g``) or a Multirotor (``g`` default 9.81)."""
+    uav = getattr(model, "uav", model)
+    if g is None:
+        g = getattr(model, "g", 9.81)
+    if isinstance(g, bool) or not isinstance(g, (int, float)) or not math.isfinite(g) or g <= 0:
+        raise ConfigError("g", g, "a positive gravity in m/s^2")
+    return uav, float(g)
+
+
+def attitude_target(ref: Reference, fully_actuated: bool, buf: np.ndarray) -> np.ndarray:
+    """The attitude reference a UAV law uses: the full ``rpy`` (fully actuated) or only the heading
+    (under-actuated: roll and pitch follow from the thrust direction). ``buf`` is a (3,) scratch array."""
+    if fully_actuated:
+        return ref.rpy
+    buf[2] = ref.psi
+    return buf
+
+
+def saturation_mask(meas: Measurement):
+    """``meas.axis_saturated`` as a bool array, or ``None`` when no axis is saturated."""
+    sat = np.asarray(meas.axis_saturated, dtype=bool)
+    return sat if sat.any() else None

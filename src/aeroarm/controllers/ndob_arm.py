@@ -17,7 +17,6 @@ Each holds its own *nominal* :class:`~aeroarm.models.arm.ArmModel` (the plant's 
 
 from __future__ import annotations
 
-import math
 from typing import Literal, Optional, Union
 
 import numpy as np
@@ -26,7 +25,7 @@ from pydantic import PositiveFloat
 from ..config import Strict
 from ..errors import ConfigError
 from . import laws_ndob as laws
-from .base import Measurement
+from .base import Measurement, check_dt
 
 #: Forward-Euler observers need ``dt * lambda_max(L) <= EULER_MAX`` (spec D.4, E).
 EULER_MAX = 0.2
@@ -129,9 +128,7 @@ class NDOBArm(_ArmController):
 
     def __init__(self, arm, gains: NDOBArmGains | None = None, *, dt: float):
         gains = NDOBArmGains() if gains is None else gains
-        if dt is None or not (float(dt) > 0.0) or not math.isfinite(float(dt)):
-            raise ConfigError("dt", dt, "the controller period, a positive number of seconds")
-        dt = float(dt)
+        dt = check_dt(dt)
         self._setup_model(arm, gains.gravity)
         n = self.n
         q0 = _q_nom(arm, gains.q_nom)

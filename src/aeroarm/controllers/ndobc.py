@@ -27,7 +27,7 @@ from ..config import Strict
 from ..errors import ConfigError
 from ..geometry import R_to_euler_zyx, R_to_quat
 from . import laws_ndob as laws
-from .base import Measurement
+from .base import Measurement, check_dt, uav_model
 
 #: Forward-Euler observers need ``dt * lambda_max <= EULER_MAX`` (spec D.4, E).
 EULER_MAX = 0.2
@@ -125,20 +125,6 @@ def c_bound(K_R, K_w, J: np.ndarray) -> float:
     return min(kw, 4.0 * kw * kR * lm**2 / (kw**2 * lM + 4.0 * kR * lm**2), math.sqrt(kR * lm))
 
 
-def _uav_model(model, g):
-    """``(uav, g)`` from a Platform or a Multirotor-like object (``mass``, ``J``, ``fully_actuated``)."""
-    uav = getattr(model, "uav", model)
-    if g is None:
-        g = float(getattr(model, "g", 9.81))
-    return uav, float(g)
-
-
-def _check_dt(dt) -> float:
-    if dt is None or not (float(dt) > 0.0) or not math.isfinite(float(dt)):
-        raise ConfigError("dt", dt, "the controller period, a positive number of seconds")
-    return float(dt)
-
-
 class _UAVController:
     """Shared machinery: state handling around :func:`laws.uav_step`."""
 
@@ -192,9 +178,9 @@ class NDOBC(_UAVController):
     name = "ndobc"
 
     def __init__(self, model, gains: NDOBCGains | None = None, *, dt: float, g: float | None = None):
-        uav, g = _uav_model(model, g)
+        uav, g = uav_model(model, g)
         gains = NDOBCGains() if gains is None else gains
-        dt = _check_dt(dt)
+        dt = check_dt(dt)
         m = float(uav.mass)
         J = np.array(uav.J, dtype=float)
         k1 = _vec3(gains.k1)
@@ -239,9 +225,9 @@ class Geometric(_UAVController):
     name = "geometric"
 
     def __init__(self, model, gains: GeometricGains | None = None, *, dt: float, g: float | None = None):
-        uav, g = _uav_model(model, g)
+        uav, g = uav_model(model, g)
         gains = GeometricGains() if gains is None else gains
-        dt = _check_dt(dt)
+        dt = check_dt(dt)
         m = float(uav.mass)
         J = np.array(uav.J, dtype=float)
         kx = _vec3(gains.k_x) if gains.k_x is not None else _vec3(gains.k_x_over_m * m)

@@ -25,7 +25,7 @@ from pydantic import Field
 from ..config import Strict
 from ..geometry import R_to_euler_zyx, cross, euler_rate_matrix
 from ..references.base import Reference
-from .asmc import check_dt, uav_model
+from .base import attitude_target, check_dt, saturation_mask, uav_model
 from .base import Measurement
 from .laws_asmc import clamp_force, desired_roll_pitch, position_freeze, wrap
 
@@ -209,13 +209,8 @@ class PID:
         self._diag = None
 
     def update(self, t: float, meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
-        sat = np.asarray(meas.axis_saturated, dtype=bool)
-        sat = sat if sat.any() else None
-        if self.params.fully_actuated:
-            rpy_ref = ref.rpy
-        else:
-            rpy_ref = self._psi_ref
-            rpy_ref[2] = ref.psi
+        sat = saturation_mask(meas)
+        rpy_ref = attitude_target(ref, self.params.fully_actuated, self._psi_ref)
         f_B, M_B, self._st, self._diag = pid_step(self.params, self._st, meas.p_W, meas.v_W, meas.R_WB,
                                                   meas.w_B, sat, ref.p, ref.v, ref.a, rpy_ref)
         return f_B, M_B
