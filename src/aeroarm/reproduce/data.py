@@ -16,7 +16,7 @@ import numpy as np
 
 from ..disturbances.schema import SinusoidSpec
 from ..metrics import ee_error, lumped_force_eq, lumped_joint_torque_eq, lumped_moment_eq
-from ..scenarios.build import load_platform, load_scenario, scaled_platform
+from ..scenarios.build import build, load_platform, load_scenario, scaled_platform
 from ..simulation.result import COMPLETED, SimResult
 from .jobs import RunRecord
 
@@ -74,6 +74,12 @@ class RunData:
         spec, base = load_scenario(self.path / "scenario.yaml")
         platform = load_platform(spec, base)
         return spec, platform, scaled_platform(platform, spec.uncertainty)
+
+    @cached_property
+    def built(self):
+        """The run rebuilt from its resolved scenario: the controllers (with their gains) and plant."""
+        spec, base = load_scenario(self.path / "scenario.yaml")
+        return build(spec, base)
 
     @property
     def spec(self):
