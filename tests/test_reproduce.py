@@ -285,9 +285,13 @@ def test_other_checks_can_fail():
     assert C.full_actuated_ee(0.02, 0.035, 0.5, 0).holds
     for args in ((0.026, 0.035, 0.5, 0), (0.02, 0.041, 0.5, 0), (0.02, 0.035, 1.1, 0), (0.02, 0.035, 0.5, 1)):
         assert not C.full_actuated_ee(*args).holds
-    assert C.controllers_alike(0.5, 2.0, 1.0, 10.0).holds
-    assert not C.controllers_alike(0.2, 2.0, 1.0, 10.0).holds and not C.controllers_alike(0.5, 5.0, 1.0, 10.0).holds
-    assert not C.controllers_alike(0.5, 2.0, 2.1, 10.0).holds
+    pred = {"ee_pred": 0.2, "attitude_pred": 6.0}
+    c = C.controllers_alike(0.21, 6.2, 1.0, 10.0, **pred)
+    assert c.holds and not c.values["spec_band_holds"]  # as predicted; outside the spec's [0.25, 4]
+    assert not C.controllers_alike(0.09, 6.0, 1.0, 10.0, **pred).holds  # end effector off its prediction
+    assert not C.controllers_alike(0.2, 13.0, 1.0, 10.0, **pred).holds  # attitude off its prediction
+    assert not C.controllers_alike(0.2, 6.0, 2.1, 10.0, **pred).holds  # control forces differ
+    assert C.controllers_alike(0.5, 2.0, 1.0, 10.0, ee_pred=0.5, attitude_pred=2.0).values["spec_band_holds"]
     f = np.column_stack([np.sin(np.linspace(0, 10, 100)), np.zeros(100), 90 + np.zeros(100)])
     diff, spread = C.force_rms_difference(f, f + 0.01)
     assert diff == pytest.approx(0.01) and spread == pytest.approx(np.sqrt(np.mean((f - f.mean(0)) ** 2)))
@@ -295,6 +299,12 @@ def test_other_checks_can_fail():
     for args in ((0.06, 1.0, 0.0), (0.04, 2.1, 0.0), (0.04, 1.0, 0.02)):
         assert not C.hover_holds(*args, [1, 2, 1], [3, 7.5, 3]).holds
     assert not C.hover_holds(0.04, 1.0, 0.0, [1, 7.5, 1], [3, 7.5, 3]).holds  # at the clip is not below it
+    # the branch-cut transient: measured peak against the linear prediction
+    ok = C.hover_holds(0.02, 1.0, 0.0, [1, 2, 1], [3, 7.5, 3], release=(0.066, 0.064), ee_max_all_m=0.07)
+    assert ok.holds and "does not hold" in ok.measured  # the spec's 5 cm over the transient is reported
+    assert not C.hover_holds(0.02, 1.0, 0.0, [1, 2, 1], [3, 7.5, 3], release=(0.10, 0.064)).holds
+    assert not C.hover_holds(0.02, 1.0, 0.0, [1, 2, 1], [3, 7.5, 3], release=(0.03, 0.064)).holds
+    assert not C.hover_holds(0.06, 1.0, 0.0, [1, 2, 1], [3, 7.5, 3], release=(0.066, 0.064)).holds
     t = np.linspace(0, 10, 1001)
     roll = np.where(t < 2, 0.1, 0.01)
     assert C.initial_attitude_variation(t, roll).holds
@@ -321,3 +331,66 @@ def test_full_reproduction_decoupled_hard_claim(full_decoupled, claim_id):
     assert claims, claim_id
     for c in claims:
         assert c.holds == "yes", (c.id, c.check, c.measured)
+
+
+def _run_data(res, name):
+    from aeroarm.reproduce.data import RunData
+    rec = [r for r in res.runs if r.job.name == name]
+    assert rec, name
+    return RunData(rec[0])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ctrl", ["ndobc", "asmc"])
+def test_full_reproduction_fully_actuated_helix_follows_the_linear_closed_loop(full_decoupled, ctrl):
+    # Item 16's reference: the per-axis Table entries of the disturbed fully actuated helix are the
+    # linear closed loops' responses to the Table D sinusoids (mean |.| = 2/pi amplitude).
+    from aeroarm.metrics import paper_table
+    from aeroarm.reproduce import predictions
+    from aeroarm.reproduce.tables import UAV_STATES
+    dist = _run_data(full_decoupled, f"helix_full_{ctrl}__disturbed__decoupled")
+    ideal = _run_data(full_decoupled, f"helix_full_{ctrl}__ideal__decoupled")
+    tab = paper_table(ideal.result, dist.result, UAV_STATES, 0.0)
+    pred = predictions.helix_full(dist)
+    for i, s in enumerate(("x", "y", "z")):
+        assert tab[s].mean == pytest.approx(pred.position_mean_cm[i], rel=0.05), s
+    for i, s in enumerate(("roll", "pitch", "yaw")):
+        assert tab[s].mean == pytest.approx(pred.attitude_mean_deg[i], rel=0.1), s
+
+
+#: E.3 items that hold on the coupled plant as well (hard parts). 14, 15 and 16 do not: the heavier
+#: coupled hexarotor saturates a rotor at the helix's lateral-demand peaks (finding, docs/findings.md;
+#: test_full_reproduction_coupled_fully_actuated_helix_saturates below).
+COUPLED_HARD = ("5", "6", "7", "8", "10", "11", "12", "13", "17")
+
+
+@pytest.fixture(scope="module")
+def full_coupled(tmp_path_factory):
+    res = reproduce(tmp_path_factory.mktemp("fullc") / "out", plants=("coupled",), progress=lambda *a: None,
+                    figures=False, extras=False)
+    assert res.all_runs_completed, [(r.job.name, r.status, r.message) for r in res.runs]
+    return res
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("claim_id", COUPLED_HARD)
+def test_full_reproduction_coupled_hard_claim(full_coupled, claim_id):
+    claims = [c for c in full_coupled.claims if c.part == HARD and c.id == claim_id]
+    assert claims, claim_id
+    for c in claims:
+        assert c.holds == "yes", (c.id, c.check, c.measured)
+
+
+@pytest.mark.slow
+def test_full_reproduction_coupled_fully_actuated_helix_saturates(full_coupled):
+    # The finding behind 14-16 on the coupled plant: rotors at their limit, and the allocator
+    # (priority: force, roll/pitch, then yaw, spec C.3) gives up yaw, which wanders.
+    for ctrl in ("ndobc", "asmc"):
+        run = _run_data(full_coupled, f"helix_full_{ctrl}__disturbed__coupled")
+        sat = run.col("saturated") > 0
+        assert sat.sum() > 500, ctrl
+        T = run.cols([c for c in run.result.columns if c.startswith("T_")])
+        T_max = run.plant_platform.uav.T_max
+        assert np.any(np.isclose(T[sat], T_max, rtol=1e-6)), ctrl
+        yaw = np.degrees(np.abs(run.col("yaw")))
+        assert yaw.max() > 5.0 and np.degrees(np.abs(run.cols(["roll", "pitch"]))).max() < yaw.max(), ctrl
