@@ -119,3 +119,13 @@ def test_arm_step_response_predicts_the_simulated_peak(arm):
     assert np.max(np.abs(e3)) == pytest.approx(abs(pred[k]), rel=0.05)
     # the whole transient, not only its peak
     assert np.max(np.abs(e3 - pred)) < 0.1 * abs(pred[k])
+
+
+def test_arm_step_response_stepping_equals_the_exponential_at_each_time():
+    sys = L.arm_asmc_linear(np.diag([0.04, 0.05, 0.02]), np.diag([0.037, 0.042, 0.014]), [10.0] * 3,
+                            [0.95, 1.1, 0.36], [9.5, 11.0, 3.5], [6.3, 7.3, 2.4])
+    t = np.linspace(0.0, 1.0, 201)
+    uniform = L.arm_step_response(sys, [0.0, 0.3, 1.0], t)
+    t_odd = np.r_[t[:-1], 1.0 + 1e-3]  # not uniform: one exponential per time
+    direct = L.arm_step_response(sys, [0.0, 0.3, 1.0], t_odd)
+    assert np.allclose(uniform[:-1], direct[:-1], rtol=1e-9, atol=1e-12)

@@ -192,13 +192,23 @@ def arm_ndob_linear(H_plant, H_nom, gamma, gamma_v, gamma_p, K_o) -> LinearArm:
 
 def arm_step_response(sys: LinearArm, d, t) -> np.ndarray:
     """Joint errors ``e(t)`` (len(t), n) after a step ``d`` [N m] of joint torque at ``t = 0`` from rest:
-    ``x(t) = int_0^t expm(A s) ds B d`` (the augmented-matrix exponential)."""
+    ``x(t) = int_0^t expm(A s) ds B d``, from the exponential of the augmented matrix
+    ``[[A, B d], [0, 0]]``. On a uniform grid ``t`` one exponential is taken and stepped."""
+    t = np.asarray(t, dtype=float)
     n3 = sys.A.shape[0]
     M = np.zeros((n3 + 1, n3 + 1))
     M[:n3, :n3] = sys.A
     M[:n3, n3] = sys.B @ np.asarray(d, dtype=float)
     out = np.empty((len(t), sys.n))
-    for k, tk in enumerate(np.asarray(t, dtype=float)):
+    steps = np.diff(t)
+    if len(t) > 1 and np.allclose(steps, steps[0], rtol=1e-9, atol=0.0) and steps[0] > 0:
+        x = expm(M * t[0])[:, n3]
+        Phi = expm(M * steps[0])
+        for k in range(len(t)):
+            out[k] = x[:sys.n]
+            x = Phi @ x
+        return out
+    for k, tk in enumerate(t):
         out[k] = expm(M * tk)[:sys.n, n3]
     return out
 
