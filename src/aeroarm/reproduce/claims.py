@@ -190,6 +190,27 @@ def item13(P: PlantRuns):
     return C.sd_over_mean_sane(entries), None
 
 
+def full_helix_saturation(P: PlantRuns) -> str:
+    """A note on the disturbed fully actuated helix runs that saturated (empty if none did): the
+    linear predictions and the controllers' designs assume the allocator delivers the wrench."""
+    parts = []
+    for ctrl in ("ndobc", "asmc"):
+        try:
+            run = P.helix("full", ctrl, DISTURBED)
+        except ValueError:
+            continue
+        if not run.completed:
+            continue
+        n = int(np.count_nonzero(run.col("saturated") > 0))
+        if n:
+            yaw = float(np.degrees(np.max(np.abs(run.col("yaw")))))
+            parts.append(f"{ctrl.upper()} {n} samples (max|psi| {yaw:.3g} deg)")
+    if not parts:
+        return ""
+    return ("; the fully actuated disturbed helix saturated the rotors: " + ", ".join(parts)
+            + " (the allocator gives up yaw first, spec C.3)")
+
+
 def item14(P: PlantRuns):
     parts = {}
     for ctrl in ("ndobc", "asmc"):
@@ -199,6 +220,9 @@ def item14(P: PlantRuns):
         parts[ctrl.upper()] = C.ee_from_attitude(under.ee.mean_norm, full.ee.mean_norm,
                                                  float(under.position_error_norm().mean()))
     hard = C.combine(parts)
+    note = full_helix_saturation(P)
+    if note:
+        hard = C.Check(hard.holds, hard.measured + note, hard.values)
     try:
         soft_parts = {}
         for ctrl in ("ndobc", "asmc"):
@@ -242,8 +266,11 @@ def item16(P: PlantRuns):
     pn, pa = predictions.helix_full(n), predictions.helix_full(a)
     ee_pred = pn.position_mean_norm_m / pa.position_mean_norm_m
     att_pred = float(np.sum(pn.attitude_mean_deg) / np.sum(pa.attitude_mean_deg))
-    return (C.controllers_alike(ee_ratio, att_ratio, diff, spread, ee_pred=ee_pred, attitude_pred=att_pred),
-            C.marginal_differences(ee_ratio, att_ratio))
+    hard = C.controllers_alike(ee_ratio, att_ratio, diff, spread, ee_pred=ee_pred, attitude_pred=att_pred)
+    note = full_helix_saturation(P)
+    if note:
+        hard = C.Check(hard.holds, hard.measured + note, hard.values)
+    return hard, C.marginal_differences(ee_ratio, att_ratio)
 
 
 def release_transient(run: RunData, t_cut: float, window: float) -> float:

@@ -34,6 +34,7 @@ from .jobs import (
     DISTURBED,
     HELIX,
     IDEAL,
+    IDEAL_REST,
     PLANTS,
     Progress,
     RunJob,
@@ -87,6 +88,17 @@ class ReproduceResult:
 
 
 # -- runs and figures over the worker processes -----------------------------------------------------
+def expected_cost(job: RunJob) -> float:
+    """A rough relative wall time of a run (scheduling only): a start from rest saturates the
+    allocator (bounded least squares each step); NDOBC costs more per step than ASMC."""
+    cost = 1.0
+    if job.case == IDEAL_REST:
+        cost *= 1.6
+    if "ndobc" in job.scenario:
+        cost *= 1.3
+    return cost
+
+
 def _execute(jobs: Sequence[RunJob], runs_dir: Path, *, processes: int | None, progress: Progress,
              figures: bool) -> tuple[list[RunRecord], dict[tuple[str, str], list[RenderedFigure]]]:
     """Run ``jobs`` and (with ``figures``) render the figures of each group of runs as soon as its
@@ -105,7 +117,8 @@ def _execute(jobs: Sequence[RunJob], runs_dir: Path, *, processes: int | None, p
     total = len(jobs)
     done: dict[str, RunRecord] = {}
     with ProcessPoolExecutor(max_workers=min(n, max(total, 1))) as pool:
-        sims = {pool.submit(execute, job, runs_dir): job for job in jobs}
+        # longest runs first, so that no core idles at the end (the order of results is the jobs')
+        sims = {pool.submit(execute, job, runs_dir): job for job in sorted(jobs, key=expected_cost, reverse=True)}
         renders = {}
         pending = dict(groups)
         for fut in as_completed(sims):
