@@ -9,24 +9,30 @@ import math
 
 import numpy as np
 
+from ._jit import jit
+
 E3 = np.array([0.0, 0.0, 1.0])
 
 
+@jit
 def hat(a: np.ndarray) -> np.ndarray:
     """Skew matrix of a 3-vector: ``hat(a) @ b == a x b`` (P14)."""
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
+@jit
 def vee(S: np.ndarray) -> np.ndarray:
     """Inverse of :func:`hat` (takes the skew part of ``S``)."""
     return np.array([0.5 * (S[2, 1] - S[1, 2]), 0.5 * (S[0, 2] - S[2, 0]), 0.5 * (S[1, 0] - S[0, 1])])
 
 
+@jit
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors (several times faster than ``np.cross`` on 3-vectors)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+@jit
 def so3_exp(w: np.ndarray) -> np.ndarray:
     """Rodrigues' formula: ``exp(hat(w))``."""
     th = math.sqrt(float(w @ w))
@@ -36,6 +42,7 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + (math.sin(th) / th) * W + ((1.0 - math.cos(th)) / th**2) * (W @ W)
 
 
+@jit
 def so3_log(R: np.ndarray) -> np.ndarray:
     """Rotation vector ``w`` with ``so3_exp(w) == R`` (angle in [0, pi])."""
     c = max(-1.0, min(1.0, 0.5 * (np.trace(R) - 1.0)))
@@ -51,26 +58,31 @@ def so3_log(R: np.ndarray) -> np.ndarray:
     return th / math.sin(th) * vee(R)
 
 
+@jit
 def Rx(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
+@jit
 def Ry(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
+@jit
 def Rz(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+@jit
 def euler_zyx_to_R(phi: float, theta: float, psi: float) -> np.ndarray:
     """``R = Rz(psi) Ry(theta) Rx(phi)`` (P1), body to inertial."""
     return Rz(psi) @ Ry(theta) @ Rx(phi)
 
 
+@jit
 def R_to_euler_zyx(R: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw ``[phi, theta, psi]`` of ``R`` (inverse of P1, valid for ``|theta| < pi/2``)."""
     phi = math.atan2(R[2, 1], R[2, 2])
@@ -79,15 +91,17 @@ def R_to_euler_zyx(R: np.ndarray) -> np.ndarray:
     return np.array([phi, theta, psi])
 
 
+@jit
 def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     """``W`` with ``w_B = W(phi, theta) @ eta_dot`` for ZYX Euler angles (spec Part 2 A.5)."""
     cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
     return np.array([[1.0, 0.0, -st], [0.0, cf, sf * ct], [0.0, -sf, cf * ct]])
 
 
+@jit
 def quat_to_R(q_xyzw: np.ndarray) -> np.ndarray:
     """Rotation matrix of a quaternion ``(x, y, z, w)``; the quaternion is normalised first."""
-    x, y, z, w = q_xyzw.tolist()
+    x, y, z, w = float(q_xyzw[0]), float(q_xyzw[1]), float(q_xyzw[2]), float(q_xyzw[3])
     n = x * x + y * y + z * z + w * w
     if n != 1.0:
         s = 1.0 / math.sqrt(n)
@@ -101,6 +115,7 @@ def quat_to_R(q_xyzw: np.ndarray) -> np.ndarray:
     )
 
 
+@jit
 def R_to_quat(R: np.ndarray) -> np.ndarray:
     """Unit quaternion ``(x, y, z, w)`` of ``R``, with ``w >= 0`` (Shepperd's method)."""
     tr = R[0, 0] + R[1, 1] + R[2, 2]
@@ -116,8 +131,10 @@ def R_to_quat(R: np.ndarray) -> np.ndarray:
     else:
         s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
         q = np.array([(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s, (R[1, 0] - R[0, 1]) / s])
-    q = q / np.linalg.norm(q)
-    return -q if q[3] < 0 else q
+    q = q / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    if q[3] < 0:
+        return -q
+    return q
 
 
 def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._jit import jit
 from ..geometry import R_to_euler_zyx, cross, euler_rate_matrix
 
 E3 = np.array([0.0, 0.0, 1.0])
@@ -29,9 +30,10 @@ TWO_PI = 2.0 * math.pi
 FREEZE_COUPLING = 0.1
 
 
+@jit
 def wrap(a: float) -> float:
     """Wrap a scalar angle to ``(-pi, pi]`` [rad]."""
-    a = math.fmod(a + math.pi, TWO_PI)
+    a = float(np.fmod(a + math.pi, TWO_PI))  # C fmod (numba has np.fmod, not math.fmod)
     if a <= 0.0:
         a += TWO_PI
     return a - math.pi
@@ -63,13 +65,14 @@ def cubic_pole_gains(inertia, pole: float, lam: float) -> tuple[np.ndarray, np.n
 
 
 # -- small laws -------------------------------------------------------------------------------------
+@jit
 def desired_roll_pitch(A: np.ndarray, psi_d: float) -> tuple[float, float]:
     """Roll and pitch that align ``R e3`` with ``a = A / |A|`` at heading ``psi_d`` (A.4, eqs. 46-47).
 
     ``phi_d = asin(a_x sin psi_d - a_y cos psi_d)``, ``theta_d = atan2(a_x cos psi_d + a_y sin psi_d, a_z)``
     (atan2 form; ``A/|A|``, not ``A/f``: spec A.4 corrections). Angles in rad.
     """
-    ax, ay, az = A.tolist()
+    ax, ay, az = float(A[0]), float(A[1]), float(A[2])
     n = math.sqrt(ax * ax + ay * ay + az * az)
     ax, ay, az = ax / n, ay / n, az / n
     s, c = math.sin(psi_d), math.cos(psi_d)
@@ -78,10 +81,11 @@ def desired_roll_pitch(A: np.ndarray, psi_d: float) -> tuple[float, float]:
     return phi_d, theta_d
 
 
+@jit
 def clamp_force(A: np.ndarray, az_min: float, tan_tilt_max: float) -> tuple[np.ndarray, bool]:
     """Safety clamps of A.2 (beyond the paper): ``A_z >= az_min``, tilt of ``A`` from e3 at most
     ``atan(tan_tilt_max)`` by scaling ``A_x, A_y``. Returns the clamped force and whether a clamp acted."""
-    ax, ay, az = A.tolist()
+    ax, ay, az = float(A[0]), float(A[1]), float(A[2])
     clamped = False
     if az < az_min:
         az, clamped = az_min, True
@@ -95,6 +99,7 @@ def clamp_force(A: np.ndarray, az_min: float, tan_tilt_max: float) -> tuple[np.n
     return np.array([ax, ay, az]), True
 
 
+@jit
 def adapt(dhat: np.ndarray, rate: np.ndarray, dt: float, bound: np.ndarray, freeze) -> np.ndarray:
     """Forward-Euler adaptation ``dhat + dt rate`` held on frozen axes, projected on ``|dhat_i| <= bound_i``.
 
@@ -105,6 +110,7 @@ def adapt(dhat: np.ndarray, rate: np.ndarray, dt: float, bound: np.ndarray, free
     return np.minimum(np.maximum(nxt, -bound), bound)
 
 
+@jit
 def position_asmc(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d, v_d, a_d, dhat, freeze,
                   adapt_sign=1.0):
     """Position ASMC, spec A.1-A.3 (paper eqs. 38-40, corrected): desired total rotor force ``A``.
@@ -146,20 +152,20 @@ def position_asmc(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d, v_
     return A, S, e, dhat_next
 
 
+@jit
 def position_freeze(sat_f: np.ndarray, R: np.ndarray, fully_actuated: bool):
     """Which inertial axes of ``A`` to freeze given the saturated body force rows ``sat_f`` (3,) bool.
 
     Under-actuated: all three when ``f_z`` is saturated (``f = A^T R e3`` mixes all of them).
     Fully actuated (``A = R f``): axis i when ``sum_k sat_k |R_ik| > FREEZE_COUPLING``.
-    Returns a (3,) bool array, or ``None`` when nothing is frozen.
+    Returns a (3,) bool array (all False when nothing is frozen).
     """
     if not fully_actuated:
-        return np.ones(3, bool) if sat_f[2] else None
-    if not sat_f.any():
-        return None
-    return (np.abs(R) @ sat_f.astype(float)) > FREEZE_COUPLING
+        return np.full(3, bool(sat_f[2]))
+    return (np.abs(R) @ sat_f.astype(np.float64)) > FREEZE_COUPLING
 
 
+@jit
 def command_filter(wn: float, zeta: float, dt: float, x: np.ndarray, xd: np.ndarray, u: np.ndarray):
     """Second-order command filter ``x'' = wn^2 (u - x) - 2 zeta wn x'`` (A.5), one forward-Euler step.
 
@@ -168,6 +174,7 @@ def command_filter(wn: float, zeta: float, dt: float, x: np.ndarray, xd: np.ndar
     return x + dt * xd, xd + dt * (wn * wn * (u - x) - 2.0 * zeta * wn * xd)
 
 
+@jit
 def attitude_outer_consistent(k_phi: np.ndarray, rpy: np.ndarray, rpy_d: np.ndarray, rpy_d_dot: np.ndarray):
     """Desired body rate, spec A.5 (correction of eq. 48): ``w_d = W(Phi) [Phi_d' + K_Phi (Phi_d - Phi)]``,
     yaw error wrapped to ``(-pi, pi]``."""
@@ -176,6 +183,7 @@ def attitude_outer_consistent(k_phi: np.ndarray, rpy: np.ndarray, rpy_d: np.ndar
     return euler_rate_matrix(rpy[0], rpy[1]) @ (rpy_d_dot + k_phi * e)  # (48) corrected
 
 
+@jit
 def attitude_outer_paper(rpy: np.ndarray, rpy_d: np.ndarray):
     """Eq. (48) literally: ``w_d = W(Phi) (Phi_d - Phi)`` (unit gain, no feedforward; yaw error wrapped)."""
     e = rpy_d - rpy
@@ -183,6 +191,7 @@ def attitude_outer_paper(rpy: np.ndarray, rpy_d: np.ndarray):
     return euler_rate_matrix(rpy[0], rpy[1]) @ e  # (48) as printed (the matrix shown is W^-1)
 
 
+@jit
 def attitude_asmc(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_dot, chi, dhat, freeze,
                   adapt_sign=1.0):
     """Attitude ASMC, spec A.6 (paper eqs. 49-53, corrected): body moment ``M``.
@@ -224,6 +233,7 @@ def attitude_asmc(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_dot
     return M, S, e_w, chi_next, dhat_next
 
 
+@jit
 def arm_asmc(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_d, qdd_d, dhat, freeze,
              adapt_sign=1.0):
     """Arm ASMC, Slotine-Li form, spec B (paper eqs. 59-63, corrected).
@@ -348,6 +358,7 @@ class UAVDiag(NamedTuple):
     clamped: bool
 
 
+@jit
 def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, a_d, rpy_ref):
     """One control period of the UAV ASMC (spec A.1-A.7).
 
@@ -367,19 +378,24 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
     -------
     f_B : (3,) body force [N]; M_B : (3,) body moment [N m]; st_next : UAVState; diag : UAVDiag
     """
-    freeze_p = freeze_o = None
-    if prm.freeze and axis_sat is not None:
-        freeze_p = position_freeze(axis_sat[:3], R, prm.fully_actuated)
-        freeze_o = axis_sat[3:6] if axis_sat[3:6].any() else None
+    freeze_p = np.zeros(3, dtype=np.bool_)  # nothing held: the adaptation runs on every axis
+    freeze_o = np.zeros(3, dtype=np.bool_)
+    if axis_sat is not None:
+        if prm.freeze:
+            freeze_p = position_freeze(axis_sat[:3], R, prm.fully_actuated)
+            freeze_o = axis_sat[3:6] > 0
     A, S_p, e_p, dhat_p = position_asmc(prm.m, prm.g, prm.lam_p, prm.k_v, prm.k_p, prm.gamma_p, prm.k_s_p,
                                         prm.eps_p, prm.bound_p, prm.dt, p, v, p_d, v_d, a_d, st.dhat_p,
                                         freeze_p, prm.adapt_sign_p)  # (38)-(40)
     A, clamped = clamp_force(A, prm.az_min, prm.tan_tilt_max)  # A.2 safety clamps
     if prm.fully_actuated:
         f_B = R.T @ A  # (58) f = R^T A
-        rpy_raw = np.array(rpy_ref, dtype=float)  # A.7: Phi_d commanded (level by default)
+        rpy_raw = np.array([float(rpy_ref[0]), float(rpy_ref[1]), float(rpy_ref[2])])  # A.7: Phi_d (level by default)
     else:
-        f = float(A @ R[:, 2]) if not prm.thrust_norm else math.sqrt(float(A @ A))  # (40) f = A^T R e3
+        if prm.thrust_norm:
+            f = math.sqrt(float(A @ A))
+        else:
+            f = A[0] * R[0, 2] + A[1] * R[1, 2] + A[2] * R[2, 2]  # (40) f = A^T R e3
         if f > prm.f_max or f < 0.0:
             f, clamped = min(max(f, 0.0), prm.f_max), True  # f in [0, f_max]
         f_B = np.array([0.0, 0.0, f])

@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._jit import jit
 from ..geometry import E3, cross, euler_rate_matrix, euler_zyx_to_R, so3_log, vee
 
 #: ``|A|`` and ``|b3d x b1c|`` below this are degenerate (D.2 guards).
@@ -36,32 +37,39 @@ _Z3 = np.zeros(3)
 # Small building blocks. The desired-attitude chain works on 3-tuples of floats: a few dozen
 # 3-vector operations per step cost ~0.3 us each this way, against ~1-3 us as NumPy calls.
 # ------------------------------------------------------------------------------------------------
+@jit
 def _t(x):
-    """A 3-vector as a tuple of Python floats."""
-    return tuple(x.tolist()) if isinstance(x, np.ndarray) else x
+    """A 3-vector (array or 3-sequence) as a 3-tuple of floats."""
+    return (float(x[0]), float(x[1]), float(x[2]))
 
 
+@jit
 def _scale(s, a):
     return (s * a[0], s * a[1], s * a[2])
 
 
+@jit
 def _add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
+@jit
 def _lin(sa, a, sb, b):
     """``sa a + sb b``."""
     return (sa * a[0] + sb * b[0], sa * a[1] + sb * b[1], sa * a[2] + sb * b[2])
 
 
+@jit
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
+@jit
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
+@jit
 def _cross_rates(a, a_d, a_dd, b, b_d, b_dd):
     """``a x b`` and its first two time derivatives (product rule)."""
     c = _cross(a, b)
@@ -70,6 +78,7 @@ def _cross_rates(a, a_d, a_dd, b, b_d, b_dd):
     return c, c_d, c_dd
 
 
+@jit
 def unit_rates(a, a_d, a_dd):
     """``u = a / |a|`` and its first two time derivatives (spec D.2); 3-sequences in, 3-tuples out.
 
@@ -86,6 +95,7 @@ def unit_rates(a, a_d, a_dd):
     return u, u_d, u_dd
 
 
+@jit
 def tilt_clip(A, A_d, A_dd, tan_max: float, Az_min: float):
     """Clip the tilt of the force demand ``A`` to ``atan(tan_max)`` and its vertical part to ``Az_min``.
 
@@ -93,49 +103,52 @@ def tilt_clip(A, A_d, A_dd, tan_max: float, Az_min: float):
     (chain rule), so that the analytic ``omega_d`` stays consistent while the clip is active (D.2
     guard). Also returns whether the clip was active.
     """
-    A, A_d, A_dd = _t(A), _t(A_d), _t(A_dd)
-    Az, Az_d, Az_dd = A[2], A_d[2], A_dd[2]
+    a, a_d, a_dd = _t(A), _t(A_d), _t(A_dd)
+    Az, Az_d, Az_dd = a[2], a_d[2], a_dd[2]
     active = Az < Az_min
     if active:
         Az, Az_d, Az_dd = Az_min, 0.0, 0.0
     lim = tan_max * Az
-    if A[0] * A[0] + A[1] * A[1] <= lim * lim:
-        return (A[0], A[1], Az), (A_d[0], A_d[1], Az_d), (A_dd[0], A_dd[1], Az_dd), active
+    if a[0] * a[0] + a[1] * a[1] <= lim * lim:
+        return (a[0], a[1], Az), (a_d[0], a_d[1], Az_d), (a_dd[0], a_dd[1], Az_dd), active
     # A_xy,c = tan_max Az u with u = A_xy / |A_xy|.
-    u, u_d, u_dd = unit_rates((A[0], A[1], 0.0), (A_d[0], A_d[1], 0.0), (A_dd[0], A_dd[1], 0.0))
+    u, u_d, u_dd = unit_rates((a[0], a[1], 0.0), (a_d[0], a_d[1], 0.0), (a_dd[0], a_dd[1], 0.0))
     h = _scale(lim, u)
     h_d = _lin(tan_max * Az_d, u, tan_max * Az, u_d)
     h_dd = _add(_lin(tan_max * Az_dd, u, 2.0 * tan_max * Az_d, u_d), _scale(tan_max * Az, u_dd))
     return (h[0], h[1], Az), (h_d[0], h_d[1], Az_d), (h_dd[0], h_dd[1], Az_dd), True
 
 
-def force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clip):
+@jit
+def force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, tan_max, Az_min, A_raw):
     """``A_dot`` and ``A_ddot`` from the model-predicted acceleration (spec D.2, steps 1-4).
 
     The force law is written in PD form, ``A = m (a_d + g e3) - kx e_P - kv e_v - Dp_hat``; NDOBC's
     (20) is this with ``kx = k1 k2``, ``kv = m k1 + k2`` (D.1), Lee's with ``Dp_hat = 0``. ``A`` (3,)
-    is the (clipped) demand whose projection is commanded; ``clip = (tan_max, Az_min, A_raw)`` when
-    the tilt clip is active, else ``None``. ``Dp_hat_dot`` is neglected (D.2). Returns ``(A_d, A_dd)``.
+    is the (clipped) demand whose projection is commanded; ``clipped``: the tilt clip
+    ``(tan_max, Az_min)`` is active on the raw demand ``A_raw``. ``Dp_hat_dot`` is neglected (D.2).
+    Returns ``(A_d, A_dd)``.
     """
-    b3 = R[:, 2]
+    b3 = np.array([R[0, 2], R[1, 2], R[2, 2]])
     f = float(A @ b3)  # (21)
     F_u = f * b3
     a_hat = (F_u + Dp_hat) / m - g * E3  # step 1: a = (F_u - m g e3 + Dp_hat) / m
     ev_d = a_hat - a_d  # step 2
     A_d = m * j_d - kx * e_v - kv * ev_d  # step 2: = m (j_d - k1 ev_d) - k2 e_d
     A_d_raw = A_d
-    if clip is not None:
-        A_d = np.array(tilt_clip(clip[2], A_d_raw, _Z3, clip[0], clip[1])[1])
+    if clipped:
+        A_d = np.array(tilt_clip(A_raw, A_d_raw, _Z3, tan_max, Az_min)[1])
     Rwe3 = R @ np.array([w[1], -w[0], 0.0])  # R hat(w) e3
     f_d = float(A_d @ b3) + float(A @ Rwe3)  # step 3
     Fu_d = f_d * b3 + f * Rwe3
     ev_dd = Fu_d / m - j_d  # step 4
     A_dd = m * s_d - kx * ev_d - kv * ev_dd  # step 4: = m (s_d - k1 ev_dd) - k2 e_dd
-    if clip is not None:
-        A_dd = np.array(tilt_clip(clip[2], A_d_raw, A_dd, clip[0], clip[1])[2])
+    if clipped:
+        A_dd = np.array(tilt_clip(A_raw, A_d_raw, A_dd, tan_max, Az_min)[2])
     return A_d, A_dd
 
 
+@jit
 def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     """``R_d`` of (24) and its body rate and acceleration (25), with the D.2 guards.
 
@@ -150,7 +163,7 @@ def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     b1c_dd = (-sp * psi_dd - cp * psi_d * psi_d, cp * psi_dd - sp * psi_d * psi_d, 0.0)
     c = _cross(b3, b1c)
     if _dot(c, c) < EPS_DEGENERATE**2:
-        b1c, b1c_d, b1c_dd = tuple(b1_prev), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # guard: keep the previous b1d
+        b1c, b1c_d, b1c_dd = _t(b1_prev), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)  # guard: keep the previous b1d
     c, c_d, c_dd = _cross_rates(b3, b3_d, b3_dd, b1c, b1c_d, b1c_dd)
     b2, b2_d, b2_dd = unit_rates(c, c_d, c_dd)  # (24) b2d = b3d x b1c / |b3d x b1c|
     b1, b1_d, b1_dd = _cross_rates(b2, b2_d, b2_dd, b3, b3_d, b3_dd)  # (24) b1d = b2d x b3d (corrected sign)
@@ -163,10 +176,11 @@ def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     w_d_dot = (0.5 * (_dot(b3, b2_dd) - _dot(b2, b3_dd)),
                0.5 * (_dot(b1, b3_dd) - _dot(b3, b1_dd)),
                0.5 * (_dot(b2, b1_dd) - _dot(b1, b2_dd)))
-    R_d = np.array([b1, b2, b3]).T
+    R_d = np.array([[b1[0], b2[0], b3[0]], [b1[1], b2[1], b3[1]], [b1[2], b2[2], b3[2]]])  # columns b1, b2, b3
     return R_d, np.array(w_d), np.array(w_d_dot), b1
 
 
+@jit
 def attitude_from_euler(rpy, rpy_d, rpy_dd):
     """Fully actuated target: ``R_d = R(eta_d)`` (1), ``w_d = W eta_d_dot``,
     ``w_d_dot = W eta_dd + W_dot eta_d`` (spec D.2)."""
@@ -183,6 +197,7 @@ def attitude_from_euler(rpy, rpy_d, rpy_dd):
     return R_d, w_d, w_d_dot
 
 
+@jit
 def numeric_rates(R_d, R_d_prev, w_f, wd_f, dt, alpha, first):
     """Option ``numeric`` (D.2): ``w_k = Log(R_{d,k-1}^T R_{d,k})^vee / dt``, first-order filtered, and a
     filtered difference for ``w_d_dot``. ``alpha = dt / (tau_f + dt)``. Returns ``w_d, w_d_dot``."""
@@ -194,6 +209,7 @@ def numeric_rates(R_d, R_d_prev, w_f, wd_f, dt, alpha, first):
     return w_new, wd_new
 
 
+@jit
 def attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
     """Moment (28) and the errors (26)-(27). Returns ``M, e_R, e_w, n_o`` where
     ``n_o = w x J w - J (hat(w) R^T R_d w_d - R^T R_d w_d_dot)`` (the model part, reused by (30))."""
@@ -206,6 +222,7 @@ def attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
     return M, e_R, e_w, n_o
 
 
+@jit
 def position_observer_rate(K_dp, beta_p, m, g, k1, F_u, e_v, a_d, Dp_hat, e):
     """``y_p_dot`` of (23)/(32), with the corrected ``+beta_p e`` term (D.1).
 
@@ -213,6 +230,7 @@ def position_observer_rate(K_dp, beta_p, m, g, k1, F_u, e_v, a_d, Dp_hat, e):
     return -K_dp * (F_u - m * g * E3 + m * (k1 * e_v - a_d) + Dp_hat) + beta_p * e  # (23)
 
 
+@jit
 def attitude_observer_rate(K_do, beta_o, c, J_inv, M, n_o, Do_hat, e_w, e_R):
     """``y_o_dot`` of (30): ``-K_do (M - n_o + Do_hat) + beta_o (e_w + c J^-1 e_R)``.
 
@@ -295,6 +313,7 @@ def uav_initial_state() -> UAVState:
     return UAVState(False, z, z, np.eye(3), z, z, z, z, z, z, z, z, (1.0, 0.0, 0.0), np.eye(3), z, z)
 
 
+@jit
 def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
     """One control step of NDOBC (``P.observers``) or of Lee's geometric controller.
 
@@ -330,8 +349,8 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
         Dp_hat = y_p + P.K_dp * m * e  # (22)
         A = m * (a_d - P.k1 * e_v + g * E3) - P.k2 * e - Dp_hat  # (20)
     else:
-        e = _Z3
-        Dp_hat = _Z3
+        e = np.zeros(3)
+        Dp_hat = np.zeros(3)
         A = m * (a_d + g * E3) - P.kx * e_P - P.kv * e_v  # Lee 2010 (12), z-up
     # -- desired attitude (D.2 under-actuated; P31 fully actuated) -------------------------------
     if P.fully_actuated:
@@ -341,18 +360,18 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
     else:
         A_raw = A
         A_c, _, _, clipped = tilt_clip(A_raw, _Z3, _Z3, P.tan_tilt, P.Az_min)
-        clip = None
         if clipped:
             A = np.array(A_c)
-            clip = (P.tan_tilt, P.Az_min, A_raw)
         if P.omega_mode == OMEGA_ANALYTIC:
-            A_d, A_dd = force_rates(m, g, P.kx, P.kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clip)
+            A_d, A_dd = force_rates(m, g, P.kx, P.kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, P.tan_tilt,
+                                    P.Az_min, A_raw)
         else:  # ff, or numeric (rates unused there)
             A_d, A_dd = m * j_d, m * s_d
             if clipped:
-                _, A_d, A_dd, _ = tilt_clip(A_raw, A_d, A_dd, P.tan_tilt, P.Az_min)
+                _, A_d_c, A_dd_c, _ = tilt_clip(A_raw, A_d, A_dd, P.tan_tilt, P.Az_min)
+                A_d, A_dd = np.array(A_d_c), np.array(A_dd_c)
         R_d, w_d, w_d_dot, b1_prev = desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, S.b1_prev)
-        f_B = np.array([0.0, 0.0, float(A @ R[:, 2])])  # (21) f = A^T R e3
+        f_B = np.array([0.0, 0.0, A[0] * R[0, 2] + A[1] * R[1, 2] + A[2] * R[2, 2]])  # (21) f = A^T R e3
     w_f, wd_f = S.w_f, S.wd_f
     if P.omega_mode == OMEGA_NUMERIC:
         w_f, wd_f = numeric_rates(R_d, S.R_d_prev, S.w_f, S.wd_f, dt, P.alpha_f, not S.started)
@@ -365,7 +384,7 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
             y_o = P.Do0 - P.K_do * (P.J @ e_w0)  # y_o(0): estimate starts at Do0
         Do_hat = y_o + P.K_do * (P.J @ e_w0)  # (29)
     else:
-        Do_hat = _Z3
+        Do_hat = np.zeros(3)
     M_B, e_R, e_w, n_o = attitude_law(P.J, P.K_R, P.K_w, R, w, R_d, w_d, w_d_dot, Do_hat)  # (26)-(28)
     S_new = UAVState(True, y_p, y_o, R, e_v, a_d, e, Dp_hat, n_o, Do_hat, e_w, e_R, b1_prev, R_d, w_f, wd_f)
     out = UAVOut(f_B, M_B, Dp_hat, Do_hat, A, R_d, w_d, w_d_dot, e_P, e_v, e_R, e_w)
@@ -407,12 +426,14 @@ def arm_initial_state(n: int) -> ArmState:
     return ArmState(False, z, np.eye(n), z, z)
 
 
+@jit
 def arm_observer_rate(K_o, H, n_qd, tau, Dm_hat):
     """``y_dot`` of (35), corrected: ``X^-1 H^-1 (C qd + G - tau - Dm_hat)``; ``tau`` is the applied torque.
     """
     return K_o @ np.linalg.solve(H, n_qd - tau - Dm_hat)  # (35)
 
 
+@jit
 def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app):
     """One step of the arm NDOB controller. ``H, C, G`` are the controller's model at ``(q, qd, R)``.
 
@@ -435,6 +456,7 @@ def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, t
     return tau, S_new, ArmOut(tau, Dm_hat, e, ed, s)
 
 
+@jit
 def computed_torque_law(K_p, K_v, H, C, G, q, qd, q_d, qd_d, qdd_d):
     """Computed torque: ``H (qdd_d - K_v ed - K_p e) + C qd + G``.
 
@@ -444,6 +466,7 @@ def computed_torque_law(K_p, K_v, H, C, G, q, qd, q_d, qd_d, qdd_d):
     return H @ (qdd_d - K_v * ed - K_p * e) + C @ qd + G, e, ed
 
 
+@jit
 def pd_gravity_law(K_p, K_v, G, q, qd, q_d, qd_d):
     """PD plus gravity compensation: ``-K_p e - K_v ed + G(q)``."""
     e = q - q_d
