@@ -9,6 +9,7 @@ The run ends with a status (:mod:`aeroarm.simulation.result`) and a message.
 
 from __future__ import annotations
 
+import gc
 import math
 from dataclasses import dataclass
 
@@ -154,41 +155,49 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
 
     dw = DisturbanceWrench(n)
     k = 0
-    while True:
-        t = k * dt
-        s = plant.state()
-        bad = check_state(s, limits)
-        if k % ctrl_every == 0 or bad is not None:
-            meas = Measurement(t, s.p_W, s.R_WB, s.v_W, s.w_B, s.q, s.qd, applied_f, applied_M, applied_tau,
-                               axis_sat, joint_sat)
-            if bad is None:
-                ref = reference(t)
-                cmd = controller.update(t, meas, ref)
-                app = actuators.apply(cmd)
-                applied_f, applied_M, applied_tau = app.f_B, app.M_B, app.tau
-                axis_sat, joint_sat = app.axis_saturated, app.joint_saturated
-        if bad is not None:
-            status, message = bad
-            message = f"t = {t:.3f} s: {message}"
-            if cmd is not None:
+    # The objects alive before the loop (modules, models, configs: hundreds of thousands once NumPy,
+    # SciPy, Pinocchio and Numba are imported) are moved out of the collector's sight for the loop;
+    # otherwise each full collection walks all of them again (3-14 % of a 30 s run, measured). The loop's
+    # own garbage is collected as usual.
+    gc.freeze()
+    try:
+        while True:
+            t = k * dt
+            s = plant.state()
+            bad = check_state(s, limits)
+            if k % ctrl_every == 0 or bad is not None:
+                meas = Measurement(t, s.p_W, s.R_WB, s.v_W, s.w_B, s.q, s.qd, applied_f, applied_M, applied_tau,
+                                   axis_sat, joint_sat)
+                if bad is None:
+                    ref = reference(t)
+                    cmd = controller.update(t, meas, ref)
+                    app = actuators.apply(cmd)
+                    applied_f, applied_M, applied_tau = app.f_B, app.M_B, app.tau
+                    axis_sat, joint_sat = app.axis_saturated, app.joint_saturated
+            if bad is not None:
+                status, message = bad
+                message = f"t = {t:.3f} s: {message}"
+                if cmd is not None:
+                    log_row(t, s, dw)
+                break
+            if disturbances:
+                dw = DisturbanceWrench(n)
+                ctx = ctx_at(t, s)
+                for d in disturbances:
+                    d.add_to(t, ctx, dw)
+            if k % log_every == 0 or k == n_steps:
                 log_row(t, s, dw)
-            break
-        if disturbances:
-            dw = DisturbanceWrench(n)
-            ctx = ctx_at(t, s)
-            for d in disturbances:
-                d.add_to(t, ctx, dw)
-        if k % log_every == 0 or k == n_steps:
-            log_row(t, s, dw)
-        if k == n_steps:
-            break
-        if disturbances:
-            u = PlantInput(app.f_B, app.M_B, app.tau, dw.force_W, dw.moment_B, dw.joint if n else None,
-                           dw.F_ee_W, dw.tau_ee_W)
-        elif k % ctrl_every == 0:
-            u = PlantInput(app.f_B, app.M_B, app.tau)
-        plant.step(dt, u)
-        k += 1
+            if k == n_steps:
+                break
+            if disturbances:
+                u = PlantInput(app.f_B, app.M_B, app.tau, dw.force_W, dw.moment_B, dw.joint if n else None,
+                               dw.F_ee_W, dw.tau_ee_W)
+            elif k % ctrl_every == 0:
+                u = PlantInput(app.f_B, app.M_B, app.tau)
+            plant.step(dt, u)
+            k += 1
+    finally:
+        gc.unfreeze()
     data = np.vstack(rows) if rows else np.zeros((0, len(names or ["t"])))
     cols = {name: data[:, i].copy() for i, name in enumerate(names or ["t"])}
     return SimResult(cols, status, message, t, dict(meta or {}))
