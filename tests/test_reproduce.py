@@ -323,16 +323,6 @@ def full_decoupled(tmp_path_factory):
     return res
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("claim_id", CI_HARD)
-def test_full_reproduction_decoupled_hard_claim(full_decoupled, claim_id):
-    # One test per claim, so that each finding shows with its measured values.
-    claims = [c for c in full_decoupled.claims if c.part == HARD and c.id == claim_id]
-    assert claims, claim_id
-    for c in claims:
-        assert c.holds == "yes", (c.id, c.check, c.measured)
-
-
 def _run_data(res, name):
     from aeroarm.reproduce.data import RunData
     rec = [r for r in res.runs if r.job.name == name]
@@ -373,9 +363,11 @@ def full_coupled(tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("claim_id", COUPLED_HARD)
-def test_full_reproduction_coupled_hard_claim(full_coupled, claim_id):
-    claims = [c for c in full_coupled.claims if c.part == HARD and c.id == claim_id]
+@pytest.mark.parametrize("plant, claim_id", [("decoupled", c) for c in CI_HARD] + [("coupled", c) for c in COUPLED_HARD])
+def test_full_reproduction_hard_claim(request, plant, claim_id):
+    # One test per claim and plant, so that each finding shows with its measured values.
+    res = request.getfixturevalue(f"full_{plant}")
+    claims = [c for c in res.claims if c.part == HARD and c.id == claim_id and c.plant == plant]
     assert claims, claim_id
     for c in claims:
         assert c.holds == "yes", (c.id, c.check, c.measured)
