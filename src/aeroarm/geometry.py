@@ -1,6 +1,8 @@
 """Rotations: hat/vee, SO(3) exp/log, ZYX Euler angles, quaternions (spec Part 1 A).
 
 Quaternions are ``(x, y, z, w)`` (Pinocchio and SciPy order) unless a name says ``wxyz``.
+The functions marked ``@jit`` are compiled (:mod:`aeroarm._jit`) so that the compiled control laws
+can call them; from Python they take float arrays (or floats) as before.
 """
 
 from __future__ import annotations

@@ -34,8 +34,9 @@ _Z3 = np.zeros(3)
 
 
 # ------------------------------------------------------------------------------------------------
-# Small building blocks. The desired-attitude chain works on 3-tuples of floats: a few dozen
-# 3-vector operations per step cost ~0.3 us each this way, against ~1-3 us as NumPy calls.
+# Small building blocks. The desired-attitude chain works on 3-tuples of floats: compiled, they
+# live in registers; interpreted (AEROARM_JIT=0), a 3-vector operation costs ~0.3 us this way
+# against ~1-3 us as a NumPy call.
 # ------------------------------------------------------------------------------------------------
 @jit
 def _t(x):

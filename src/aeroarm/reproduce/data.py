@@ -70,16 +70,19 @@ class RunData:
         return json.loads((self.path / "summary.json").read_text(encoding="utf-8"))
 
     @cached_property
+    def _scenario(self):
+        return load_scenario(self.path / "scenario.yaml")  # (spec, folder)
+
+    @cached_property
     def _loaded(self):
-        spec, base = load_scenario(self.path / "scenario.yaml")
+        spec, base = self._scenario
         platform = load_platform(spec, base)
         return spec, platform, scaled_platform(platform, spec.uncertainty)
 
     @cached_property
     def built(self):
         """The run rebuilt from its resolved scenario: the controllers (with their gains) and plant."""
-        spec, base = load_scenario(self.path / "scenario.yaml")
-        return build(spec, base)
+        return build(*self._scenario)
 
     @property
     def spec(self):
