@@ -25,7 +25,6 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/bench_plant.py
 	$(PY) bench/bench_controllers.py
-	$(PY) bench/bench_jit.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -13,7 +13,6 @@ import pytest
 from pydantic import ValidationError
 from scipy import signal
 
-from .conftest import interpret_laws
 from aeroarm.controllers import laws_asmc
 from aeroarm.controllers.actuators import Actuators
 from aeroarm.controllers.asmc import ASMC, ASMCGains, ASMCPoles
@@ -611,7 +610,6 @@ def test_chi_must_be_held_while_moment_saturates(octo, monkeypatch, hold_chi):
     # chi wind up and the UAV flips (tilt limit at ~0.4 s); holding chi on the saturated moment axes
     # too (implemented) settles it.
     if not hold_chi:
-        interpret_laws(monkeypatch, laws_asmc)
         orig = laws_asmc.attitude_asmc
 
         def freeze_only_dhat(*args):

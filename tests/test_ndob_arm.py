@@ -14,7 +14,6 @@ import pytest
 from pydantic import ValidationError
 from scipy.linalg import expm
 
-from .conftest import interpret_laws
 from aeroarm.controllers import laws_ndob as laws
 from aeroarm.controllers.actuators import Actuators
 from aeroarm.controllers.base import Measurement
@@ -115,7 +114,6 @@ def lti_response(A, x0, n):
 
 def flip_argument(monkeypatch, name, index):
     """Make law ``name`` use minus its argument ``index`` (e.g. ``-Delta_hat``): a wrong-signed observer."""
-    interpret_laws(monkeypatch, laws)
     orig = getattr(laws, name)
 
     def wrong(*args):

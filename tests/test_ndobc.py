@@ -15,7 +15,6 @@ import pytest
 from pydantic import ValidationError
 from scipy.linalg import expm
 
-from .conftest import interpret_laws
 from aeroarm.controllers import laws_ndob as laws
 from aeroarm.controllers.actuators import Actuators
 from aeroarm.controllers.base import Measurement
@@ -146,7 +145,6 @@ def att_model(J, kR, kw, K, beta, c):
 
 def flip_argument(monkeypatch, name, index):
     """Make law ``name`` use minus its argument ``index`` (e.g. ``-Delta_hat``): a wrong-signed observer."""
-    interpret_laws(monkeypatch, laws)
     orig = getattr(laws, name)
 
     def wrong(*args):

@@ -1,8 +1,6 @@
 """Rotations: hat/vee, SO(3) exp/log, ZYX Euler angles, quaternions (spec Part 1 A).
 
 Quaternions are ``(x, y, z, w)`` (Pinocchio and SciPy order) unless a name says ``wxyz``.
-The functions marked ``@jit`` are compiled (:mod:`aeroarm._jit`) so that the compiled control laws
-can call them; from Python they take float arrays (or floats) as before.
 """
 
 from __future__ import annotations
@@ -11,30 +9,25 @@ import math
 
 import numpy as np
 
-from ._jit import jit
 
 E3 = np.array([0.0, 0.0, 1.0])
 
 
-@jit
 def hat(a: np.ndarray) -> np.ndarray:
     """Skew matrix of a 3-vector: ``hat(a) @ b == a x b`` (P14)."""
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
-@jit
 def vee(S: np.ndarray) -> np.ndarray:
     """Inverse of :func:`hat` (takes the skew part of ``S``)."""
     return np.array([0.5 * (S[2, 1] - S[1, 2]), 0.5 * (S[0, 2] - S[2, 0]), 0.5 * (S[1, 0] - S[0, 1])])
 
 
-@jit
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors (several times faster than ``np.cross`` on 3-vectors)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-@jit
 def so3_exp(w: np.ndarray) -> np.ndarray:
     """Rodrigues' formula: ``exp(hat(w))``."""
     th = math.sqrt(float(w @ w))
@@ -44,7 +37,6 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + (math.sin(th) / th) * W + ((1.0 - math.cos(th)) / th**2) * (W @ W)
 
 
-@jit
 def so3_log(R: np.ndarray) -> np.ndarray:
     """Rotation vector ``w`` with ``so3_exp(w) == R`` (angle in [0, pi])."""
     c = max(-1.0, min(1.0, 0.5 * (np.trace(R) - 1.0)))
@@ -60,31 +52,26 @@ def so3_log(R: np.ndarray) -> np.ndarray:
     return th / math.sin(th) * vee(R)
 
 
-@jit
 def Rx(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-@jit
 def Ry(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-@jit
 def Rz(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-@jit
 def euler_zyx_to_R(phi: float, theta: float, psi: float) -> np.ndarray:
     """``R = Rz(psi) Ry(theta) Rx(phi)`` (P1), body to inertial."""
     return Rz(psi) @ Ry(theta) @ Rx(phi)
 
 
-@jit
 def R_to_euler_zyx(R: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw ``[phi, theta, psi]`` of ``R`` (inverse of P1, valid for ``|theta| < pi/2``)."""
     phi = math.atan2(R[2, 1], R[2, 2])
@@ -93,14 +80,12 @@ def R_to_euler_zyx(R: np.ndarray) -> np.ndarray:
     return np.array([phi, theta, psi])
 
 
-@jit
 def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     """``W`` with ``w_B = W(phi, theta) @ eta_dot`` for ZYX Euler angles (spec Part 2 A.5)."""
     cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
     return np.array([[1.0, 0.0, -st], [0.0, cf, sf * ct], [0.0, -sf, cf * ct]])
 
 
-@jit
 def quat_to_R(q_xyzw: np.ndarray) -> np.ndarray:
     """Rotation matrix of a quaternion ``(x, y, z, w)``; the quaternion is normalised first."""
     x, y, z, w = float(q_xyzw[0]), float(q_xyzw[1]), float(q_xyzw[2]), float(q_xyzw[3])
@@ -117,7 +102,6 @@ def quat_to_R(q_xyzw: np.ndarray) -> np.ndarray:
     )
 
 
-@jit
 def R_to_quat(R: np.ndarray) -> np.ndarray:
     """Unit quaternion ``(x, y, z, w)`` of ``R``, with ``w >= 0`` (Shepperd's method)."""
     tr = R[0, 0] + R[1, 1] + R[2, 2]

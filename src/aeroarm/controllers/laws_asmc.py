@@ -21,7 +21,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import jit
 from ..geometry import R_to_euler_zyx, cross, euler_rate_matrix
 
 E3 = np.array([0.0, 0.0, 1.0])
@@ -30,10 +29,9 @@ TWO_PI = 2.0 * math.pi
 FREEZE_COUPLING = 0.1
 
 
-@jit
 def wrap(a: float) -> float:
     """Wrap a scalar angle to ``(-pi, pi]`` [rad]."""
-    a = float(np.fmod(a + math.pi, TWO_PI))  # C fmod (numba has np.fmod, not math.fmod)
+    a = math.fmod(a + math.pi, TWO_PI)
     if a <= 0.0:
         a += TWO_PI
     return a - math.pi
@@ -65,7 +63,6 @@ def cubic_pole_gains(inertia, pole: float, lam: float) -> tuple[np.ndarray, np.n
 
 
 # -- small laws -------------------------------------------------------------------------------------
-@jit
 def desired_roll_pitch(A: np.ndarray, psi_d: float) -> tuple[float, float]:
     """Roll and pitch that align ``R e3`` with ``a = A / |A|`` at heading ``psi_d`` (A.4, eqs. 46-47).
 
@@ -81,7 +78,6 @@ def desired_roll_pitch(A: np.ndarray, psi_d: float) -> tuple[float, float]:
     return phi_d, theta_d
 
 
-@jit
 def clamp_force(A: np.ndarray, az_min: float, tan_tilt_max: float) -> tuple[np.ndarray, bool]:
     """Safety clamps of A.2 (beyond the paper): ``A_z >= az_min``, tilt of ``A`` from e3 at most
     ``atan(tan_tilt_max)`` by scaling ``A_x, A_y``. Returns the clamped force and whether a clamp acted."""
@@ -99,7 +95,6 @@ def clamp_force(A: np.ndarray, az_min: float, tan_tilt_max: float) -> tuple[np.n
     return np.array([ax, ay, az]), True
 
 
-@jit
 def adapt(dhat: np.ndarray, rate: np.ndarray, dt: float, bound: np.ndarray, freeze) -> np.ndarray:
     """Forward-Euler adaptation ``dhat + dt rate`` held on frozen axes, projected on ``|dhat_i| <= bound_i``.
 
@@ -110,7 +105,6 @@ def adapt(dhat: np.ndarray, rate: np.ndarray, dt: float, bound: np.ndarray, free
     return np.minimum(np.maximum(nxt, -bound), bound)
 
 
-@jit
 def position_asmc(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d, v_d, a_d, dhat, freeze,
                   adapt_sign=1.0):
     """Position ASMC, spec A.1-A.3 (paper eqs. 38-40, corrected): desired total rotor force ``A``.
@@ -152,7 +146,6 @@ def position_asmc(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d, v_
     return A, S, e, dhat_next
 
 
-@jit
 def position_freeze(sat_f: np.ndarray, R: np.ndarray, fully_actuated: bool):
     """Which inertial axes of ``A`` to freeze given the saturated body force rows ``sat_f`` (3,) bool.
 
@@ -165,7 +158,6 @@ def position_freeze(sat_f: np.ndarray, R: np.ndarray, fully_actuated: bool):
     return (np.abs(R) @ sat_f.astype(np.float64)) > FREEZE_COUPLING
 
 
-@jit
 def command_filter(wn: float, zeta: float, dt: float, x: np.ndarray, xd: np.ndarray, u: np.ndarray):
     """Second-order command filter ``x'' = wn^2 (u - x) - 2 zeta wn x'`` (A.5), one forward-Euler step.
 
@@ -174,7 +166,6 @@ def command_filter(wn: float, zeta: float, dt: float, x: np.ndarray, xd: np.ndar
     return x + dt * xd, xd + dt * (wn * wn * (u - x) - 2.0 * zeta * wn * xd)
 
 
-@jit
 def attitude_outer_consistent(k_phi: np.ndarray, rpy: np.ndarray, rpy_d: np.ndarray, rpy_d_dot: np.ndarray):
     """Desired body rate, spec A.5 (correction of eq. 48): ``w_d = W(Phi) [Phi_d' + K_Phi (Phi_d - Phi)]``,
     yaw error wrapped to ``(-pi, pi]``."""
@@ -183,7 +174,6 @@ def attitude_outer_consistent(k_phi: np.ndarray, rpy: np.ndarray, rpy_d: np.ndar
     return euler_rate_matrix(rpy[0], rpy[1]) @ (rpy_d_dot + k_phi * e)  # (48) corrected
 
 
-@jit
 def attitude_outer_paper(rpy: np.ndarray, rpy_d: np.ndarray):
     """Eq. (48) literally: ``w_d = W(Phi) (Phi_d - Phi)`` (unit gain, no feedforward; yaw error wrapped)."""
     e = rpy_d - rpy
@@ -191,7 +181,6 @@ def attitude_outer_paper(rpy: np.ndarray, rpy_d: np.ndarray):
     return euler_rate_matrix(rpy[0], rpy[1]) @ e  # (48) as printed (the matrix shown is W^-1)
 
 
-@jit
 def attitude_asmc(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_dot, chi, dhat, freeze,
                   adapt_sign=1.0):
     """Attitude ASMC, spec A.6 (paper eqs. 49-53, corrected): body moment ``M``.
@@ -233,7 +222,6 @@ def attitude_asmc(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_dot
     return M, S, e_w, chi_next, dhat_next
 
 
-@jit
 def arm_asmc(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_d, qdd_d, dhat, freeze,
              adapt_sign=1.0):
     """Arm ASMC, Slotine-Li form, spec B (paper eqs. 59-63, corrected).
@@ -358,7 +346,6 @@ class UAVDiag(NamedTuple):
     clamped: bool
 
 
-@jit
 def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, a_d, rpy_ref):
     """One control period of the UAV ASMC (spec A.1-A.7).
 

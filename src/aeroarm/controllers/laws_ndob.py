@@ -22,7 +22,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import jit
 from ..geometry import E3, cross, euler_rate_matrix, euler_zyx_to_R, so3_log, vee
 
 #: ``|A|`` and ``|b3d x b1c|`` below this are degenerate (D.2 guards).
@@ -34,43 +33,35 @@ _Z3 = np.zeros(3)
 
 
 # ------------------------------------------------------------------------------------------------
-# Small building blocks. The desired-attitude chain works on 3-tuples of floats: compiled, they
-# live in registers; interpreted (AEROARM_JIT=0), a 3-vector operation costs ~0.3 us this way
-# against ~1-3 us as a NumPy call.
+# Small building blocks. The desired-attitude chain works on 3-tuples of floats: a few dozen
+# 3-vector operations per step cost ~0.3 us each this way, against ~1-3 us as NumPy calls.
 # ------------------------------------------------------------------------------------------------
-@jit
 def _t(x):
     """A 3-vector (array or 3-sequence) as a 3-tuple of floats."""
     return (float(x[0]), float(x[1]), float(x[2]))
 
 
-@jit
 def _scale(s, a):
     return (s * a[0], s * a[1], s * a[2])
 
 
-@jit
 def _add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@jit
 def _lin(sa, a, sb, b):
     """``sa a + sb b``."""
     return (sa * a[0] + sb * b[0], sa * a[1] + sb * b[1], sa * a[2] + sb * b[2])
 
 
-@jit
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@jit
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@jit
 def _cross_rates(a, a_d, a_dd, b, b_d, b_dd):
     """``a x b`` and its first two time derivatives (product rule)."""
     c = _cross(a, b)
@@ -79,7 +70,6 @@ def _cross_rates(a, a_d, a_dd, b, b_d, b_dd):
     return c, c_d, c_dd
 
 
-@jit
 def unit_rates(a, a_d, a_dd):
     """``u = a / |a|`` and its first two time derivatives (spec D.2); 3-sequences in, 3-tuples out.
 
@@ -96,7 +86,6 @@ def unit_rates(a, a_d, a_dd):
     return u, u_d, u_dd
 
 
-@jit
 def tilt_clip(A, A_d, A_dd, tan_max: float, Az_min: float):
     """Clip the tilt of the force demand ``A`` to ``atan(tan_max)`` and its vertical part to ``Az_min``.
 
@@ -120,7 +109,6 @@ def tilt_clip(A, A_d, A_dd, tan_max: float, Az_min: float):
     return (h[0], h[1], Az), (h_d[0], h_d[1], Az_d), (h_dd[0], h_dd[1], Az_dd), True
 
 
-@jit
 def force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, tan_max, Az_min, A_raw):
     """``A_dot`` and ``A_ddot`` from the model-predicted acceleration (spec D.2, steps 1-4).
 
@@ -149,7 +137,6 @@ def force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, tan_
     return A_d, A_dd
 
 
-@jit
 def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     """``R_d`` of (24) and its body rate and acceleration (25), with the D.2 guards.
 
@@ -181,7 +168,6 @@ def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     return R_d, np.array(w_d), np.array(w_d_dot), b1
 
 
-@jit
 def attitude_from_euler(rpy, rpy_d, rpy_dd):
     """Fully actuated target: ``R_d = R(eta_d)`` (1), ``w_d = W eta_d_dot``,
     ``w_d_dot = W eta_dd + W_dot eta_d`` (spec D.2)."""
@@ -198,7 +184,6 @@ def attitude_from_euler(rpy, rpy_d, rpy_dd):
     return R_d, w_d, w_d_dot
 
 
-@jit
 def numeric_rates(R_d, R_d_prev, w_f, wd_f, dt, alpha, first):
     """Option ``numeric`` (D.2): ``w_k = Log(R_{d,k-1}^T R_{d,k})^vee / dt``, first-order filtered, and a
     filtered difference for ``w_d_dot``. ``alpha = dt / (tau_f + dt)``. Returns ``w_d, w_d_dot``."""
@@ -210,7 +195,6 @@ def numeric_rates(R_d, R_d_prev, w_f, wd_f, dt, alpha, first):
     return w_new, wd_new
 
 
-@jit
 def attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
     """Moment (28) and the errors (26)-(27). Returns ``M, e_R, e_w, n_o`` where
     ``n_o = w x J w - J (hat(w) R^T R_d w_d - R^T R_d w_d_dot)`` (the model part, reused by (30))."""
@@ -223,7 +207,6 @@ def attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
     return M, e_R, e_w, n_o
 
 
-@jit
 def position_observer_rate(K_dp, beta_p, m, g, k1, F_u, e_v, a_d, Dp_hat, e):
     """``y_p_dot`` of (23)/(32), with the corrected ``+beta_p e`` term (D.1).
 
@@ -231,7 +214,6 @@ def position_observer_rate(K_dp, beta_p, m, g, k1, F_u, e_v, a_d, Dp_hat, e):
     return -K_dp * (F_u - m * g * E3 + m * (k1 * e_v - a_d) + Dp_hat) + beta_p * e  # (23)
 
 
-@jit
 def attitude_observer_rate(K_do, beta_o, c, J_inv, M, n_o, Do_hat, e_w, e_R):
     """``y_o_dot`` of (30): ``-K_do (M - n_o + Do_hat) + beta_o (e_w + c J^-1 e_R)``.
 
@@ -314,7 +296,6 @@ def uav_initial_state() -> UAVState:
     return UAVState(False, z, z, np.eye(3), z, z, z, z, z, z, z, z, (1.0, 0.0, 0.0), np.eye(3), z, z)
 
 
-@jit
 def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
     """One control step of NDOBC (``P.observers``) or of Lee's geometric controller.
 
@@ -427,14 +408,12 @@ def arm_initial_state(n: int) -> ArmState:
     return ArmState(False, z, np.eye(n), z, z)
 
 
-@jit
 def arm_observer_rate(K_o, H, n_qd, tau, Dm_hat):
     """``y_dot`` of (35), corrected: ``X^-1 H^-1 (C qd + G - tau - Dm_hat)``; ``tau`` is the applied torque.
     """
     return K_o @ np.linalg.solve(H, n_qd - tau - Dm_hat)  # (35)
 
 
-@jit
 def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app):
     """One step of the arm NDOB controller. ``H, C, G`` are the controller's model at ``(q, qd, R)``.
 
@@ -457,7 +436,6 @@ def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, t
     return tau, S_new, ArmOut(tau, Dm_hat, e, ed, s)
 
 
-@jit
 def computed_torque_law(K_p, K_v, H, C, G, q, qd, q_d, qd_d, qdd_d):
     """Computed torque: ``H (qdd_d - K_v ed - K_p e) + C qd + G``.
 
@@ -467,7 +445,6 @@ def computed_torque_law(K_p, K_v, H, C, G, q, qd, q_d, qd_d, qdd_d):
     return H @ (qdd_d - K_v * ed - K_p * e) + C @ qd + G, e, ed
 
 
-@jit
 def pd_gravity_law(K_p, K_v, G, q, qd, q_d, qd_d):
     """PD plus gravity compensation: ``-K_p e - K_v ed + G(q)``."""
     e = q - q_d

@@ -156,7 +156,7 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
     dw = DisturbanceWrench(n)
     k = 0
     # The objects alive before the loop (modules, models, configs: hundreds of thousands once NumPy,
-    # SciPy, Pinocchio and Numba are imported) are moved out of the collector's sight for the loop;
+    # SciPy, Pinocchio and pydantic are imported) are moved out of the collector's sight for the loop;
     # otherwise each full collection walks all of them again (3-14 % of a 30 s run, measured). The loop's
     # own garbage is collected as usual.
     gc.freeze()
