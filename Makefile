@@ -25,6 +25,7 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/bench_plant.py
 	$(PY) bench/bench_controllers.py
+	$(PY) bench/bench_reproduce.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
