@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -99,40 +99,92 @@ def expected_cost(job: RunJob) -> float:
     return cost
 
 
-def _execute(jobs: Sequence[RunJob], runs_dir: Path, *, processes: int | None, progress: Progress,
-             figures: bool) -> tuple[list[RunRecord], dict[tuple[str, str], list[RenderedFigure]]]:
-    """Run ``jobs`` and (with ``figures``) render the figures of each group of runs as soon as its
-    runs are done, all in one pool of worker processes (1: everything in this process)."""
-    n = default_processes() if processes is None else int(processes)
-    if n < 1:
-        raise ConfigError("processes", processes, "a positive number of worker processes (or None)")
-    groups = figure_groups(jobs) if figures else {}
-    rendered: dict[tuple[str, str], list[RenderedFigure]] = {}
-    if n == 1:
-        records = run_jobs(jobs, runs_dir, processes=1, progress=progress)
-        by_name = {r.job.name: r for r in records}
-        for key, members in groups.items():
-            rendered[key] = render_task(FigureTask(key[0], key[1], tuple(by_name[j.name] for j in members)))
-        return records, rendered
-    total = len(jobs)
-    done: dict[str, RunRecord] = {}
-    with ProcessPoolExecutor(max_workers=min(n, max(total, 1))) as pool:
-        # longest runs first, so that no core idles at the end (the order of results is the jobs')
-        sims = {pool.submit(execute, job, runs_dir): job for job in sorted(jobs, key=expected_cost, reverse=True)}
-        renders = {}
+def run_order(jobs: Sequence[RunJob], groups: dict) -> list[RunJob]:
+    """The order in which runs start: figure group by figure group (so that each group's figures
+    can be drawn while later runs go on), the costliest group first; runs in no group (the extra
+    runs of the soft checks) last, so that the figures of the last groups overlap them."""
+    grouped = sorted(groups.values(), key=lambda m: sum(expected_cost(j) for j in m), reverse=True)
+    order = [j for members in grouped for j in sorted(members, key=expected_cost, reverse=True)]
+    seen = {j.name for j in order}
+    return order + sorted((j for j in jobs if j.name not in seen), key=expected_cost, reverse=True)
+
+
+class _Execution:
+    """Runs ``jobs`` and renders the figures of each group of runs as soon as its runs are done,
+    in one pool of worker processes (1: everything in this process).
+
+    At most one task per worker is handed to the pool at a time, and a group's figures go before
+    the next run, so that drawing overlaps the runs. :meth:`runs` returns when the last run is done
+    (figures may still be drawing: the caller analyses the runs meanwhile); :meth:`rendered` waits
+    for the figures and closes the pool.
+    """
+
+    def __init__(self, jobs: Sequence[RunJob], runs_dir: Path, *, processes: int | None, progress: Progress,
+                 figures: bool):
+        n = default_processes() if processes is None else int(processes)
+        if n < 1:
+            raise ConfigError("processes", processes, "a positive number of worker processes (or None)")
+        self.jobs = list(jobs)
+        self.runs_dir = runs_dir
+        self.progress = progress
+        self.groups = figure_groups(self.jobs) if figures else {}
+        self.n = min(n, max(len(self.jobs), 1))
+        self._rendered: dict[tuple[str, str], list[RenderedFigure]] = {}
+        self._pool = None
+        self._renders: dict = {}
+
+    def runs(self) -> list[RunRecord]:
+        jobs, groups, total = self.jobs, self.groups, len(self.jobs)
+        if self.n == 1:
+            records = run_jobs(jobs, self.runs_dir, processes=1, progress=self.progress)
+            by_name = {r.job.name: r for r in records}
+            for key, members in groups.items():
+                self._rendered[key] = render_task(FigureTask(key[0], key[1],
+                                                             tuple(by_name[j.name] for j in members)))
+            return records
+        self._pool = pool = ProcessPoolExecutor(max_workers=self.n)
+        todo = run_order(jobs, groups)
         pending = dict(groups)
-        for fut in as_completed(sims):
-            rec = fut.result()
-            done[rec.job.name] = rec
-            progress(len(done), total, f"{rec.job.name}: {rec.status} in {rec.wall_time_s:.1f} s")
-            for key, members in list(pending.items()):
-                if all(j.name in done for j in members):
-                    task = FigureTask(key[0], key[1], tuple(done[j.name] for j in members))
-                    renders[pool.submit(render_task, task)] = key
-                    del pending[key]
-        for fut in as_completed(renders):
-            rendered[renders[fut]] = fut.result()
-    return [done[j.name] for j in jobs], {k: rendered[k] for k in groups}
+        ready: list[FigureTask] = []  # groups whose runs are all done, figures not yet handed out
+        done: dict[str, RunRecord] = {}
+        sims: dict = {}
+        renders = self._renders
+        while todo or sims:
+            while len(sims) + sum(not f.done() for f in renders) < self.n and (ready or todo):
+                if ready:
+                    task = ready.pop(0)
+                    renders[pool.submit(render_task, task)] = (task.plant, task.group)
+                else:
+                    job = todo.pop(0)
+                    sims[pool.submit(execute, job, self.runs_dir)] = job
+            finished, _ = wait(list(sims) + [f for f in renders if not f.done()], return_when=FIRST_COMPLETED)
+            for fut in finished:
+                if fut not in sims:
+                    continue
+                del sims[fut]
+                rec = fut.result()
+                done[rec.job.name] = rec
+                self.progress(len(done), total, f"{rec.job.name}: {rec.status} in {rec.wall_time_s:.1f} s")
+                for key, members in list(pending.items()):
+                    if all(j.name in done for j in members):
+                        ready.append(FigureTask(key[0], key[1], tuple(done[j.name] for j in members)))
+                        del pending[key]
+        for task in ready:
+            renders[pool.submit(render_task, task)] = (task.plant, task.group)
+        return [done[j.name] for j in jobs]
+
+    def rendered(self) -> dict[tuple[str, str], list[RenderedFigure]]:
+        try:
+            for fut, key in self._renders.items():
+                self._rendered[key] = fut.result()
+        finally:
+            self.close()
+        return {k: self._rendered[k] for k in self.groups}
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
 
 
 # -- analysis of one plant --------------------------------------------------------------------------
@@ -278,7 +330,18 @@ def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes:
     out.mkdir(parents=True, exist_ok=True)
     progress = default_progress if progress is None else progress
     jobs = paper_jobs(plants, duration=duration, extras=extras)
-    records, rendered = _execute(jobs, out / "runs", processes=processes, progress=progress, figures=figures)
+    work = _Execution(jobs, out / "runs", processes=processes, progress=progress, figures=figures)
+    try:
+        records = work.runs()
+        result = _analyse(out, plants, records, work, duration=duration, extras=extras, t_start=t_start,
+                          processes=processes)
+    finally:
+        work.close()
+    return result
+
+
+def _analyse(out: Path, plants, records, work: _Execution, *, duration, extras, t_start, processes):
+    """Tables, claims and the page from the finished runs (the figures come from ``work``)."""
     w = Windows.for_duration(duration)
 
     notes: list[str] = []
@@ -311,6 +374,9 @@ def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes:
             i, d = runs.get((scen, IDEAL)), runs.get((scen, DISTURBED))
             if i is not None and d is not None and i.completed and d.completed:
                 ee_diff += [{"plant": plant, **row} for row in ee_difference_rows(scen, i, d)]
+
+    rendered = work.rendered()  # the figures drawn meanwhile in the worker processes
+    for plant in plants:
         for (p, _), group in rendered.items():
             if p == plant:
                 figs += [(f.name, (Prerendered(f), f.caption)) for f in group]
