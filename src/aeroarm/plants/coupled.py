@@ -28,6 +28,7 @@ class CoupledPlant:
         self.ee_frame = None if self.info is None else self.info.ee_frame
         self._step = INTEGRATORS[integrator]
         self.q = pin.neutral(self.model)
+        self._R = quat_to_R(self.q[3:7])  # R_WB of q, updated with it (read several times a step)
         self.v = np.zeros(self.model.nv)
         self._Q = np.zeros(self.model.nv)
 
@@ -35,12 +36,12 @@ class CoupledPlant:
     def reset(self, s: PlantState) -> None:
         R = s.R_WB
         self.q = np.concatenate([s.p_W, R_to_quat(R), s.q]).astype(float)
+        self._R = quat_to_R(self.q[3:7])
         self.v = np.concatenate([R.T @ s.v_W, s.w_B, s.qd]).astype(float)
 
     def state(self) -> PlantState:
-        q, v = self.q, self.v
-        R = quat_to_R(q[3:7])
-        return PlantState(q[:3].copy(), R, R @ v[:3], v[3:6].copy(), q[7:].copy(), v[6:].copy())
+        q, v, R = self.q, self.v, self._R
+        return PlantState(q[:3].copy(), R.copy(), R @ v[:3], v[3:6].copy(), q[7:].copy(), v[6:].copy())
 
     # -- dynamics ---------------------------------------------------------------------------------
     def generalized_force(self, u: PlantInput) -> np.ndarray:
@@ -49,7 +50,7 @@ class CoupledPlant:
         Q[:3] = u.f_B
         Q[3:6] = u.M_B
         if u.dist_p_W is not None:
-            Q[:3] += quat_to_R(self.q[3:7]).T @ u.dist_p_W
+            Q[:3] += self._R.T @ u.dist_p_W
         if u.dist_o_B is not None:
             Q[3:6] += u.dist_o_B
         if self.n_joints:
@@ -64,6 +65,7 @@ class CoupledPlant:
     def step(self, dt: float, u: PlantInput) -> None:
         Q = self.generalized_force(u)
         self.q, self.v = self._step(self.model, self.data, self.q, self.v, Q, dt, True)
+        self._R = quat_to_R(self.q[3:7])
 
     def acceleration(self, u: PlantInput) -> np.ndarray:
         """``nu_dot`` at the current state (ABA)."""

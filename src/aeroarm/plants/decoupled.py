@@ -52,6 +52,7 @@ class DecoupledPlant:
             self.arm_data = self.arm_model.createData()
         self._step = INTEGRATORS[integrator]
         self.qu = pin.neutral(m)
+        self._R = quat_to_R(self.qu[3:7])  # R_WB of qu, updated with it (read several times a step)
         self.vu = np.zeros(6)
         self.qa = np.zeros(self.n_joints)
         self.va = np.zeros(self.n_joints)
@@ -59,16 +60,18 @@ class DecoupledPlant:
     def reset(self, s: PlantState) -> None:
         R = s.R_WB
         self.qu = np.concatenate([s.p_W, R_to_quat(R)]).astype(float)
+        self._R = quat_to_R(self.qu[3:7])
         self.vu = np.concatenate([R.T @ s.v_W, s.w_B]).astype(float)
         self.qa = np.array(s.q, dtype=float)
         self.va = np.array(s.qd, dtype=float)
 
     def state(self) -> PlantState:
-        R = quat_to_R(self.qu[3:7])
-        return PlantState(self.qu[:3].copy(), R, R @ self.vu[:3], self.vu[3:6].copy(), self.qa.copy(), self.va.copy())
+        R = self._R
+        return PlantState(self.qu[:3].copy(), R.copy(), R @ self.vu[:3], self.vu[3:6].copy(), self.qa.copy(),
+                          self.va.copy())
 
     def _forces(self, u: PlantInput) -> tuple[np.ndarray, np.ndarray]:
-        R = quat_to_R(self.qu[3:7])
+        R = self._R
         F_W = u.dist_p_W if u.dist_p_W is not None else np.zeros(3)
         M_B = u.M_B if u.dist_o_B is None else u.M_B + u.dist_o_B
         Qa = None
@@ -92,15 +95,15 @@ class DecoupledPlant:
     def step(self, dt: float, u: PlantInput) -> None:
         if self.n_joints and self.arm_gravity == "attitude":
             # Gravity in the arm base (body) frame, R^T (-g e3), held over the step.
-            R = quat_to_R(self.qu[3:7])
-            self.arm_model.gravity = pin.Motion(-self._g * R[2], np.zeros(3))
+            self.arm_model.gravity = pin.Motion(-self._g * self._R[2], np.zeros(3))
         Qu, Qa = self._forces(u)
         self.qu, self.vu = self._step(self.uav_model, self.uav_data, self.qu, self.vu, Qu, dt, True)
+        self._R = quat_to_R(self.qu[3:7])
         if self.n_joints:
             self.qa, self.va = self._step(self.arm_model, self.arm_data, self.qa, self.va, Qa, dt, False)
 
     def ee(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        R = quat_to_R(self.qu[3:7])
+        R = self._R
         p_W = self.qu[:3]
         v_W = R @ self.vu[:3]
         w_B = self.vu[3:6]
