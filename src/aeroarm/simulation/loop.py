@@ -114,21 +114,25 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
     status, message = COMPLETED, f"completed {sim.duration:g} s"
     t = 0.0
 
-    def ctx_at(t, s):
-        if needs_ee and has_arm:
+    ee_of = [None, None]  # [state, (p_ee, v_ee)]: the end effector of the current step's state, once
+
+    def ee_at(s):
+        if not has_arm:
+            return s.p_W, s.v_W
+        if ee_of[0] is not s:
             p_ee, _, v_ee = plant.ee()
-        else:
-            p_ee, v_ee = s.p_W, s.v_W
+            ee_of[0], ee_of[1] = s, (p_ee, v_ee)
+        return ee_of[1]
+
+    def ctx_at(t, s):
+        p_ee, v_ee = ee_at(s) if needs_ee else (s.p_W, s.v_W)
         return DisturbanceContext(t, s.p_W, s.R_WB, s.v_W, s.w_B, s.q, s.qd, p_ee, v_ee)
 
     def log_row(t, s, dw):
         nonlocal names
         quat = R_to_quat(s.R_WB)
         rpy = R_to_euler_zyx(s.R_WB)
-        if has_arm:
-            p_ee, _, v_ee = plant.ee()
-        else:
-            p_ee, v_ee = s.p_W, s.v_W
+        p_ee, v_ee = ee_at(s)
         est = controller.log_values()
         parts = [np.array([t, ref.psi, float(app.saturated)]), s.p_W, s.v_W, quat, rpy, s.w_B, s.q, s.qd,
                  p_ee, v_ee, ref.p, ref.v, ref.a, ref.rpy, ref.q, ref.qd,
