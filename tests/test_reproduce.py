@@ -96,6 +96,12 @@ def test_pipeline_writes_page_tables_claims_and_runs(short_run):
     t4 = _read_csv(out / "tables" / "Table-4-decoupled.csv")
     assert [r["state"] for r in t4] == ["q1", "q2", "q3"]
     assert float(t4[0]["paper SD"]) == pytest.approx(1.3336)
+    # the fully actuated helix beside its linear closed loop, per controller
+    for ctrl in ("NDOBC", "ASMC"):
+        lin = _read_csv(out / "tables" / f"Fully-actuated-helix-{ctrl}-decoupled-Mean-against-the-linear-closed-"
+                                          "loop-analysis-linear.csv")
+        assert [r["state"] for r in lin] == ["x", "y", "z", "roll", "pitch", "yaw"]
+        assert all(float(r["linear prediction"]) > 0 for r in lin)
     # E.2 for every run
     ee = _read_csv(out / "tables" / "End-effector-error-E-2-all-runs.csv")
     assert {r["run"] for r in ee} == names

@@ -29,6 +29,7 @@ from ..metrics import UAV_STATES, joint_states, paper_table
 from ..reporting import Claim, render_report, write_table
 from .claims import HARD, SOFT, ClaimOutcome, PlantRuns, evaluate_claims
 from .data import NOMINAL_DURATION, RunData, Windows
+from . import predictions
 from .figures import DPI, FigureTask, Prerendered, RenderedFigure, figure_groups, render_task
 from .jobs import (
     DISTURBED,
@@ -219,6 +220,17 @@ def _rows_full(tab) -> list[dict]:
              "RMS": r.rms, "N": r.n} for r in tab]
 
 
+def _rows_vs_linear(tab, run: RunData) -> list[dict]:
+    """The fully actuated helix's Mean per UAV state beside the linear closed loop's prediction
+    (:func:`~aeroarm.reproduce.predictions.helix_full`)."""
+    pred = predictions.helix_full(run)
+    expected = dict(zip(("x", "y", "z"), pred.position_mean_cm))
+    expected.update(zip(("roll", "pitch", "yaw"), pred.attitude_mean_deg))
+    return [{"state": s, "unit": tab[s].unit, "Mean": tab[s].mean, "linear prediction": float(expected[s]),
+             "Mean / prediction": tab[s].mean / float(expected[s]) if expected[s] > 0 else float("nan")}
+            for s in ("x", "y", "z", "roll", "pitch", "yaw")]
+
+
 def _run_row(r: RunData) -> dict:
     s = r.summary if (r.path / "summary.json").is_file() else {}
     m = s.get("metrics", {})
@@ -365,6 +377,14 @@ def _analyse(out: Path, plants, records, work: _Execution, *, duration, extras, 
                 tables.append((f"Table {num}, t >= {w.settle:g} s ({plant})", with_paper(s_tabs[num], num)))
         for ctrl, tab in full.items():
             tables.append((f"Fully actuated helix, {ctrl.upper()} ({plant})", _rows_full(tab)))
+        for ctrl, tab in full.items():
+            try:
+                rows = _rows_vs_linear(tab, runs[HELIX["full", ctrl], DISTURBED])
+            except (ValueError, KeyError) as exc:
+                notes.append(f"Fully actuated helix, {ctrl.upper()} ({plant}): no linear prediction ({exc}).")
+                continue
+            tables.append((f"Fully actuated helix, {ctrl.upper()} ({plant}): Mean against the linear closed "
+                           "loop (analysis.linear)", rows))
         for run in runs.values():
             run_rows.append(_run_row(run))
             if len(run.t):
