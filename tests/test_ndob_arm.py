@@ -7,12 +7,13 @@ functions decrease, reset() reproducibility, and the gravity model on a tilted b
 
 from __future__ import annotations
 
+from functools import partial
+
 import math
 
 import numpy as np
 import pytest
 from pydantic import ValidationError
-from scipy.linalg import expm
 
 from aeroarm.controllers import laws_ndob as laws
 from aeroarm.controllers.actuators import Actuators
@@ -34,6 +35,10 @@ from aeroarm.plants.decoupled import DecoupledPlant
 from aeroarm.references.library import Hold, JointHold, JointSine
 from aeroarm.simulation.loop import SimConfig, simulate
 
+from ._helpers import flip_argument as _flip_argument
+from ._helpers import lti_response
+
+flip_argument = partial(_flip_argument, laws)
 DT = 1e-3
 ARM = {"ndob": NDOBArm, "computed_torque": ComputedTorque, "pd_gravity": PDGravity}
 
@@ -102,26 +107,8 @@ def joint_error(res):
     return cols(res, "q") - cols(res, "ref_q")
 
 
-def lti_response(A, x0, n):
-    Phi = expm(A * DT)
-    out = np.empty((n, len(x0)))
-    x = np.array(x0, float)
-    for k in range(n):
-        out[k] = x
-        x = Phi @ x
-    return out
 
 
-def flip_argument(monkeypatch, name, index):
-    """Make law ``name`` use minus its argument ``index`` (e.g. ``-Delta_hat``): a wrong-signed observer."""
-    orig = getattr(laws, name)
-
-    def wrong(*args):
-        args = list(args)
-        args[index] = -args[index]
-        return orig(*args)
-
-    monkeypatch.setattr(laws, name, wrong)
 
 
 # -- gains ----------------------------------------------------------------------------------------

@@ -8,12 +8,13 @@ Lyapunov functions decrease, analytic derivatives against finite differences, th
 
 from __future__ import annotations
 
+from functools import partial
+
 import math
 
 import numpy as np
 import pytest
 from pydantic import ValidationError
-from scipy.linalg import expm
 
 from aeroarm.controllers import laws_ndob as laws
 from aeroarm.controllers.actuators import Actuators
@@ -28,6 +29,10 @@ from aeroarm.plants.decoupled import DecoupledPlant
 from aeroarm.references.library import Helix, Hold, JointHold, JointSine
 from aeroarm.simulation.loop import SimConfig, simulate
 
+from ._helpers import flip_argument as _flip_argument
+from ._helpers import lti_response
+
+flip_argument = partial(_flip_argument, laws)
 DT = 1e-3
 G = 9.81
 
@@ -116,15 +121,6 @@ def pos_error(res):
     return col3(res, "p") - col3(res, "ref_p")
 
 
-def lti_response(A, x0, n):
-    """``x_k = expm(A k dt) x0`` for ``k = 0..n-1`` (exact for an LTI system)."""
-    Phi = expm(A * DT)
-    out = np.empty((n, len(x0)))
-    x = np.array(x0, float)
-    for k in range(n):
-        out[k] = x
-        x = Phi @ x
-    return out
 
 
 def settling_time(y, frac=0.02):
@@ -143,16 +139,6 @@ def att_model(J, kR, kw, K, beta, c):
     return np.array([[0.0, 1.0, 0.0], [-kR / J, -kw / J, 1.0 / J], [-beta * c / J, -beta, -K]])
 
 
-def flip_argument(monkeypatch, name, index):
-    """Make law ``name`` use minus its argument ``index`` (e.g. ``-Delta_hat``): a wrong-signed observer."""
-    orig = getattr(laws, name)
-
-    def wrong(*args):
-        args = list(args)
-        args[index] = -args[index]
-        return orig(*args)
-
-    monkeypatch.setattr(laws, name, wrong)
 
 
 # -- gains and construction -----------------------------------------------------------------------

@@ -1,0 +1,30 @@
+"""Helpers shared by the controller tests."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+
+def lti_response(A, x0, n, dt=1e-3):
+    """``x_k = expm(A k dt) x0`` for ``k = 0..n-1`` (exact for an LTI system)."""
+    Phi = expm(np.asarray(A, float) * dt)
+    out = np.empty((n, len(x0)))
+    x = np.array(x0, float)
+    for k in range(n):
+        out[k] = x
+        x = Phi @ x
+    return out
+
+
+def flip_argument(module, monkeypatch, name, index):
+    """Make law ``module.name`` use minus its argument ``index`` (e.g. ``-Delta_hat``): a wrong-signed
+    observer, for the tests that show the sign matters."""
+    orig = getattr(module, name)
+
+    def wrong(*args):
+        args = list(args)
+        args[index] = -args[index]
+        return orig(*args)
+
+    monkeypatch.setattr(module, name, wrong)
