@@ -46,6 +46,7 @@ def test_euler_matrix_matches_spec_P1(rng):
             [-s(th), c(th) * s(phi), c(th) * c(phi)],
         ])
         assert np.allclose(R, P1, atol=1e-14)
+        assert np.allclose(R, g.Rz(psi) @ g.Ry(th) @ g.Rx(phi), atol=1e-15)  # the product it writes out
         assert np.allclose(g.R_to_euler_zyx(R), [phi, th, psi], atol=1e-12)
 
 
@@ -95,3 +96,20 @@ def test_orthonormalize(rng):
     Rn = g.orthonormalize(R + 1e-6 * rng.normal(size=(3, 3)))
     assert np.allclose(Rn.T @ Rn, np.eye(3), atol=1e-12)
     assert np.allclose(Rn, R, atol=1e-5)
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_quaternion_branches_near_half_turn(axis):
+    # A rotation of nearly pi has a negative trace: Shepperd's method then divides by the largest
+    # diagonal entry, one branch per axis. Each branch must give the quaternion of the rotation.
+    for angle in (math.pi - 1e-3, -(math.pi - 0.2), math.pi):
+        w = np.zeros(3)
+        w[axis] = angle
+        R = g.so3_exp(w)
+        q = g.R_to_quat(R)
+        expected = np.zeros(4)
+        expected[axis] = math.sin(0.5 * angle)
+        expected[3] = math.cos(0.5 * angle)
+        expected = expected if expected[3] >= 0 else -expected
+        assert np.allclose(q, expected, atol=1e-12)
+        assert np.allclose(g.quat_to_R(q), R, atol=1e-12)

@@ -15,17 +15,21 @@ E3 = np.array([0.0, 0.0, 1.0])
 
 def hat(a: np.ndarray) -> np.ndarray:
     """Skew matrix of a 3-vector: ``hat(a) @ b == a x b`` (P14)."""
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    a0, a1, a2 = a.tolist() if type(a) is np.ndarray else a
+    return np.array([[0.0, -a2, a1], [a2, 0.0, -a0], [-a1, a0, 0.0]])
 
 
 def vee(S: np.ndarray) -> np.ndarray:
     """Inverse of :func:`hat` (takes the skew part of ``S``)."""
-    return np.array([0.5 * (S[2, 1] - S[1, 2]), 0.5 * (S[0, 2] - S[2, 0]), 0.5 * (S[1, 0] - S[0, 1])])
+    (_, s01, s02), (s10, _, s12), (s20, s21, _) = S.tolist()
+    return np.array([0.5 * (s21 - s12), 0.5 * (s02 - s20), 0.5 * (s10 - s01)])
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors (several times faster than ``np.cross`` on 3-vectors)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    a0, a1, a2 = a.tolist() if type(a) is np.ndarray else a
+    b0, b1, b2 = b.tolist() if type(b) is np.ndarray else b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def so3_exp(w: np.ndarray) -> np.ndarray:
@@ -68,16 +72,19 @@ def Rz(a: float) -> np.ndarray:
 
 
 def euler_zyx_to_R(phi: float, theta: float, psi: float) -> np.ndarray:
-    """``R = Rz(psi) Ry(theta) Rx(phi)`` (P1), body to inertial."""
-    return Rz(psi) @ Ry(theta) @ Rx(phi)
+    """``R = Rz(psi) Ry(theta) Rx(phi)`` (P1), body to inertial (the product written out)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return np.array([[cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
+                     [sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
+                     [-st, ct * sf, ct * cf]])
 
 
 def R_to_euler_zyx(R: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw ``[phi, theta, psi]`` of ``R`` (inverse of P1, valid for ``|theta| < pi/2``)."""
-    phi = math.atan2(R[2, 1], R[2, 2])
-    theta = -math.asin(max(-1.0, min(1.0, R[2, 0])))
-    psi = math.atan2(R[1, 0], R[0, 0])
-    return np.array([phi, theta, psi])
+    (r00, _, _), (r10, _, _), (r20, r21, r22) = R.tolist()
+    return np.array([math.atan2(r21, r22), -math.asin(max(-1.0, min(1.0, r20))), math.atan2(r10, r00)])
 
 
 def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
@@ -88,7 +95,7 @@ def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
 
 def quat_to_R(q_xyzw: np.ndarray) -> np.ndarray:
     """Rotation matrix of a quaternion ``(x, y, z, w)``; the quaternion is normalised first."""
-    x, y, z, w = float(q_xyzw[0]), float(q_xyzw[1]), float(q_xyzw[2]), float(q_xyzw[3])
+    x, y, z, w = q_xyzw.tolist() if type(q_xyzw) is np.ndarray else map(float, q_xyzw)
     n = x * x + y * y + z * z + w * w
     if n != 1.0:
         s = 1.0 / math.sqrt(n)
@@ -104,23 +111,25 @@ def quat_to_R(q_xyzw: np.ndarray) -> np.ndarray:
 
 def R_to_quat(R: np.ndarray) -> np.ndarray:
     """Unit quaternion ``(x, y, z, w)`` of ``R``, with ``w >= 0`` (Shepperd's method)."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    tr = r00 + r11 + r22
     if tr > 0.0:
         s = 2.0 * math.sqrt(tr + 1.0)
-        q = np.array([(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s])
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        q = np.array([0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s])
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        q = np.array([(R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s])
+        q = ((r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s, 0.25 * s)
+    elif r00 > r11 and r00 > r22:
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        q = (0.25 * s, (r01 + r10) / s, (r02 + r20) / s, (r21 - r12) / s)
+    elif r11 > r22:
+        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        q = ((r01 + r10) / s, 0.25 * s, (r12 + r21) / s, (r02 - r20) / s)
     else:
-        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        q = np.array([(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s, (R[1, 0] - R[0, 1]) / s])
-    q = q / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    if q[3] < 0:
-        return -q
-    return q
+        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+        q = ((r02 + r20) / s, (r12 + r21) / s, 0.25 * s, (r10 - r01) / s)
+    x, y, z, w = q
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if w / n < 0:
+        return np.array([-(x / n), -(y / n), -(z / n), -(w / n)])
+    return np.array([x / n, y / n, z / n, w / n])
 
 
 def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:

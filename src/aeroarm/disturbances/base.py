@@ -52,10 +52,17 @@ class DisturbanceWrench:
     F_ee_W: np.ndarray = field(default=None)
     tau_ee_W: np.ndarray = field(default=None)
 
-    def __post_init__(self):
-        for name, size in (("force_W", 3), ("moment_B", 3), ("joint", self.n_joints), ("F_ee_W", 3), ("tau_ee_W", 3)):
-            if getattr(self, name) is None:
-                setattr(self, name, np.zeros(size))
+    def __post_init__(self):  # (written out: this runs once per plant step)
+        if self.force_W is None:
+            self.force_W = np.zeros(3)
+        if self.moment_B is None:
+            self.moment_B = np.zeros(3)
+        if self.joint is None:
+            self.joint = np.zeros(self.n_joints)
+        if self.F_ee_W is None:
+            self.F_ee_W = np.zeros(3)
+        if self.tau_ee_W is None:
+            self.tau_ee_W = np.zeros(3)
 
 
 class Disturbance(Protocol):

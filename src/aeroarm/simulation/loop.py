@@ -109,7 +109,6 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
     joint_sat = np.zeros(n, dtype=bool)
     cmd = None
     ref = None
-    rows: list[np.ndarray] = []
     names: list[str] | None = None
     status, message = COMPLETED, f"completed {sim.duration:g} s"
     t = 0.0
@@ -128,16 +127,17 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
         p_ee, v_ee = ee_at(s) if needs_ee else (s.p_W, s.v_W)
         return DisturbanceContext(t, s.p_W, s.R_WB, s.v_W, s.w_B, s.q, s.qd, p_ee, v_ee)
 
+    buf: list = [None, 0]  # [the log (rows x columns, allocated at the first row), rows written]
+    n_rows = n_steps // log_every + 2
+
     def log_row(t, s, dw):
         nonlocal names
-        quat = R_to_quat(s.R_WB)
-        rpy = R_to_euler_zyx(s.R_WB)
         p_ee, v_ee = ee_at(s)
-        est = controller.log_values()
-        parts = [np.array([t, ref.psi, float(app.saturated)]), s.p_W, s.v_W, quat, rpy, s.w_B, s.q, s.qd,
-                 p_ee, v_ee, ref.p, ref.v, ref.a, ref.rpy, ref.q, ref.qd,
+        parts = [(t, ref.psi, float(app.saturated)), s.p_W, s.v_W, R_to_quat(s.R_WB), R_to_euler_zyx(s.R_WB), s.w_B,
+                 s.q, s.qd, p_ee, v_ee, ref.p, ref.v, ref.a, ref.rpy, ref.q, ref.qd,
                  cmd.f_B, cmd.M_B, cmd.tau, app.f_B, app.M_B, app.tau, app.thrusts, app.unallocated,
                  dw.force_W, dw.moment_B, dw.joint, dw.F_ee_W, dw.tau_ee_W]
+        est = controller.log_values()
         parts += [v if (type(v) is np.ndarray and v.ndim == 1) else np.atleast_1d(np.asarray(v, dtype=float))
                   for v in est.values()]
         if names is None:
@@ -155,7 +155,10 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
             for key, v in est.items():
                 size = np.atleast_1d(v).size
                 names += [key] if size == 1 else [f"{key}_{i + 1}" for i in range(size)]
-        rows.append(np.concatenate(parts))
+            buf[0] = np.empty((n_rows, len(names)))
+        # One copy into the preallocated row (a part of another size than at the first row is an error).
+        np.concatenate(parts, out=buf[0][buf[1]])
+        buf[1] += 1
 
     dw = DisturbanceWrench(n)
     k = 0
@@ -202,6 +205,6 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
             k += 1
     finally:
         gc.unfreeze()
-    data = np.vstack(rows) if rows else np.zeros((0, len(names or ["t"])))
+    data = buf[0][:buf[1]] if buf[0] is not None else np.zeros((0, 1))
     cols = {name: data[:, i].copy() for i, name in enumerate(names or ["t"])}
     return SimResult(cols, status, message, t, dict(meta or {}))
