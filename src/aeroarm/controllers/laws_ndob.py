@@ -30,6 +30,7 @@ EPS_DEGENERATE = 1e-6
 OMEGA_ANALYTIC, OMEGA_NUMERIC, OMEGA_FF = 0, 1, 2
 
 _Z3 = np.zeros(3)
+_Z3T = (0.0, 0.0, 0.0)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -54,8 +55,45 @@ def _lin(sa, a, sb, b):
     return (sa * a[0] + sb * b[0], sa * a[1] + sb * b[1], sa * a[2] + sb * b[2])
 
 
+def _sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _mul(a, b):
+    """Per-axis product (a gain vector times a vector)."""
+    return (a[0] * b[0], a[1] * b[1], a[2] * b[2])
+
+
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _mv(M, x):
+    """``M x`` for ``M`` given as three rows."""
+    r0, r1, r2 = M
+    return (r0[0] * x[0] + r0[1] * x[1] + r0[2] * x[2], r1[0] * x[0] + r1[1] * x[1] + r1[2] * x[2],
+            r2[0] * x[0] + r2[1] * x[1] + r2[2] * x[2])
+
+
+def _mtv(M, x):
+    """``M^T x`` for ``M`` given as three rows."""
+    r0, r1, r2 = M
+    return (r0[0] * x[0] + r1[0] * x[1] + r2[0] * x[2], r0[1] * x[0] + r1[1] * x[1] + r2[1] * x[2],
+            r0[2] * x[0] + r1[2] * x[1] + r2[2] * x[2])
+
+
+def _mtm(A, B):
+    """``A^T B`` for matrices given as three rows (rows of the result)."""
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = B
+    return ((a00 * b00 + a10 * b10 + a20 * b20, a00 * b01 + a10 * b11 + a20 * b21, a00 * b02 + a10 * b12 + a20 * b22),
+            (a01 * b00 + a11 * b10 + a21 * b20, a01 * b01 + a11 * b11 + a21 * b21, a01 * b02 + a11 * b12 + a21 * b22),
+            (a02 * b00 + a12 * b10 + a22 * b20, a02 * b01 + a12 * b11 + a22 * b21, a02 * b02 + a12 * b12 + a22 * b22))
+
+
+def _v(x):
+    """A 3-vector or 3 x 3 matrix (array or nested sequences) as tuples/lists of floats."""
+    return x.tolist() if type(x) is np.ndarray else x
 
 
 def _cross(a, b):
@@ -109,40 +147,42 @@ def tilt_clip(A, A_d, A_dd, tan_max: float, Az_min: float):
     return (h[0], h[1], Az), (h_d[0], h_d[1], Az_d), (h_dd[0], h_dd[1], Az_dd), True
 
 
-def force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, tan_max, Az_min, A_raw):
+def _force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, tan_max, Az_min, A_raw):
     """``A_dot`` and ``A_ddot`` from the model-predicted acceleration (spec D.2, steps 1-4).
 
     The force law is written in PD form, ``A = m (a_d + g e3) - kx e_P - kv e_v - Dp_hat``; NDOBC's
     (20) is this with ``kx = k1 k2``, ``kv = m k1 + k2`` (D.1), Lee's with ``Dp_hat = 0``. ``A`` (3,)
     is the (clipped) demand whose projection is commanded; ``clipped``: the tilt clip
     ``(tan_max, Az_min)`` is active on the raw demand ``A_raw``. ``Dp_hat_dot`` is neglected (D.2).
-    Returns ``(A_d, A_dd)``.
+    Vectors are arrays or 3-sequences, ``R`` an array or three rows. Returns ``(A_d, A_dd)`` as 3-tuples.
     """
-    b3 = np.array([R[0, 2], R[1, 2], R[2, 2]])
-    f = float(A @ b3)  # (21)
-    F_u = f * b3
-    a_hat = (F_u + Dp_hat) / m - g * E3  # step 1: a = (F_u - m g e3 + Dp_hat) / m
-    ev_d = a_hat - a_d  # step 2
-    A_d = m * j_d - kx * e_v - kv * ev_d  # step 2: = m (j_d - k1 ev_d) - k2 e_d
+    A, Dp_hat, e_v, a_d, j_d, s_d = _v(A), _v(Dp_hat), _v(e_v), _v(a_d), _v(j_d), _v(s_d)
+    kx, kv, (w0, w1, _) = _v(kx), _v(kv), _v(w)
+    Rr = _v(R)
+    b3 = (Rr[0][2], Rr[1][2], Rr[2][2])
+    f = _dot(A, b3)  # (21)
+    im = 1.0 / m
+    a_hat = ((f * b3[0] + Dp_hat[0]) / m, (f * b3[1] + Dp_hat[1]) / m, (f * b3[2] + Dp_hat[2]) / m - g)  # step 1
+    ev_d = _sub(a_hat, a_d)  # step 2
+    A_d = tuple(m * j_d[i] - kx[i] * e_v[i] - kv[i] * ev_d[i] for i in range(3))  # step 2
     A_d_raw = A_d
     if clipped:
-        A_d = np.array(tilt_clip(A_raw, A_d_raw, _Z3, tan_max, Az_min)[1])
-    Rwe3 = R @ np.array([w[1], -w[0], 0.0])  # R hat(w) e3
-    f_d = float(A_d @ b3) + float(A @ Rwe3)  # step 3
-    Fu_d = f_d * b3 + f * Rwe3
-    ev_dd = Fu_d / m - j_d  # step 4
-    A_dd = m * s_d - kx * ev_d - kv * ev_dd  # step 4: = m (s_d - k1 ev_dd) - k2 e_dd
+        A_d = tilt_clip(A_raw, A_d_raw, _Z3T, tan_max, Az_min)[1]
+    Rwe3 = _mv(Rr, (w1, -w0, 0.0))  # R hat(w) e3
+    f_d = _dot(A_d, b3) + _dot(A, Rwe3)  # step 3
+    ev_dd = tuple((f_d * b3[i] + f * Rwe3[i]) * im - j_d[i] for i in range(3))  # step 4
+    A_dd = tuple(m * s_d[i] - kx[i] * ev_d[i] - kv[i] * ev_dd[i] for i in range(3))  # step 4
     if clipped:
-        A_dd = np.array(tilt_clip(A_raw, A_d_raw, A_dd, tan_max, Az_min)[2])
+        A_dd = tilt_clip(A_raw, A_d_raw, A_dd, tan_max, Az_min)[2]
     return A_d, A_dd
 
 
-def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
+def _desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     """``R_d`` of (24) and its body rate and acceleration (25), with the D.2 guards.
 
     ``b3d = A/|A|``, ``b2d = (b3d x b1c)/|b3d x b1c|``, ``b1d = b2d x b3d``; if ``|b3d x b1c|`` is
     degenerate the previous ``b1d`` replaces ``b1c`` (its rates taken as zero). ``A`` and its rates
-    are 3-sequences. Returns ``R_d`` (3, 3), ``w_d``, ``w_d_dot`` (3,) and ``b1d`` (3-tuple).
+    are 3-sequences. Returns ``R_d`` (three rows), ``w_d``, ``w_d_dot`` and ``b1d`` (3-tuples).
     """
     b3, b3_d, b3_dd = unit_rates(_t(A), _t(A_d), _t(A_dd))  # (24) b3d = A / |A| (z-up)
     cp, sp = math.cos(psi), math.sin(psi)
@@ -164,61 +204,100 @@ def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     w_d_dot = (0.5 * (_dot(b3, b2_dd) - _dot(b2, b3_dd)),
                0.5 * (_dot(b1, b3_dd) - _dot(b3, b1_dd)),
                0.5 * (_dot(b2, b1_dd) - _dot(b1, b2_dd)))
-    R_d = np.array([[b1[0], b2[0], b3[0]], [b1[1], b2[1], b3[1]], [b1[2], b2[2], b3[2]]])  # columns b1, b2, b3
-    return R_d, np.array(w_d), np.array(w_d_dot), b1
+    R_d = ((b1[0], b2[0], b3[0]), (b1[1], b2[1], b3[1]), (b1[2], b2[2], b3[2]))  # columns b1, b2, b3
+    return R_d, w_d, w_d_dot, b1
 
 
-def attitude_from_euler(rpy, rpy_d, rpy_dd):
+def _attitude_from_euler(rpy, rpy_d, rpy_dd):
     """Fully actuated target: ``R_d = R(eta_d)`` (1), ``w_d = W eta_d_dot``,
-    ``w_d_dot = W eta_dd + W_dot eta_d`` (spec D.2)."""
-    phi, th = float(rpy[0]), float(rpy[1])
-    R_d = euler_zyx_to_R(phi, th, float(rpy[2]))  # (1)
-    W = euler_rate_matrix(phi, th)
-    w_d = W @ rpy_d  # omega = W(phi, theta) eta_dot (A)
+    ``w_d_dot = W eta_dd + W_dot eta_d`` (spec D.2). ``R_d`` as three rows, the rates as 3-tuples."""
+    phi, th, psi = _v(rpy)
+    fd, td, pd = _v(rpy_d)
+    fdd, tdd, pdd = _v(rpy_dd)
     cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
-    fd, td = float(rpy_d[0]), float(rpy_d[1])
-    W_dot = np.array([[0.0, 0.0, -ct * td],
-                      [0.0, -sf * fd, cf * ct * fd - sf * st * td],
-                      [0.0, -cf * fd, -sf * ct * fd - cf * st * td]])
-    w_d_dot = W @ rpy_dd + W_dot @ rpy_d
+    cp, sp = math.cos(psi), math.sin(psi)
+    R_d = ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),  # (1) = euler_zyx_to_R
+           (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
+           (-st, ct * sf, ct * cf))
+    # omega = W(phi, theta) eta_dot (A), W = [[1, 0, -st], [0, cf, sf ct], [0, -sf, cf ct]]
+    w_d = (fd - st * pd, cf * td + sf * ct * pd, -sf * td + cf * ct * pd)
+    # W_dot = [[0, 0, -ct td], [0, -sf fd, cf ct fd - sf st td], [0, -cf fd, -sf ct fd - cf st td]]
+    w_d_dot = (fdd - st * pdd - ct * td * pd,
+               cf * tdd + sf * ct * pdd - sf * fd * td + (cf * ct * fd - sf * st * td) * pd,
+               -sf * tdd + cf * ct * pdd - cf * fd * td + (-sf * ct * fd - cf * st * td) * pd)
     return R_d, w_d, w_d_dot
 
 
 def numeric_rates(R_d, R_d_prev, w_f, wd_f, dt, alpha, first):
     """Option ``numeric`` (D.2): ``w_k = Log(R_{d,k-1}^T R_{d,k})^vee / dt``, first-order filtered, and a
-    filtered difference for ``w_d_dot``. ``alpha = dt / (tau_f + dt)``. Returns ``w_d, w_d_dot``."""
+    filtered difference for ``w_d_dot``. ``alpha = dt / (tau_f + dt)``. Returns ``w_d, w_d_dot`` (arrays)."""
     if first:
         return _Z3.copy(), _Z3.copy()
-    w_raw = so3_log(R_d_prev.T @ R_d) / dt
+    w_raw = so3_log(np.asarray(R_d_prev).T @ np.asarray(R_d)) / dt
     w_new = w_f + alpha * (w_raw - w_f)
     wd_new = wd_f + alpha * ((w_new - w_f) / dt - wd_f)
     return w_new, wd_new
 
 
-def attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
-    """Moment (28) and the errors (26)-(27). Returns ``M, e_R, e_w, n_o`` where
-    ``n_o = w x J w - J (hat(w) R^T R_d w_d - R^T R_d w_d_dot)`` (the model part, reused by (30))."""
-    RtRd = R.T @ R_d
-    e_R = 0.5 * vee(RtRd.T - RtRd)  # (26) e_R = 1/2 (R_d^T R - R^T R_d)^vee
-    wd_B = RtRd @ w_d
-    e_w = w - wd_B  # (27) e_w = w - R^T R_d w_d
-    n_o = cross(w, J @ w) - J @ (cross(w, wd_B) - RtRd @ w_d_dot)
-    M = n_o - K_R * e_R - K_w * e_w - Do_hat  # (28)
+def _attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
+    """Moment (28) and the errors (26)-(27). Returns ``M, e_R, e_w, n_o`` (3-tuples) where
+    ``n_o = w x J w - J (hat(w) R^T R_d w_d - R^T R_d w_d_dot)`` (the model part, reused by (30)).
+    Vectors are arrays or 3-sequences, matrices arrays or three rows."""
+    J, K_R, K_w, w, w_d, w_d_dot, Do_hat = _v(J), _v(K_R), _v(K_w), _v(w), _v(w_d), _v(w_d_dot), _v(Do_hat)
+    RtRd = _mtm(_v(R), _v(R_d))
+    (_, m01, m02), (m10, _, m12), (m20, m21, _) = RtRd
+    e_R = (0.5 * (m12 - m21), 0.5 * (m20 - m02), 0.5 * (m01 - m10))  # (26) e_R = 1/2 (R_d^T R - R^T R_d)^vee
+    wd_B = _mv(RtRd, w_d)
+    e_w = _sub(w, wd_B)  # (27) e_w = w - R^T R_d w_d
+    n_o = _sub(_cross(w, _mv(J, w)), _mv(J, _sub(_cross(w, wd_B), _mv(RtRd, w_d_dot))))
+    M = tuple(n_o[i] - K_R[i] * e_R[i] - K_w[i] * e_w[i] - Do_hat[i] for i in range(3))  # (28)
     return M, e_R, e_w, n_o
 
 
-def position_observer_rate(K_dp, beta_p, m, g, k1, F_u, e_v, a_d, Dp_hat, e):
-    """``y_p_dot`` of (23)/(32), with the corrected ``+beta_p e`` term (D.1).
+# The same laws with array results (the public forms, for tests and users); uav_step uses the
+# tuple forms above.
+def force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, tan_max, Az_min, A_raw):
+    """:func:`_force_rates` with array results: ``(A_d, A_dd)``."""
+    A_d, A_dd = _force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, tan_max, Az_min, A_raw)
+    return np.array(A_d), np.array(A_dd)
 
-    ``F_u`` is the applied force, inertial."""
-    return -K_dp * (F_u - m * g * E3 + m * (k1 * e_v - a_d) + Dp_hat) + beta_p * e  # (23)
+
+def desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
+    """:func:`_desired_attitude` with array results: ``R_d`` (3, 3), ``w_d``, ``w_d_dot`` (3,) and ``b1d``
+    (3-tuple)."""
+    R_d, w_d, w_d_dot, b1 = _desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev)
+    return np.array(R_d), np.array(w_d), np.array(w_d_dot), b1
+
+
+def attitude_from_euler(rpy, rpy_d, rpy_dd):
+    """:func:`_attitude_from_euler` with array results: ``R_d`` (3, 3), ``w_d``, ``w_d_dot`` (3,)."""
+    R_d, w_d, w_d_dot = _attitude_from_euler(rpy, rpy_d, rpy_dd)
+    return np.array(R_d), np.array(w_d), np.array(w_d_dot)
+
+
+def attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
+    """:func:`_attitude_law` with array results: ``M, e_R, e_w, n_o`` (3,)."""
+    return tuple(np.array(x) for x in _attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat))
+
+
+def position_observer_rate(K_dp, beta_p, m, g, k1, F_u, e_v, a_d, Dp_hat, e):
+    """``y_p_dot`` of (23)/(32), with the corrected ``+beta_p e`` term (D.1); a 3-tuple.
+
+    ``F_u`` is the applied force, inertial. Vectors are arrays or 3-sequences."""
+    K_dp, beta_p, k1, F_u, e_v, a_d, Dp_hat, e = (_v(K_dp), _v(beta_p), _v(k1), _v(F_u), _v(e_v), _v(a_d),
+                                                  _v(Dp_hat), _v(e))
+    mg = m * g
+    return tuple(-K_dp[i] * (F_u[i] - (mg if i == 2 else 0.0) + m * (k1[i] * e_v[i] - a_d[i]) + Dp_hat[i])
+                 + beta_p[i] * e[i] for i in range(3))  # (23)
 
 
 def attitude_observer_rate(K_do, beta_o, c, J_inv, M, n_o, Do_hat, e_w, e_R):
-    """``y_o_dot`` of (30): ``-K_do (M - n_o + Do_hat) + beta_o (e_w + c J^-1 e_R)``.
+    """``y_o_dot`` of (30): ``-K_do (M - n_o + Do_hat) + beta_o (e_w + c J^-1 e_R)``; a 3-tuple.
 
-    ``M`` is the applied moment (body frame)."""
-    return -K_do * (M - n_o + Do_hat) + beta_o * (e_w + c * (J_inv @ e_R))  # (30)
+    ``M`` is the applied moment (body frame). Vectors are arrays or 3-sequences."""
+    K_do, beta_o, M, n_o, Do_hat, e_w = _v(K_do), _v(beta_o), _v(M), _v(n_o), _v(Do_hat), _v(e_w)
+    Je = _mv(_v(J_inv), _v(e_R))
+    return tuple(-K_do[i] * (M[i] - n_o[i] + Do_hat[i]) + beta_o[i] * (e_w[i] + c * Je[i]) for i in range(3))  # (30)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -254,7 +333,10 @@ class UAVParams(NamedTuple):
 
 
 class UAVState(NamedTuple):
-    """Everything that evolves: observer states, the observer inputs of the last step, guards, filters."""
+    """Everything that evolves: observer states, the observer inputs of the last step, guards, filters.
+
+    The observer states and estimates are arrays; the other inputs of the last step are kept as the
+    step computed them (arrays, or tuples and rows of floats)."""
 
     started: bool
     y_p: np.ndarray  # (22) observer state [N]
@@ -308,68 +390,84 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
 
     Returns
     -------
-    f_B, M_B : command (body frame); new state; :class:`UAVOut`
+    f_B, M_B : command (body frame, arrays); new state; :class:`UAVOut`
+
+    The arithmetic is on floats and 3-tuples (a step is a few hundred scalar operations, each far
+    cheaper than a NumPy call on a 3-vector); arrays are made only for what leaves the step.
     """
-    p, v, R, w = x
+    p, v, R, w = _v(x[0]), _v(x[1]), _v(x[2]), _v(x[3])
     p_d, v_d, a_d, j_d, s_d, psi, psi_d, psi_dd, rpy, rpy_d, rpy_dd = r
+    p_d, v_d, a_d = _v(p_d), _v(v_d), _v(a_d)
     m, g, dt = P.m, P.g, P.dt
-    y_p, y_o = S.y_p, S.y_o
+    k1 = _v(P.k1)
+    y_p, y_o = _v(S.y_p), _v(S.y_o)
     # -- observers: forward Euler over the last period with the applied wrench --------------------
     if P.observers and S.started:
-        F_u = S.prev_R @ u_app[0]  # F_u = R f (C.1), applied
-        y_p = y_p + dt * position_observer_rate(P.K_dp, P.beta_p, m, g, P.k1, F_u, S.prev_e_v, S.prev_a_d,
-                                                S.prev_Dp, S.prev_e)  # (23)/(32)
-        y_o = y_o + dt * attitude_observer_rate(P.K_do, P.beta_o, P.c, P.J_inv, u_app[1], S.prev_n_o,
-                                                S.prev_Do, S.prev_e_w, S.prev_e_R)  # (30)
+        F_u = _mv(S.prev_R, _v(u_app[0]))  # F_u = R f (C.1), applied
+        yd = position_observer_rate(P.K_dp, P.beta_p, m, g, k1, F_u, S.prev_e_v, S.prev_a_d, S.prev_Dp,
+                                    S.prev_e)  # (23)/(32)
+        y_p = (y_p[0] + dt * yd[0], y_p[1] + dt * yd[1], y_p[2] + dt * yd[2])
+        yd = attitude_observer_rate(P.K_do, P.beta_o, P.c, P.J_inv, u_app[1], S.prev_n_o, S.prev_Do, S.prev_e_w,
+                                    S.prev_e_R)  # (30)
+        y_o = (y_o[0] + dt * yd[0], y_o[1] + dt * yd[1], y_o[2] + dt * yd[2])
     # -- position loop (D.1) ----------------------------------------------------------------------
-    e_P = p - p_d
-    e_v = v - v_d
+    e_P = _sub(p, p_d)
+    e_v = _sub(v, v_d)
+    mg = m * g
     if P.observers:
-        e = e_v + P.k1 * e_P  # D.1
+        e = (e_v[0] + k1[0] * e_P[0], e_v[1] + k1[1] * e_P[1], e_v[2] + k1[2] * e_P[2])  # D.1
+        K_dp, k2 = _v(P.K_dp), _v(P.k2)
         if not S.started:
-            y_p = P.Dp0 - P.K_dp * m * e  # y_p(0): estimate starts at Dp0
-        Dp_hat = y_p + P.K_dp * m * e  # (22)
-        A = m * (a_d - P.k1 * e_v + g * E3) - P.k2 * e - Dp_hat  # (20)
+            Dp0 = _v(P.Dp0)
+            y_p = tuple(Dp0[i] - K_dp[i] * m * e[i] for i in range(3))  # y_p(0): estimate starts at Dp0
+        Dp_hat = tuple(y_p[i] + K_dp[i] * m * e[i] for i in range(3))  # (22)
+        A = tuple(m * (a_d[i] - k1[i] * e_v[i] + (g if i == 2 else 0.0)) - k2[i] * e[i] - Dp_hat[i]
+                  for i in range(3))  # (20)
     else:
-        e = np.zeros(3)
-        Dp_hat = np.zeros(3)
-        A = m * (a_d + g * E3) - P.kx * e_P - P.kv * e_v  # Lee 2010 (12), z-up
+        e = _Z3T
+        Dp_hat = _Z3T
+        kx, kv = _v(P.kx), _v(P.kv)
+        A = tuple(m * (a_d[i] + (g if i == 2 else 0.0)) - kx[i] * e_P[i] - kv[i] * e_v[i]
+                  for i in range(3))  # Lee 2010 (12), z-up
     # -- desired attitude (D.2 under-actuated; P31 fully actuated) -------------------------------
     if P.fully_actuated:
-        f_B = R.T @ A  # (31)
-        R_d, w_d, w_d_dot = attitude_from_euler(rpy, rpy_d, rpy_dd)
+        f_B = _mtv(R, A)  # (31)
+        R_d, w_d, w_d_dot = _attitude_from_euler(rpy, rpy_d, rpy_dd)
         b1_prev = S.b1_prev
     else:
         A_raw = A
-        A_c, _, _, clipped = tilt_clip(A_raw, _Z3, _Z3, P.tan_tilt, P.Az_min)
-        if clipped:
-            A = np.array(A_c)
+        A, _, _, clipped = tilt_clip(A_raw, _Z3T, _Z3T, P.tan_tilt, P.Az_min)
         if P.omega_mode == OMEGA_ANALYTIC:
-            A_d, A_dd = force_rates(m, g, P.kx, P.kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, P.tan_tilt,
+            A_d, A_dd = _force_rates(m, g, P.kx, P.kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, P.tan_tilt,
                                     P.Az_min, A_raw)
         else:  # ff, or numeric (rates unused there)
-            A_d, A_dd = m * j_d, m * s_d
+            j_d, s_d = _v(j_d), _v(s_d)
+            A_d, A_dd = _scale(m, j_d), _scale(m, s_d)
             if clipped:
-                _, A_d_c, A_dd_c, _ = tilt_clip(A_raw, A_d, A_dd, P.tan_tilt, P.Az_min)
-                A_d, A_dd = np.array(A_d_c), np.array(A_dd_c)
-        R_d, w_d, w_d_dot, b1_prev = desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, S.b1_prev)
-        f_B = np.array([0.0, 0.0, A[0] * R[0, 2] + A[1] * R[1, 2] + A[2] * R[2, 2]])  # (21) f = A^T R e3
+                _, A_d, A_dd, _ = tilt_clip(A_raw, A_d, A_dd, P.tan_tilt, P.Az_min)
+        R_d, w_d, w_d_dot, b1_prev = _desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, S.b1_prev)
+        f_B = (0.0, 0.0, A[0] * R[0][2] + A[1] * R[1][2] + A[2] * R[2][2])  # (21) f = A^T R e3
     w_f, wd_f = S.w_f, S.wd_f
     if P.omega_mode == OMEGA_NUMERIC:
         w_f, wd_f = numeric_rates(R_d, S.R_d_prev, S.w_f, S.wd_f, dt, P.alpha_f, not S.started)
-        w_d, w_d_dot = w_f, wd_f
+        w_d, w_d_dot = w_f.tolist(), wd_f.tolist()
     # -- attitude loop (D.3-D.4) ------------------------------------------------------------------
     if P.observers:
-        RtRd = R.T @ R_d
-        e_w0 = w - RtRd @ w_d  # (27), needed for y_o(0)
+        J, K_do = _v(P.J), _v(P.K_do)
+        e_w0 = _sub(w, _mv(_mtm(R, R_d), w_d))  # (27), needed for y_o(0)
+        Je = _mv(J, e_w0)
         if not S.started:
-            y_o = P.Do0 - P.K_do * (P.J @ e_w0)  # y_o(0): estimate starts at Do0
-        Do_hat = y_o + P.K_do * (P.J @ e_w0)  # (29)
+            Do0 = _v(P.Do0)
+            y_o = tuple(Do0[i] - K_do[i] * Je[i] for i in range(3))  # y_o(0): estimate starts at Do0
+        Do_hat = tuple(y_o[i] + K_do[i] * Je[i] for i in range(3))  # (29)
     else:
-        Do_hat = np.zeros(3)
-    M_B, e_R, e_w, n_o = attitude_law(P.J, P.K_R, P.K_w, R, w, R_d, w_d, w_d_dot, Do_hat)  # (26)-(28)
-    S_new = UAVState(True, y_p, y_o, R, e_v, a_d, e, Dp_hat, n_o, Do_hat, e_w, e_R, b1_prev, R_d, w_f, wd_f)
-    out = UAVOut(f_B, M_B, Dp_hat, Do_hat, A, R_d, w_d, w_d_dot, e_P, e_v, e_R, e_w)
+        Do_hat = _Z3T
+    M_B, e_R, e_w, n_o = _attitude_law(P.J, P.K_R, P.K_w, R, w, R_d, w_d, w_d_dot, Do_hat)  # (26)-(28)
+    Dp_a, Do_a = np.array(Dp_hat), np.array(Do_hat)
+    S_new = UAVState(True, np.array(y_p), np.array(y_o), R, e_v, a_d, e, Dp_a, n_o, Do_a, e_w, e_R, b1_prev, R_d, w_f, wd_f)
+    f_B, M_B = np.array(f_B), np.array(M_B)
+    out = UAVOut(f_B, M_B, Dp_a, Do_a, np.array(A), np.array(R_d), np.array(w_d), np.array(w_d_dot),
+                 np.array(e_P), np.array(e_v), np.array(e_R), np.array(e_w))
     return f_B, M_B, S_new, out
 
 

@@ -24,7 +24,8 @@ def _dexpinv_ff(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
     faster than building ``pinocchio.Motion`` objects (the tests compare the two).
     """
     r0, r1, r2, p0, p1, p2 = theta[:6].tolist()
-    u0, u1, u2, w0, w1, w2 = v[:6].tolist()
+    out = v.tolist()
+    u0, u1, u2, w0, w1, w2 = out[:6]
     b0 = p1 * w2 - p2 * w1  # a1 = [theta, v], angular part
     b1 = p2 * w0 - p0 * w2
     b2 = p0 * w1 - p1 * w0
@@ -38,10 +39,9 @@ def _dexpinv_ff(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
     d1 = p2 * a0 - p0 * a2 + r2 * b0 - r0 * b2
     d2 = p0 * a1 - p1 * a0 + r0 * b1 - r1 * b0
     k = 1.0 / 12.0
-    out = v.copy()
-    out[:6] += (0.5 * a0 + k * d0, 0.5 * a1 + k * d1, 0.5 * a2 + k * d2,
-                0.5 * b0 + k * c0, 0.5 * b1 + k * c1, 0.5 * b2 + k * c2)
-    return out
+    out[:6] = (u0 + (0.5 * a0 + k * d0), u1 + (0.5 * a1 + k * d1), u2 + (0.5 * a2 + k * d2),
+               w0 + (0.5 * b0 + k * c0), w1 + (0.5 * b1 + k * c1), w2 + (0.5 * b2 + k * c2))
+    return np.array(out)
 
 
 def dexpinv_reference(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -64,34 +64,33 @@ def rk4_step(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, Q: 
     """
     aba = pin.aba
     integrate = pin.integrate
+    dexpinv = _dexpinv_ff if free_flyer else _identity
     hh = 0.5 * h
-    a = aba(model, data, q, v, Q)  # stage 1 (a is Pinocchio's buffer: use it before the next call)
-    a_sum = a.copy()
-    v_i = v + hh * a
-    k_sum = v.copy()
+    a1 = aba(model, data, q, v, Q).copy()  # stage 1 (aba returns Pinocchio's buffer: copied)
+    v2 = v + hh * a1
     th = hh * v
-    a = aba(model, data, integrate(model, q, th), v_i, Q)  # stage 2
-    a_sum += 2.0 * a
-    k = _dexpinv_ff(th, v_i) if free_flyer else v_i
-    k_sum += 2.0 * k
-    v_i = v + hh * a
-    th = hh * k
-    a = aba(model, data, integrate(model, q, th), v_i, Q)  # stage 3
-    a_sum += 2.0 * a
-    k = _dexpinv_ff(th, v_i) if free_flyer else v_i
-    k_sum += 2.0 * k
-    v_i = v + h * a
-    th = h * k
-    a = aba(model, data, integrate(model, q, th), v_i, Q)  # stage 4
-    a_sum += a
-    k_sum += _dexpinv_ff(th, v_i) if free_flyer else v_i
+    a2 = aba(model, data, integrate(model, q, th), v2, Q).copy()  # stage 2
+    k2 = dexpinv(th, v2)
+    v3 = v + hh * a2
+    th = hh * k2
+    a3 = aba(model, data, integrate(model, q, th), v3, Q).copy()  # stage 3
+    k3 = dexpinv(th, v3)
+    v4 = v + h * a3
+    th = h * k3
+    a4 = aba(model, data, integrate(model, q, th), v4, Q)  # stage 4
+    k4 = dexpinv(th, v4)
     h6 = h / 6.0
-    q_new = integrate(model, q, h6 * k_sum)
-    v_new = v + h6 * a_sum
+    # Weighted sums evaluated left to right: ((x1 + 2 x2) + 2 x3) + x4.
+    q_new = integrate(model, q, h6 * (v + 2.0 * k2 + 2.0 * k3 + k4))
+    v_new = v + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
     if free_flyer:
         quat = q_new[3:7]
         q_new[3:7] = quat / math.sqrt(quat @ quat)
     return q_new, v_new
+
+
+def _identity(theta, v):
+    return v
 
 
 def euler_step(model, data, q, v, Q, h, free_flyer):
