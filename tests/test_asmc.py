@@ -610,13 +610,14 @@ def test_chi_must_be_held_while_moment_saturates(octo, monkeypatch, hold_chi):
     # chi wind up and the UAV flips (tilt limit at ~0.4 s); holding chi on the saturated moment axes
     # too (implemented) settles it.
     if not hold_chi:
-        orig = laws_asmc.attitude_asmc
+        orig = laws_asmc._attitude_asmc_t  # the form the step calls (3-tuples)
 
         def freeze_only_dhat(*args):
             M, S, e_w, _, dhat = orig(*args)
-            return M, S, e_w, args[12] + DT * e_w, dhat  # chi integrates whatever the saturation
+            chi = args[12]
+            return M, S, e_w, tuple(chi[i] + DT * e_w[i] for i in range(3)), dhat  # chi integrates regardless
 
-        monkeypatch.setattr(laws_asmc, "attitude_asmc", freeze_only_dhat)
+        monkeypatch.setattr(laws_asmc, "_attitude_asmc_t", freeze_only_dhat)
     r = run(octo, make_uav(octo), p0=(0.1, -0.05, 0.05), duration=2.0, mode="rotors", log_rate=100.0)
     assert r["saturated"].any()
     if hold_chi:

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..geometry import R_to_euler_zyx, cross, euler_rate_matrix
+
 
 E3 = np.array([0.0, 0.0, 1.0])
 TWO_PI = 2.0 * math.pi
@@ -133,17 +133,11 @@ def position_asmc(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d, v_
     A : (3,) desired rotor force, inertial [N]; S : (3,) surface [m/s]; e : (3,) position error [m];
     dhat_next : (3,) ``Delta_hat_p`` at the next period.
     """
-    e = p - p_d  # (38)
-    ed = v - v_d  # (38)
-    xr_dd = a_d - lam * ed  # (39) x_r'' = a_d - Lambda_p e'
-    S = ed + lam * e  # (39) S_p = e' + Lambda_p e = v - x_r'
-    # (40) corrected: A = m g e3 + m x_r'' - K_v e' - K_p e - Delta_hat
-    A = m * xr_dd - k_v * ed - k_p * e - dhat
-    A[2] += m * g
-    if k_s is not None:
-        A -= k_s * np.minimum(np.maximum(S / eps, -1.0), 1.0)  # boundary layer -K_s sat(S/eps) (A.3 option)
-    dhat_next = adapt(dhat, adapt_sign * gamma * S, dt, bound, freeze)  # (40) Delta_hat' = +Gamma_p S_p
-    return A, S, e, dhat_next
+    A, S, e, dhat_next = _position_asmc_t(m, g, _v(lam), _v(k_v), _v(k_p), _v(gamma),
+                                          None if k_s is None else _v(k_s),
+                                          eps, _v(bound), dt, _v(p), _v(v), _v(p_d), _v(v_d), _v(a_d), _v(dhat),
+                                          None if freeze is None else _v(freeze), adapt_sign)
+    return np.array(A), np.array(S), np.array(e), np.array(dhat_next)
 
 
 def position_freeze(sat_f: np.ndarray, R: np.ndarray, fully_actuated: bool):
@@ -163,22 +157,19 @@ def command_filter(wn: float, zeta: float, dt: float, x: np.ndarray, xd: np.ndar
 
     Returns ``(x_next, xd_next)``; the outputs at this period are the current ``(x, xd)``.
     """
-    return x + dt * xd, xd + dt * (wn * wn * (u - x) - 2.0 * zeta * wn * xd)
+    x_next, xd_next = _filter_t(wn, zeta, dt, _v(x), _v(xd), _v(u))
+    return np.array(x_next), np.array(xd_next)
 
 
 def attitude_outer_consistent(k_phi: np.ndarray, rpy: np.ndarray, rpy_d: np.ndarray, rpy_d_dot: np.ndarray):
     """Desired body rate, spec A.5 (correction of eq. 48): ``w_d = W(Phi) [Phi_d' + K_Phi (Phi_d - Phi)]``,
     yaw error wrapped to ``(-pi, pi]``."""
-    e = rpy_d - rpy
-    e[2] = wrap(float(e[2]))
-    return euler_rate_matrix(rpy[0], rpy[1]) @ (rpy_d_dot + k_phi * e)  # (48) corrected
+    return np.array(_outer_t(_v(k_phi), _v(rpy), _v(rpy_d), _v(rpy_d_dot)))
 
 
 def attitude_outer_paper(rpy: np.ndarray, rpy_d: np.ndarray):
     """Eq. (48) literally: ``w_d = W(Phi) (Phi_d - Phi)`` (unit gain, no feedforward; yaw error wrapped)."""
-    e = rpy_d - rpy
-    e[2] = wrap(float(e[2]))
-    return euler_rate_matrix(rpy[0], rpy[1]) @ e  # (48) as printed (the matrix shown is W^-1)
+    return np.array(_outer_t(None, _v(rpy), _v(rpy_d), None))
 
 
 def attitude_asmc(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_dot, chi, dhat, freeze,
@@ -208,18 +199,10 @@ def attitude_asmc(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_dot
     -------
     M : (3,) [N m]; S : (3,) surface [rad/s]; e_w : (3,) rate error; chi_next, dhat_next : (3,)
     """
-    e_w = w - w_d  # (49)
-    wr_dot = w_d_dot - lam * e_w  # (50) corrected: w_r = w_d - Lambda_o chi
-    S = e_w + lam * chi  # (51) S_o = w - w_r
-    Jw = J @ w
-    M = J @ wr_dot + cross(w, Jw) - k_po * e_w - k_i * chi - dhat  # (52)-(53) corrected (-Delta_hat)
-    if k_s is not None:
-        M -= k_s * np.minimum(np.maximum(S / eps, -1.0), 1.0)  # boundary layer (A.3 option)
-    chi_next = chi + dt * e_w  # chi' = e_w
-    if freeze is not None:
-        chi_next = np.where(freeze, chi, chi_next)  # anti-windup: hold chi on saturated moment axes
-    dhat_next = adapt(dhat, adapt_sign * gamma * S, dt, bound, freeze)  # (53) Delta_hat_o' = +Gamma_o S_o
-    return M, S, e_w, chi_next, dhat_next
+    out = _attitude_asmc_t(_v(J), _v(lam), _v(k_po), _v(k_i), _v(gamma), None if k_s is None else _v(k_s), eps,
+                           _v(bound), dt, _v(w), _v(w_d), _v(w_d_dot), _v(chi), _v(dhat),
+                           None if freeze is None else _v(freeze), adapt_sign)
+    return tuple(np.array(x) for x in out)
 
 
 def arm_asmc(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_d, qdd_d, dhat, freeze,
@@ -346,6 +329,98 @@ class UAVDiag(NamedTuple):
     clamped: bool
 
 
+# -- the step on floats and 3-tuples ------------------------------------------------------------------
+# uav_asmc_step does its arithmetic on floats and 3-tuples: a few hundred scalar operations, each far
+# cheaper than a NumPy call on a 3-vector. The array laws above (position_asmc, attitude_asmc,
+# command_filter, attitude_outer_*) are these with array inputs and results.
+def _v(x):
+    return x.tolist() if type(x) is np.ndarray else x
+
+
+def _adapt_t(dhat, rate, dt, bound, freeze):
+    """:func:`adapt` on 3-sequences; ``freeze`` a 3-sequence of bools or None. Returns a 3-tuple."""
+    x0, x1, x2 = dhat[0] + dt * rate[0], dhat[1] + dt * rate[1], dhat[2] + dt * rate[2]
+    if freeze is not None:
+        x0, x1, x2 = (dhat[0] if freeze[0] else x0), (dhat[1] if freeze[1] else x1), (dhat[2] if freeze[2] else x2)
+    b0, b1, b2 = bound
+    return min(max(x0, -b0), b0), min(max(x1, -b1), b1), min(max(x2, -b2), b2)
+
+
+def _sat_t(k_s, S, eps):
+    return (k_s[0] * min(max(S[0] / eps, -1.0), 1.0),
+            k_s[1] * min(max(S[1] / eps, -1.0), 1.0),
+            k_s[2] * min(max(S[2] / eps, -1.0), 1.0))
+
+
+def _position_asmc_t(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d, v_d, a_d, dhat, freeze,
+                     adapt_sign):
+    """:func:`position_asmc` on 3-sequences (3-tuples out)."""
+    e = (p[0] - p_d[0], p[1] - p_d[1], p[2] - p_d[2])  # (38)
+    ed = (v[0] - v_d[0], v[1] - v_d[1], v[2] - v_d[2])  # (38)
+    S = (ed[0] + lam[0] * e[0], ed[1] + lam[1] * e[1], ed[2] + lam[2] * e[2])  # (39)
+    A = [m * (a_d[0] - lam[0] * ed[0]) - k_v[0] * ed[0] - k_p[0] * e[0] - dhat[0],
+         m * (a_d[1] - lam[1] * ed[1]) - k_v[1] * ed[1] - k_p[1] * e[1] - dhat[1],
+         m * (a_d[2] - lam[2] * ed[2]) - k_v[2] * ed[2] - k_p[2] * e[2] - dhat[2]]  # (40)
+    A[2] += m * g
+    if k_s is not None:
+        sw = _sat_t(k_s, S, eps)
+        A = [A[0] - sw[0], A[1] - sw[1], A[2] - sw[2]]
+    rate = (adapt_sign * gamma[0] * S[0], adapt_sign * gamma[1] * S[1], adapt_sign * gamma[2] * S[2])
+    dhat_next = _adapt_t(dhat, rate, dt, bound, freeze)
+    return tuple(A), S, e, dhat_next
+
+
+def _attitude_asmc_t(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_dot, chi, dhat, freeze,
+                     adapt_sign):
+    """:func:`attitude_asmc` on 3-sequences, ``J`` as three rows (3-tuples out)."""
+    e_w = (w[0] - w_d[0], w[1] - w_d[1], w[2] - w_d[2])  # (49)
+    wr_dot = (w_d_dot[0] - lam[0] * e_w[0], w_d_dot[1] - lam[1] * e_w[1], w_d_dot[2] - lam[2] * e_w[2])  # (50)
+    S = (e_w[0] + lam[0] * chi[0], e_w[1] + lam[1] * chi[1], e_w[2] + lam[2] * chi[2])  # (51)
+    (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = J
+    w0, w1, w2 = w
+    Jw = (j00 * w0 + j01 * w1 + j02 * w2, j10 * w0 + j11 * w1 + j12 * w2, j20 * w0 + j21 * w1 + j22 * w2)
+    Jr = (j00 * wr_dot[0] + j01 * wr_dot[1] + j02 * wr_dot[2], j10 * wr_dot[0] + j11 * wr_dot[1] + j12 * wr_dot[2],
+          j20 * wr_dot[0] + j21 * wr_dot[1] + j22 * wr_dot[2])
+    wJw = (w1 * Jw[2] - w2 * Jw[1], w2 * Jw[0] - w0 * Jw[2], w0 * Jw[1] - w1 * Jw[0])
+    M = (Jr[0] + wJw[0] - k_po[0] * e_w[0] - k_i[0] * chi[0] - dhat[0],
+         Jr[1] + wJw[1] - k_po[1] * e_w[1] - k_i[1] * chi[1] - dhat[1],
+         Jr[2] + wJw[2] - k_po[2] * e_w[2] - k_i[2] * chi[2] - dhat[2])  # (52)-(53)
+    if k_s is not None:
+        sw = _sat_t(k_s, S, eps)
+        M = (M[0] - sw[0], M[1] - sw[1], M[2] - sw[2])
+    chi_next = (chi[0] if (freeze is not None and freeze[0]) else chi[0] + dt * e_w[0],
+                chi[1] if (freeze is not None and freeze[1]) else chi[1] + dt * e_w[1],
+                chi[2] if (freeze is not None and freeze[2]) else chi[2] + dt * e_w[2])
+    rate = (adapt_sign * gamma[0] * S[0], adapt_sign * gamma[1] * S[1], adapt_sign * gamma[2] * S[2])
+    dhat_next = _adapt_t(dhat, rate, dt, bound, freeze)
+    return M, S, e_w, chi_next, dhat_next
+
+
+def _euler_rates_t(phi, theta, x):
+    """``W(phi, theta) x`` (spec Part 2 A.5) on floats."""
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    return (x[0] - st * x[2], cf * x[1] + sf * ct * x[2], -sf * x[1] + cf * ct * x[2])
+
+
+def _filter_t(wn, zeta, dt, x, xd, u):
+    """:func:`command_filter` on sequences (tuples out)."""
+    k = wn * wn
+    c = 2.0 * zeta * wn
+    n = len(x)
+    return (tuple(x[i] + dt * xd[i] for i in range(n)),
+            tuple(xd[i] + dt * (k * (u[i] - x[i]) - c * xd[i]) for i in range(n)))
+
+
+def _outer_t(k_phi, rpy, rpy_d, rpy_d_dot):
+    """The outer attitude law on 3-sequences: ``W(Phi) [Phi_d' + K_Phi e]`` with ``e = Phi_d - Phi`` (yaw
+    wrapped), A.5's correction of (48); ``k_phi = None`` is (48) as printed, ``W(Phi) e`` (the matrix shown
+    there is W^-1)."""
+    e = [rpy_d[0] - rpy[0], rpy_d[1] - rpy[1], wrap(rpy_d[2] - rpy[2])]
+    if k_phi is not None:
+        e = [rpy_d_dot[0] + k_phi[0] * e[0], rpy_d_dot[1] + k_phi[1] * e[1], rpy_d_dot[2] + k_phi[2] * e[2]]
+    return _euler_rates_t(rpy[0], rpy[1], e)
+
+
 def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, a_d, rpy_ref):
     """One control period of the UAV ASMC (spec A.1-A.7).
 
@@ -365,53 +440,67 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
     -------
     f_B : (3,) body force [N]; M_B : (3,) body moment [N m]; st_next : UAVState; diag : UAVDiag
     """
-    freeze_p = np.zeros(3, dtype=np.bool_)  # nothing held: the adaptation runs on every axis
-    freeze_o = np.zeros(3, dtype=np.bool_)
-    if axis_sat is not None:
-        if prm.freeze:
-            freeze_p = position_freeze(axis_sat[:3], R, prm.fully_actuated)
-            freeze_o = axis_sat[3:6] > 0
-    A, S_p, e_p, dhat_p = position_asmc(prm.m, prm.g, prm.lam_p, prm.k_v, prm.k_p, prm.gamma_p, prm.k_s_p,
-                                        prm.eps_p, prm.bound_p, prm.dt, p, v, p_d, v_d, a_d, st.dhat_p,
-                                        freeze_p, prm.adapt_sign_p)  # (38)-(40)
+    Rr = _v(R)
+    freeze_p = freeze_o = None  # nothing held: the adaptation runs on every axis
+    if axis_sat is not None and prm.freeze:
+        sat = [bool(x) for x in _v(axis_sat)]
+        if prm.fully_actuated:  # position_freeze: axis i when sum_k sat_k |R_ik| > FREEZE_COUPLING
+            freeze_p = (sum(abs(Rr[0][k]) for k in range(3) if sat[k]) > FREEZE_COUPLING,
+                        sum(abs(Rr[1][k]) for k in range(3) if sat[k]) > FREEZE_COUPLING,
+                        sum(abs(Rr[2][k]) for k in range(3) if sat[k]) > FREEZE_COUPLING)
+        else:
+            freeze_p = (sat[2],) * 3
+        freeze_o = sat[3:6]
+    dhat_p0, dhat_o0, chi0 = _v(st.dhat_p), _v(st.dhat_o), _v(st.chi)
+    A, S_p, e_p, dhat_p = _position_asmc_t(prm.m, prm.g, _v(prm.lam_p), _v(prm.k_v), _v(prm.k_p), _v(prm.gamma_p),
+                                           None if prm.k_s_p is None else _v(prm.k_s_p), prm.eps_p,
+                                           _v(prm.bound_p), prm.dt, _v(p), _v(v), _v(p_d), _v(v_d), _v(a_d),
+                                           dhat_p0, freeze_p, prm.adapt_sign_p)  # (38)-(40)
     A, clamped = clamp_force(A, prm.az_min, prm.tan_tilt_max)  # A.2 safety clamps
+    A = _v(A)
+    psi_ref = float(rpy_ref[2])
     if prm.fully_actuated:
-        f_B = R.T @ A  # (58) f = R^T A
-        rpy_raw = np.array([float(rpy_ref[0]), float(rpy_ref[1]), float(rpy_ref[2])])  # A.7: Phi_d (level by default)
+        f_B = (Rr[0][0] * A[0] + Rr[1][0] * A[1] + Rr[2][0] * A[2],  # (58) f = R^T A
+               Rr[0][1] * A[0] + Rr[1][1] * A[1] + Rr[2][1] * A[2],
+               Rr[0][2] * A[0] + Rr[1][2] * A[1] + Rr[2][2] * A[2])
+        rpy_raw = (float(rpy_ref[0]), float(rpy_ref[1]), psi_ref)  # A.7: Phi_d (level by default)
     else:
         if prm.thrust_norm:
-            f = math.sqrt(float(A @ A))
+            f = math.sqrt(A[0] * A[0] + A[1] * A[1] + A[2] * A[2])
         else:
-            f = A[0] * R[0, 2] + A[1] * R[1, 2] + A[2] * R[2, 2]  # (40) f = A^T R e3
+            f = A[0] * Rr[0][2] + A[1] * Rr[1][2] + A[2] * Rr[2][2]  # (40) f = A^T R e3
         if f > prm.f_max or f < 0.0:
             f, clamped = min(max(f, 0.0), prm.f_max), True  # f in [0, f_max]
-        f_B = np.array([0.0, 0.0, f])
-        phi_d, theta_d = desired_roll_pitch(A, float(rpy_ref[2]))  # (46)-(47)
-        rpy_raw = np.array([phi_d, theta_d, float(rpy_ref[2])])
+        f_B = (0.0, 0.0, f)
+        phi_d, theta_d = desired_roll_pitch(A, psi_ref)  # (46)-(47)
+        rpy_raw = (phi_d, theta_d, psi_ref)
     if clamped and prm.freeze:
-        dhat_p = st.dhat_p  # anti-windup: a controller-side clamp acts like a saturation
-    rpy = R_to_euler_zyx(R)
+        dhat_p = dhat_p0  # anti-windup: a controller-side clamp acts like a saturation
+    rpy = (math.atan2(Rr[2][1], Rr[2][2]), -math.asin(max(-1.0, min(1.0, Rr[2][0]))),
+           math.atan2(Rr[1][0], Rr[0][0]))  # R_to_euler_zyx
     if prm.paper_outer:
-        w_d = attitude_outer_paper(rpy, rpy_raw)  # (48) literal
-        w_d_dot = np.zeros(3)
+        w_d = _outer_t(None, rpy, rpy_raw, None)  # (48) literal
+        w_d_dot = (0.0, 0.0, 0.0)
         rpy_df = rpy_raw
         f1_x, f1_v, f2_x, f2_v = st.f1_x, st.f1_v, st.f2_x, st.f2_v
     else:
         if st.started:
-            f1_x, f1_v = st.f1_x, st.f1_v
-            u1 = rpy_raw.copy()
-            u1[2] = float(f1_x[2]) + wrap(float(rpy_raw[2] - f1_x[2]))  # filter the wrapped heading
+            f1_x, f1_v = _v(st.f1_x), _v(st.f1_v)
+            u1 = (rpy_raw[0], rpy_raw[1], f1_x[2] + wrap(rpy_raw[2] - f1_x[2]))  # filter the wrapped heading
         else:
-            f1_x, f1_v, u1 = rpy_raw, np.zeros(3), rpy_raw
+            f1_x, f1_v, u1 = rpy_raw, (0.0, 0.0, 0.0), rpy_raw
         rpy_df = f1_x
-        w_d = attitude_outer_consistent(prm.k_phi, rpy, f1_x, f1_v)  # (48) corrected
-        f2_x, f2_v = (st.f2_x, st.f2_v) if st.started else (w_d, np.zeros(3))
+        w_d = _outer_t(_v(prm.k_phi), rpy, f1_x, f1_v)  # (48) corrected
+        f2_x, f2_v = (_v(st.f2_x), _v(st.f2_v)) if st.started else (w_d, (0.0, 0.0, 0.0))
         w_d_dot = f2_v  # the w_d filter supplies only w_d'
-        f1_x, f1_v = command_filter(prm.wn, prm.zeta, prm.dt, f1_x, f1_v, u1)
-        f2_x, f2_v = command_filter(prm.wn, prm.zeta, prm.dt, f2_x, f2_v, w_d)
-    M_B, S_o, e_w, chi, dhat_o = attitude_asmc(prm.J, prm.lam_o, prm.k_po, prm.k_i, prm.gamma_o, prm.k_s_o,
-                                               prm.eps_o, prm.bound_o, prm.dt, w, w_d, w_d_dot, st.chi,
-                                               st.dhat_o, freeze_o, prm.adapt_sign_o)  # (49)-(53)
-    st_next = UAVState(dhat_p, dhat_o, chi, f1_x, f1_v, f2_x, f2_v, True)
-    diag = UAVDiag(A, S_p, e_p, st.dhat_p, rpy_df, w_d, S_o, st.chi, st.dhat_o, clamped)
-    return f_B, M_B, st_next, diag
+        f1_x, f1_v = _filter_t(prm.wn, prm.zeta, prm.dt, f1_x, f1_v, u1)
+        f2_x, f2_v = _filter_t(prm.wn, prm.zeta, prm.dt, f2_x, f2_v, w_d)
+        f1_x, f1_v, f2_x, f2_v = np.array(f1_x), np.array(f1_v), np.array(f2_x), np.array(f2_v)
+    M_B, S_o, e_w, chi, dhat_o = _attitude_asmc_t(_v(prm.J), _v(prm.lam_o), _v(prm.k_po), _v(prm.k_i),
+                                                  _v(prm.gamma_o), None if prm.k_s_o is None else _v(prm.k_s_o),
+                                                  prm.eps_o, _v(prm.bound_o), prm.dt, _v(w), w_d, w_d_dot, chi0,
+                                                  dhat_o0, freeze_o, prm.adapt_sign_o)  # (49)-(53)
+    st_next = UAVState(np.array(dhat_p), np.array(dhat_o), np.array(chi), f1_x, f1_v, f2_x, f2_v, True)
+    diag = UAVDiag(np.array(A), np.array(S_p), np.array(e_p), st.dhat_p, np.array(rpy_df), np.array(w_d),
+                   np.array(S_o), st.chi, st.dhat_o, clamped)
+    return np.array(f_B), np.array(M_B), st_next, diag

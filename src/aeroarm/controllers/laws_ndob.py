@@ -164,14 +164,20 @@ def _force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, tan
     im = 1.0 / m
     a_hat = ((f * b3[0] + Dp_hat[0]) / m, (f * b3[1] + Dp_hat[1]) / m, (f * b3[2] + Dp_hat[2]) / m - g)  # step 1
     ev_d = _sub(a_hat, a_d)  # step 2
-    A_d = tuple(m * j_d[i] - kx[i] * e_v[i] - kv[i] * ev_d[i] for i in range(3))  # step 2
+    A_d = (m * j_d[0] - kx[0] * e_v[0] - kv[0] * ev_d[0],  # step 2
+           m * j_d[1] - kx[1] * e_v[1] - kv[1] * ev_d[1],
+           m * j_d[2] - kx[2] * e_v[2] - kv[2] * ev_d[2])
     A_d_raw = A_d
     if clipped:
         A_d = tilt_clip(A_raw, A_d_raw, _Z3T, tan_max, Az_min)[1]
     Rwe3 = _mv(Rr, (w1, -w0, 0.0))  # R hat(w) e3
     f_d = _dot(A_d, b3) + _dot(A, Rwe3)  # step 3
-    ev_dd = tuple((f_d * b3[i] + f * Rwe3[i]) * im - j_d[i] for i in range(3))  # step 4
-    A_dd = tuple(m * s_d[i] - kx[i] * ev_d[i] - kv[i] * ev_dd[i] for i in range(3))  # step 4
+    ev_dd = ((f_d * b3[0] + f * Rwe3[0]) * im - j_d[0],  # step 4
+             (f_d * b3[1] + f * Rwe3[1]) * im - j_d[1],
+             (f_d * b3[2] + f * Rwe3[2]) * im - j_d[2])
+    A_dd = (m * s_d[0] - kx[0] * ev_d[0] - kv[0] * ev_dd[0],  # step 4
+            m * s_d[1] - kx[1] * ev_d[1] - kv[1] * ev_dd[1],
+            m * s_d[2] - kx[2] * ev_d[2] - kv[2] * ev_dd[2])
     if clipped:
         A_dd = tilt_clip(A_raw, A_d_raw, A_dd, tan_max, Az_min)[2]
     return A_d, A_dd
@@ -230,12 +236,25 @@ def _attitude_from_euler(rpy, rpy_d, rpy_dd):
 
 def numeric_rates(R_d, R_d_prev, w_f, wd_f, dt, alpha, first):
     """Option ``numeric`` (D.2): ``w_k = Log(R_{d,k-1}^T R_{d,k})^vee / dt``, first-order filtered, and a
-    filtered difference for ``w_d_dot``. ``alpha = dt / (tau_f + dt)``. Returns ``w_d, w_d_dot`` (arrays)."""
+    filtered difference for ``w_d_dot``. ``alpha = dt / (tau_f + dt)``. Matrices are arrays or three
+    rows, vectors arrays or 3-sequences. Returns ``w_d, w_d_dot`` (3-tuples)."""
     if first:
-        return _Z3.copy(), _Z3.copy()
-    w_raw = so3_log(np.asarray(R_d_prev).T @ np.asarray(R_d)) / dt
-    w_new = w_f + alpha * (w_raw - w_f)
-    wd_new = wd_f + alpha * ((w_new - w_f) / dt - wd_f)
+        return _Z3T, _Z3T
+    Rr = _mtm(_v(R_d_prev), _v(R_d))
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = Rr
+    c = 0.5 * (r00 + r11 + r22 - 1.0)
+    th = math.acos(max(-1.0, min(1.0, c)))
+    if 1e-8 <= th <= math.pi - 1e-6:  # so3_log away from its special cases, on floats
+        k = th / math.sin(th) * 0.5 / dt
+        w_raw = (k * (r21 - r12), k * (r02 - r20), k * (r10 - r01))
+    else:
+        w_raw = _v(so3_log(np.array(Rr)) / dt)
+    w_f, wd_f = _v(w_f), _v(wd_f)
+    w_new = (w_f[0] + alpha * (w_raw[0] - w_f[0]), w_f[1] + alpha * (w_raw[1] - w_f[1]),
+             w_f[2] + alpha * (w_raw[2] - w_f[2]))
+    wd_new = (wd_f[0] + alpha * ((w_new[0] - w_f[0]) / dt - wd_f[0]),
+              wd_f[1] + alpha * ((w_new[1] - w_f[1]) / dt - wd_f[1]),
+              wd_f[2] + alpha * ((w_new[2] - w_f[2]) / dt - wd_f[2]))
     return w_new, wd_new
 
 
@@ -250,7 +269,9 @@ def _attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
     wd_B = _mv(RtRd, w_d)
     e_w = _sub(w, wd_B)  # (27) e_w = w - R^T R_d w_d
     n_o = _sub(_cross(w, _mv(J, w)), _mv(J, _sub(_cross(w, wd_B), _mv(RtRd, w_d_dot))))
-    M = tuple(n_o[i] - K_R[i] * e_R[i] - K_w[i] * e_w[i] - Do_hat[i] for i in range(3))  # (28)
+    M = (n_o[0] - K_R[0] * e_R[0] - K_w[0] * e_w[0] - Do_hat[0],
+         n_o[1] - K_R[1] * e_R[1] - K_w[1] * e_w[1] - Do_hat[1],
+         n_o[2] - K_R[2] * e_R[2] - K_w[2] * e_w[2] - Do_hat[2])  # (28)
     return M, e_R, e_w, n_o
 
 
@@ -287,8 +308,9 @@ def position_observer_rate(K_dp, beta_p, m, g, k1, F_u, e_v, a_d, Dp_hat, e):
     K_dp, beta_p, k1, F_u, e_v, a_d, Dp_hat, e = (_v(K_dp), _v(beta_p), _v(k1), _v(F_u), _v(e_v), _v(a_d),
                                                   _v(Dp_hat), _v(e))
     mg = m * g
-    return tuple(-K_dp[i] * (F_u[i] - (mg if i == 2 else 0.0) + m * (k1[i] * e_v[i] - a_d[i]) + Dp_hat[i])
-                 + beta_p[i] * e[i] for i in range(3))  # (23)
+    return (-K_dp[0] * (F_u[0] + m * (k1[0] * e_v[0] - a_d[0]) + Dp_hat[0]) + beta_p[0] * e[0],
+            -K_dp[1] * (F_u[1] + m * (k1[1] * e_v[1] - a_d[1]) + Dp_hat[1]) + beta_p[1] * e[1],
+            -K_dp[2] * (F_u[2] - mg + m * (k1[2] * e_v[2] - a_d[2]) + Dp_hat[2]) + beta_p[2] * e[2])  # (23)
 
 
 def attitude_observer_rate(K_do, beta_o, c, J_inv, M, n_o, Do_hat, e_w, e_R):
@@ -297,7 +319,9 @@ def attitude_observer_rate(K_do, beta_o, c, J_inv, M, n_o, Do_hat, e_w, e_R):
     ``M`` is the applied moment (body frame). Vectors are arrays or 3-sequences."""
     K_do, beta_o, M, n_o, Do_hat, e_w = _v(K_do), _v(beta_o), _v(M), _v(n_o), _v(Do_hat), _v(e_w)
     Je = _mv(_v(J_inv), _v(e_R))
-    return tuple(-K_do[i] * (M[i] - n_o[i] + Do_hat[i]) + beta_o[i] * (e_w[i] + c * Je[i]) for i in range(3))  # (30)
+    return (-K_do[0] * (M[0] - n_o[0] + Do_hat[0]) + beta_o[0] * (e_w[0] + c * Je[0]),
+            -K_do[1] * (M[1] - n_o[1] + Do_hat[1]) + beta_o[1] * (e_w[1] + c * Je[1]),
+            -K_do[2] * (M[2] - n_o[2] + Do_hat[2]) + beta_o[2] * (e_w[2] + c * Je[2]))  # (30)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -419,16 +443,20 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
         K_dp, k2 = _v(P.K_dp), _v(P.k2)
         if not S.started:
             Dp0 = _v(P.Dp0)
-            y_p = tuple(Dp0[i] - K_dp[i] * m * e[i] for i in range(3))  # y_p(0): estimate starts at Dp0
-        Dp_hat = tuple(y_p[i] + K_dp[i] * m * e[i] for i in range(3))  # (22)
-        A = tuple(m * (a_d[i] - k1[i] * e_v[i] + (g if i == 2 else 0.0)) - k2[i] * e[i] - Dp_hat[i]
-                  for i in range(3))  # (20)
+            y_p = (Dp0[0] - K_dp[0] * m * e[0],  # y_p(0): estimate starts at Dp0
+                   Dp0[1] - K_dp[1] * m * e[1],
+                   Dp0[2] - K_dp[2] * m * e[2])
+        Dp_hat = (y_p[0] + K_dp[0] * m * e[0], y_p[1] + K_dp[1] * m * e[1], y_p[2] + K_dp[2] * m * e[2])  # (22)
+        A = (m * (a_d[0] - k1[0] * e_v[0]) - k2[0] * e[0] - Dp_hat[0],
+             m * (a_d[1] - k1[1] * e_v[1]) - k2[1] * e[1] - Dp_hat[1],
+             m * (a_d[2] - k1[2] * e_v[2] + g) - k2[2] * e[2] - Dp_hat[2])  # (20)
     else:
         e = _Z3T
         Dp_hat = _Z3T
         kx, kv = _v(P.kx), _v(P.kv)
-        A = tuple(m * (a_d[i] + (g if i == 2 else 0.0)) - kx[i] * e_P[i] - kv[i] * e_v[i]
-                  for i in range(3))  # Lee 2010 (12), z-up
+        A = (m * (a_d[0]) - kx[0] * e_P[0] - kv[0] * e_v[0],  # Lee 2010 (12), z-up
+             m * (a_d[1]) - kx[1] * e_P[1] - kv[1] * e_v[1],
+             m * (a_d[2] + g) - kx[2] * e_P[2] - kv[2] * e_v[2])
     # -- desired attitude (D.2 under-actuated; P31 fully actuated) -------------------------------
     if P.fully_actuated:
         f_B = _mtv(R, A)  # (31)
@@ -450,7 +478,7 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
     w_f, wd_f = S.w_f, S.wd_f
     if P.omega_mode == OMEGA_NUMERIC:
         w_f, wd_f = numeric_rates(R_d, S.R_d_prev, S.w_f, S.wd_f, dt, P.alpha_f, not S.started)
-        w_d, w_d_dot = w_f.tolist(), wd_f.tolist()
+        w_d, w_d_dot = w_f, wd_f
     # -- attitude loop (D.3-D.4) ------------------------------------------------------------------
     if P.observers:
         J, K_do = _v(P.J), _v(P.K_do)
@@ -458,13 +486,16 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
         Je = _mv(J, e_w0)
         if not S.started:
             Do0 = _v(P.Do0)
-            y_o = tuple(Do0[i] - K_do[i] * Je[i] for i in range(3))  # y_o(0): estimate starts at Do0
-        Do_hat = tuple(y_o[i] + K_do[i] * Je[i] for i in range(3))  # (29)
+            y_o = (Do0[0] - K_do[0] * Je[0],  # y_o(0): estimate starts at Do0
+                   Do0[1] - K_do[1] * Je[1],
+                   Do0[2] - K_do[2] * Je[2])
+        Do_hat = (y_o[0] + K_do[0] * Je[0], y_o[1] + K_do[1] * Je[1], y_o[2] + K_do[2] * Je[2])  # (29)
     else:
         Do_hat = _Z3T
     M_B, e_R, e_w, n_o = _attitude_law(P.J, P.K_R, P.K_w, R, w, R_d, w_d, w_d_dot, Do_hat)  # (26)-(28)
     Dp_a, Do_a = np.array(Dp_hat), np.array(Do_hat)
-    S_new = UAVState(True, np.array(y_p), np.array(y_o), R, e_v, a_d, e, Dp_a, n_o, Do_a, e_w, e_R, b1_prev, R_d, w_f, wd_f)
+    S_new = UAVState(True, np.array(y_p), np.array(y_o), R, e_v, a_d, e, Dp_a, n_o, Do_a, e_w, e_R, b1_prev, R_d,
+                     w_f, wd_f)
     f_B, M_B = np.array(f_B), np.array(M_B)
     out = UAVOut(f_B, M_B, Dp_a, Do_a, np.array(A), np.array(R_d), np.array(w_d), np.array(w_d_dot),
                  np.array(e_P), np.array(e_v), np.array(e_R), np.array(e_w))
