@@ -168,7 +168,7 @@ def test_decoupled_plant_closed_forms(hexa):
 
 def test_torque_free_spin_of_the_rigid_uav_conserves_body_angular_momentum_norm(hexa):
     plant = DecoupledPlant(hexa)
-    plant.uav_model.gravity = pin.Motion.Zero()
+    plant.model.gravity = pin.Motion.Zero()  # (the arm, a separate subtree, has none either)
     w0 = np.array([1.0, 0.2, 0.5])
     plant.reset(PlantState(np.zeros(3), np.eye(3), np.zeros(3), w0, hexa.arm.q_home.copy(), np.zeros(3)))
     J = hexa.uav.J
@@ -226,3 +226,42 @@ def test_semi_implicit_euler_option_is_first_order(hexa):
 
     r = com_error(2e-3) / com_error(1e-3)
     assert r == pytest.approx(2.0, abs=0.3)  # first order: halving dt halves the error
+
+
+@pytest.mark.parametrize("arm_gravity", ["attitude", "level"])
+def test_decoupled_plant_equals_the_uav_and_the_arm_integrated_apart(hexa, rng, arm_gravity):
+    # The decoupled plant integrates C.1 and C.2 in one Pinocchio model with two disjoint subtrees.
+    # It must equal the UAV alone (a free flyer under world gravity) and the fixed-base arm alone
+    # (gravity R^T (-g e3) in its base, held over the step; or level) stepped apart with the same RK4.
+    from aeroarm.plants.integrators import rk4_step
+
+    plant = DecoupledPlant(hexa, arm_gravity=arm_gravity)
+    uav = pin.Model()
+    j = uav.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "uav")
+    uav.appendBodyToJoint(j, pin.Inertia(hexa.uav.mass, np.zeros(3), hexa.uav.J), pin.SE3.Identity())
+    uav.gravity = pin.Motion(np.array([0.0, 0.0, -hexa.g]), np.zeros(3))
+    arm = hexa.arm.model.copy()
+    du, da = uav.createData(), arm.createData()
+    R = euler_zyx_to_R(0.3, -0.2, 0.7)
+    q0 = hexa.arm.q_home + rng.uniform(-0.3, 0.3, 3)
+    s0 = PlantState(np.array([0.1, -0.2, 0.3]), R, rng.normal(size=3), rng.normal(size=3), q0, rng.normal(size=3))
+    u = PlantInput(rng.normal(size=3) + [0, 0, 75.0], rng.normal(size=3), rng.normal(size=3),
+                   dist_p_W=rng.normal(size=3), dist_o_B=rng.normal(size=3), dist_m=rng.normal(size=3))
+    plant.reset(s0)
+    from aeroarm.geometry import R_to_quat
+
+    qu = np.concatenate([s0.p_W, R_to_quat(R)])
+    vu = np.concatenate([R.T @ s0.v_W, s0.w_B])
+    qa, va = q0.copy(), s0.qd.copy()
+    for _ in range(50):
+        Rk = plant.state().R_WB
+        g_B = -hexa.g * Rk[2] if arm_gravity == "attitude" else np.array([0.0, 0.0, -hexa.g])
+        arm.gravity = pin.Motion(g_B, np.zeros(3))
+        Qu = np.concatenate([u.f_B + Rk.T @ u.dist_p_W, u.M_B + u.dist_o_B])
+        qu, vu = rk4_step(uav, du, qu, vu, Qu, 1e-3, True)
+        qa, va = rk4_step(arm, da, qa, va, u.tau + u.dist_m, 1e-3, False)
+        plant.step(1e-3, u)
+    s = plant.state()
+    assert np.allclose(s.p_W, qu[:3], atol=1e-12) and np.allclose(plant.q[3:7], qu[3:7], atol=1e-12)
+    assert np.allclose(s.w_B, vu[3:], atol=1e-11) and np.allclose(s.q, qa, atol=1e-12)
+    assert np.allclose(s.qd, va, atol=1e-10)

@@ -376,3 +376,14 @@ def test_attitude_gravity_on_the_decoupled_plant_is_a_model_mismatch_when_the_ua
     assert np.degrees(np.abs(joint_error(out["attitude", "attitude"])[-1]).max()) < 0.01
     assert np.degrees(np.abs(joint_error(out["attitude", "level"])[-1]).max()) > 1.0
 
+
+
+def test_solve_small_equals_numpy_solve_bit_for_bit(rng):
+    # The observer's H^-1 solve calls LAPACK's dgesv directly; it must be numpy.linalg.solve exactly.
+    for _ in range(200):
+        A = rng.normal(size=(3, 3))
+        H = A @ A.T + 0.1 * np.eye(3)
+        b = rng.normal(size=3)
+        assert np.array_equal(laws.solve_small(H, b), np.linalg.solve(H, b))
+    with pytest.raises(np.linalg.LinAlgError):
+        laws.solve_small(np.zeros((3, 3)), np.ones(3))

@@ -21,6 +21,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from ..geometry import E3, cross, euler_rate_matrix, euler_zyx_to_R, so3_log, vee
 
@@ -537,10 +538,20 @@ def arm_initial_state(n: int) -> ArmState:
     return ArmState(False, z, np.eye(n), z, z)
 
 
+def solve_small(H: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``H^-1 b`` by LAPACK's ``dgesv`` called directly: the same LU with partial pivoting as
+    ``numpy.linalg.solve`` (the same bits, the tests compare them) without its ~3 us of argument
+    checks, which dominate for a 3 x 3 system. A singular ``H`` raises ``numpy.linalg.LinAlgError``."""
+    _, _, x, info = _dgesv(H, b)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"solve_small: singular matrix (dgesv info {info})")
+    return x
+
+
 def arm_observer_rate(K_o, H, n_qd, tau, Dm_hat):
     """``y_dot`` of (35), corrected: ``X^-1 H^-1 (C qd + G - tau - Dm_hat)``; ``tau`` is the applied torque.
     """
-    return K_o @ np.linalg.solve(H, n_qd - tau - Dm_hat)  # (35)
+    return K_o @ solve_small(H, n_qd - tau - Dm_hat)  # (35)
 
 
 def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app):

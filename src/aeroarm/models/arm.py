@@ -205,7 +205,6 @@ class ArmModel:
             [x * (scale if types[i] == "revolute" else 1.0) for i, x in enumerate(spec.q_home)], dtype=float
         )
         self.tau_max = np.array(spec.tau_max, dtype=float)
-        self._lower = np.tril_indices(self.n, -1)
         self._mg = self.moving_mass * self.g
 
     @property
@@ -244,9 +243,12 @@ class ArmModel:
     # -- dynamics ---------------------------------------------------------------------------------
     def H(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix ``H(q)`` [kg m^2] (P16), symmetric."""
-        H = pin.crba(self.model, self.data, q).copy()  # CRBA fills the upper triangle
-        H[self._lower] = H.T[self._lower]
-        return H
+        rows = pin.crba(self.model, self.data, q).tolist()  # CRBA fills the upper triangle
+        for i in range(1, self.n):
+            row = rows[i]
+            for j in range(i):
+                row[j] = rows[j][i]
+        return np.array(rows)
 
     def C(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Christoffel-consistent Coriolis matrix (P19): ``H_dot - 2 C`` is skew-symmetric."""

@@ -24,7 +24,15 @@ from .integrators import INTEGRATORS
 
 
 class DecoupledPlant:
-    """UAV on SE(3) plus a fixed-base arm, coupled only through the disturbances."""
+    """UAV on SE(3) plus a fixed-base arm, coupled only through the disturbances.
+
+    Both are integrated in one Pinocchio model whose two subtrees do not touch: the UAV's free
+    flyer and the arm fixed to the world (``pinocchio.appendModel`` at the universe). Its mass
+    matrix is block diagonal, so one ABA per RK4 stage gives the two separate dynamics of C.1 and
+    C.2 at the cost of one integrator instead of two (the tests compare it with the two models
+    integrated apart). With ``arm_gravity="attitude"`` the arm's root placement is turned by
+    ``R_WB`` (held over the step), so that the world's gravity reads ``R^T (-g e3)`` in the arm base.
+    """
 
     name = "decoupled"
 
@@ -41,71 +49,84 @@ class DecoupledPlant:
         m.name = "uav"
         root = m.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "uav_root")
         m.appendBodyToJoint(root, pin.Inertia(uav.mass, np.zeros(3), uav.J), pin.SE3.Identity())
-        m.gravity = pin.Motion(np.array([0.0, 0.0, -platform.g]), np.zeros(3))
-        self.uav_model = m
-        self.uav_data = m.createData()
         self.arm = platform.arm
         self.n_joints = 0 if self.arm is None else self.arm.n
+        self._arm_roots: list[tuple[int, pin.SE3]] = []
         if self.arm is not None:
+            # The arm's own model, for its end-effector Jacobian (forces at the EE, spec Part 1 F).
             self.arm_model = self.arm.model.copy()
-            self.arm_model.gravity = pin.Motion(np.array([0.0, 0.0, -platform.g]), np.zeros(3))
             self.arm_data = self.arm_model.createData()
+            arm = self.arm.model.copy()
+            for x in (m, arm):  # Pinocchio's default lower velocity limit (+max) fails appendModel's check
+                x.lowerVelocityLimit = -x.upperVelocityLimit
+            m = pin.appendModel(m, arm, 0, pin.SE3.Identity())
+            self._arm_roots = [(j, pin.SE3(m.jointPlacements[j])) for j in range(2, m.njoints) if m.parents[j] == 0]
+        m.gravity = pin.Motion(np.array([0.0, 0.0, -platform.g]), np.zeros(3))
+        self.model = m
+        self.data = m.createData()
         self._step = INTEGRATORS[integrator]
-        self.qu = pin.neutral(m)
-        self._R = quat_to_R(self.qu[3:7])  # R_WB of qu, updated with it (read several times a step)
-        self.vu = np.zeros(6)
-        self.qa = np.zeros(self.n_joints)
-        self.va = np.zeros(self.n_joints)
+        self._Z3 = np.zeros(3)
+        self.q = pin.neutral(m)
+        self._R = quat_to_R(self.q[3:7])  # R_WB of q, updated with it (read several times a step)
+        self.v = np.zeros(m.nv)
+
+    @property
+    def qa(self) -> np.ndarray:
+        """Joint positions (a view of the configuration)."""
+        return self.q[7:]
+
+    @property
+    def va(self) -> np.ndarray:
+        """Joint rates (a view of the velocity)."""
+        return self.v[6:]
 
     def reset(self, s: PlantState) -> None:
         R = s.R_WB
-        self.qu = np.concatenate([s.p_W, R_to_quat(R)]).astype(float)
-        self._R = quat_to_R(self.qu[3:7])
-        self.vu = np.concatenate([R.T @ s.v_W, s.w_B]).astype(float)
-        self.qa = np.array(s.q, dtype=float)
-        self.va = np.array(s.qd, dtype=float)
+        self.q = np.concatenate([s.p_W, R_to_quat(R), np.asarray(s.q, dtype=float)]).astype(float)
+        self._R = quat_to_R(self.q[3:7])
+        self.v = np.concatenate([R.T @ s.v_W, s.w_B, np.asarray(s.qd, dtype=float)]).astype(float)
 
     def state(self) -> PlantState:
-        R = self._R
-        return PlantState(self.qu[:3].copy(), R.copy(), R @ self.vu[:3], self.vu[3:6].copy(), self.qa.copy(),
-                          self.va.copy())
+        q, v, R = self.q, self.v, self._R
+        return PlantState(q[:3].copy(), R.copy(), R @ v[:3], v[3:6].copy(), q[7:].copy(), v[6:].copy())
 
-    def _forces(self, u: PlantInput) -> tuple[np.ndarray, np.ndarray]:
+    def _forces(self, u: PlantInput) -> np.ndarray:
         R = self._R
-        F_W = u.dist_p_W if u.dist_p_W is not None else np.zeros(3)
+        F_W = u.dist_p_W
         M_B = u.M_B if u.dist_o_B is None else u.M_B + u.dist_o_B
-        Qa = None
-        F_ee = u.F_ee_W if u.F_ee_W is not None else np.zeros(3)
-        T_ee = u.tau_ee_W if u.tau_ee_W is not None else np.zeros(3)
+        Q = np.empty(6 + self.n_joints)
         if self.n_joints:
             Qa = u.tau if u.dist_m is None else u.tau + u.dist_m
+            F_ee = u.F_ee_W if u.F_ee_W is not None else self._Z3
+            T_ee = u.tau_ee_W if u.tau_ee_W is not None else self._Z3
             if F_ee.any() or T_ee.any():
-                J = pin.computeFrameJacobian(self.arm_model, self.arm_data, self.qa, self.arm.ee_frame,
+                qa = self.q[7:]
+                J = pin.computeFrameJacobian(self.arm_model, self.arm_data, qa, self.arm.ee_frame,
                                              pin.LOCAL_WORLD_ALIGNED)
                 F_B = R.T @ F_ee
                 T_B = R.T @ T_ee
                 Qa = Qa + J[:3].T @ F_B + J[3:].T @ T_B
                 if self.reaction:
                     p_ee_B = self.arm_data.oMf[self.arm.ee_frame].translation
-                    F_W = F_W + F_ee
+                    F_W = F_ee if F_W is None else F_W + F_ee
                     M_B = M_B + np.cross(p_ee_B, F_B) + T_B
-        Qu = np.concatenate([u.f_B + R.T @ F_W, M_B])
-        return Qu, Qa
+            Q[6:] = Qa
+        Q[:3] = u.f_B if F_W is None else u.f_B + R.T @ F_W
+        Q[3:6] = M_B
+        return Q
 
     def step(self, dt: float, u: PlantInput) -> None:
-        if self.n_joints and self.arm_gravity == "attitude":
-            # Gravity in the arm base (body) frame, R^T (-g e3), held over the step.
-            self.arm_model.gravity = pin.Motion(-self._g * self._R[2], np.zeros(3))
-        Qu, Qa = self._forces(u)
-        self.qu, self.vu = self._step(self.uav_model, self.uav_data, self.qu, self.vu, Qu, dt, True)
-        self._R = quat_to_R(self.qu[3:7])
-        if self.n_joints:
-            self.qa, self.va = self._step(self.arm_model, self.arm_data, self.qa, self.va, Qa, dt, False)
+        if self._arm_roots and self.arm_gravity == "attitude":
+            # The arm base turned by R_WB (held over the step): gravity in the base is R^T (-g e3).
+            turn = pin.SE3(self._R, self._Z3)
+            for j, X0 in self._arm_roots:
+                self.model.jointPlacements[j] = turn * X0
+        Q = self._forces(u)
+        self.q, self.v = self._step(self.model, self.data, self.q, self.v, Q, dt, True)
+        self._R = quat_to_R(self.q[3:7])
 
     def ee(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         R = self._R
-        p_W = self.qu[:3]
-        v_W = R @ self.vu[:3]
-        w_B = self.vu[3:6]
-        p_ee, R_ee, v_ee, _ = self.arm.ee_world(p_W, R, v_W, w_B, self.qa, self.va)
+        q, v = self.q, self.v
+        p_ee, R_ee, v_ee, _ = self.arm.ee_world(q[:3], R, R @ v[:3], v[3:6], q[7:], v[6:])
         return p_ee, R_ee, v_ee
