@@ -45,10 +45,17 @@ class Actuators:
         self.f_max = float(np.sum(self.uav.T_max * np.maximum(self.uav.axes[:, 2], 0.0)))
         self._zero6 = np.zeros(6, dtype=bool)
         self.n = n
+        self._tau_max_list = self.tau_max.tolist()
+        self._no_joint_sat = np.zeros(n, dtype=bool)
+        self._no_joint_sat.setflags(write=False)
 
     def apply(self, cmd: Command) -> Applied:
-        joint_sat = np.abs(cmd.tau) > self.tau_max
-        tau = np.minimum(np.maximum(cmd.tau, -self.tau_max), self.tau_max) if joint_sat.any() else cmd.tau
+        # Most periods clip no joint: that case is decided on floats and shares one all-False array.
+        if any(abs(x) > m for x, m in zip(cmd.tau.tolist(), self._tau_max_list)):
+            joint_sat = np.abs(cmd.tau) > self.tau_max
+            tau = np.minimum(np.maximum(cmd.tau, -self.tau_max), self.tau_max)
+        else:
+            joint_sat, tau = self._no_joint_sat, cmd.tau
         if self.mode == "rotors":
             sol = self.allocator.solve(np.concatenate([cmd.f_B, cmd.M_B]))
             w = sol.applied

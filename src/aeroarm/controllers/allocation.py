@@ -73,6 +73,7 @@ class Allocator:
         self._k0 = self.T_hov - self._K @ (self.Br @ self.T_hov)
         self._lo = uav.T_min - 1e-12
         self._hi = uav.T_max + 1e-12
+        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
         self._zero6 = np.zeros(6)
         self._false6 = np.zeros(6, dtype=bool)
         for a in (self._zero6, self._false6):
@@ -83,7 +84,7 @@ class Allocator:
         uav = self.uav
         wr = w_d[self.rows]
         T = self._K @ wr + self._k0
-        if (T >= self._lo).all() and (T <= self._hi).all():
+        if all(lo <= x <= hi for x, lo, hi in zip(T.tolist(), self._lo_list, self._hi_list)):
             # Interior: the demand is met exactly (the unallocated wrench is zero).
             return Allocation(T, uav.B @ T, self._zero6, False, self._false6)
         b = np.concatenate([self.sqrtW * wr, np.sqrt(EPS_REG) * self.T_hov])

@@ -162,7 +162,7 @@ class ArmASMC:
         freeze = None
         if self.freeze:
             js = np.asarray(meas.joint_saturated, dtype=bool)
-            if js.size == self.n and js.any():
+            if js.size == self.n and any(js.tolist()):
                 freeze = js
         tau, S, _, dhat_next = _laws.arm_asmc(H, C, G, self.lam, self.k_v, self.k_p, self.gamma, self.k_s,
                                               self.eps, self.bound, self.dt, q, qd, ref.q, ref.qd, ref.qdd,

@@ -105,4 +105,4 @@ def attitude_target(ref: Reference, fully_actuated: bool, buf: np.ndarray) -> np
 def saturation_mask(meas: Measurement):
     """``meas.axis_saturated`` as a bool array, or ``None`` when no axis is saturated."""
     sat = np.asarray(meas.axis_saturated, dtype=bool)
-    return sat if sat.any() else None
+    return sat if any(sat.tolist()) else None  # (any() on the list: cheaper than ndarray.any per step)

@@ -55,7 +55,8 @@ class CoupledPlant:
             Q[3:6] += u.dist_o_B
         if self.n_joints:
             Q[6:] = u.tau if u.dist_m is None else u.tau + u.dist_m
-            if (u.F_ee_W is not None and u.F_ee_W.any()) or (u.tau_ee_W is not None and u.tau_ee_W.any()):
+            if ((u.F_ee_W is not None and any(u.F_ee_W.tolist()))
+                    or (u.tau_ee_W is not None and any(u.tau_ee_W.tolist()))):  # (nonzero or NaN)
                 J = pin.computeFrameJacobian(self.model, self.data, self.q, self.ee_frame, pin.LOCAL_WORLD_ALIGNED)
                 F = u.F_ee_W if u.F_ee_W is not None else np.zeros(3)
                 T = u.tau_ee_W if u.tau_ee_W is not None else np.zeros(3)

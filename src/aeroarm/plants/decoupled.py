@@ -99,7 +99,7 @@ class DecoupledPlant:
             Qa = u.tau if u.dist_m is None else u.tau + u.dist_m
             F_ee = u.F_ee_W if u.F_ee_W is not None else self._Z3
             T_ee = u.tau_ee_W if u.tau_ee_W is not None else self._Z3
-            if F_ee.any() or T_ee.any():
+            if any(F_ee.tolist()) or any(T_ee.tolist()):  # (nonzero or NaN; cheaper than ndarray.any)
                 qa = self.q[7:]
                 J = pin.computeFrameJacobian(self.arm_model, self.arm_data, qa, self.arm.ee_frame,
                                              pin.LOCAL_WORLD_ALIGNED)

@@ -14,6 +14,7 @@ import numpy as np
 from .base import Reference
 
 _Z3 = np.zeros(3)
+_Z3.setflags(write=False)
 
 
 class JointSine:
@@ -23,10 +24,12 @@ class JointSine:
         self.q0 = np.asarray(q0, dtype=float)
         self.A = np.broadcast_to(np.asarray(amplitude, dtype=float), self.q0.shape).copy()
         self.w = 2.0 * math.pi / np.broadcast_to(np.asarray(period, dtype=float), self.q0.shape)
+        self._Aw, self._mAw2 = self.A * self.w, -self.A * self.w**2  # (per call: ~40 % fewer NumPy calls)
 
     def __call__(self, t):
-        s, c = np.sin(self.w * t), np.cos(self.w * t)
-        return self.q0 + self.A * s, self.A * self.w * c, -self.A * self.w**2 * s
+        wt = self.w * t
+        s, c = np.sin(wt), np.cos(wt)
+        return self.q0 + self.A * s, self._Aw * c, self._mAw2 * s
 
 
 class JointHold:
@@ -43,11 +46,13 @@ class _Base:
         self.joints = joints
         self.psi = float(psi)
         self.roll_pitch = (float(rpy[0]), float(rpy[1]))
+        # Constant attitude targets, shared by every Reference (read-only: a consumer cannot alter them).
+        self._rpy = np.array([self.roll_pitch[0], self.roll_pitch[1], self.psi])
+        self._rpy.setflags(write=False)
 
     def _ref(self, t, p, v, a, j, s) -> Reference:
         q, qd, qdd = self.joints(t)
-        rpy = np.array([self.roll_pitch[0], self.roll_pitch[1], self.psi])
-        return Reference(p, v, a, j, s, self.psi, 0.0, 0.0, rpy, np.zeros(3), np.zeros(3), q, qd, qdd)
+        return Reference(p, v, a, j, s, self.psi, 0.0, 0.0, self._rpy, _Z3, _Z3, q, qd, qdd)
 
 
 class Hold(_Base):
