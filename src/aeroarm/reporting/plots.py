@@ -44,12 +44,25 @@ def _stride(n: int, max_points: int) -> int:
     return max(1, int(math.ceil(n / max_points)))
 
 
+#: Fixed margins around and between the panels [inches]: room for tick labels, axis labels and
+#: panel titles at the default font sizes. A fixed grid costs nothing to lay out; Matplotlib's
+#: constrained layout measured every text of every panel and took about half of a figure's time.
+MARGINS = {"left": 0.92, "right": 0.12, "bottom": 0.48, "top": 0.32, "title": 0.36, "wgap": 0.98, "hgap": 0.7}
+
+
 def _new_figure(nrows: int, ncols: int, title: str | None = None):
-    fig = Figure(figsize=(PANEL_SIZE[0] * ncols, PANEL_SIZE[1] * nrows + (0.4 if title else 0.0)), dpi=DPI,
-                 layout="constrained")
+    w_in = PANEL_SIZE[0] * ncols
+    h_in = PANEL_SIZE[1] * nrows + (MARGINS["title"] if title else 0.0)
+    fig = Figure(figsize=(w_in, h_in), dpi=DPI)
+    m = MARGINS
+    ax_w = (w_in - m["left"] - m["right"] - (ncols - 1) * m["wgap"]) / ncols  # one panel [in]
+    top = m["top"] + (m["title"] if title else 0.0)
+    ax_h = (h_in - top - m["bottom"] - (nrows - 1) * m["hgap"]) / nrows
+    fig.subplots_adjust(left=m["left"] / w_in, right=1.0 - m["right"] / w_in, bottom=m["bottom"] / h_in,
+                        top=1.0 - top / h_in, wspace=m["wgap"] / ax_w, hspace=m["hgap"] / ax_h)
     axes = np.atleast_2d(np.asarray(fig.subplots(nrows, ncols, squeeze=False)))
     if title:
-        fig.suptitle(title)
+        fig.suptitle(title, y=1.0 - 0.5 * m["title"] / h_in, va="center")
     return fig, axes
 
 
@@ -103,7 +116,7 @@ def _grid(runs: dict, rows: list, *, title: str | None, reference: bool, max_poi
                     y = np.asarray(first[refs[j]], dtype=float)[::s] * scale
                     ax.plot(t[::s], y, color="0.45", lw=0.9, ls=":", label="reference")
                     drawn = True
-            ax.set_title(panel_title, fontsize=9)
+            ax.set_title(panel_title, fontsize=9, y=1.0)  # (a given y skips the title placement pass)
             ax.set_xlabel("t [s]")
             ax.set_ylabel(f"{row_label} [{unit}]")
             ax.grid(True, alpha=0.3)
@@ -210,7 +223,7 @@ def plot_estimates(result, estimates: Sequence[str], truths: Sequence, *, labels
                 raise ValueError(f"truth for {est!r} has shape {y_true.shape}, expected {t.shape}")
         ax.plot(t[::s], y_true[::s], color="0.2", lw=1.0, ls="--", label=true_name)
         ax.plot(t[::s], np.asarray(c[est], dtype=float)[::s], lw=1.1, label=f"estimate ({est})")
-        ax.set_title(lab, fontsize=9)
+        ax.set_title(lab, fontsize=9, y=1.0)
         ax.set_xlabel("t [s]")
         ax.set_ylabel(f"disturbance [{unit}]")
         ax.grid(True, alpha=0.3)
@@ -241,7 +254,7 @@ def plot_ee_error(errors, *, title: str | None = "End-effector error", max_point
                             label=label)
     for j, name in enumerate(names):
         ax = axes[0, j]
-        ax.set_title(name, fontsize=9)
+        ax.set_title(name, fontsize=9, y=1.0)
         ax.set_xlabel("t [s]")
         ax.set_ylabel(f"{name} [cm]")
         ax.grid(True, alpha=0.3)
@@ -253,8 +266,8 @@ def plot_ee_error(errors, *, title: str | None = "End-effector error", max_point
 def figure_bytes(fig, fmt: str, *, dpi: int = DPI) -> bytes:
     """The figure rendered as ``png`` or ``svg`` bytes (no date in the metadata: reproducible SVG).
 
-    The layout computed by the first rendering is kept (the figure's layout engine is then set to
-    ``"none"``), so later renderings of the same figure skip the layout pass.
+    A figure with a layout engine (one made elsewhere) keeps the layout of its first rendering
+    (the engine is then set to ``"none"``), so later renderings skip the layout pass.
     """
     if fmt not in ("png", "svg"):
         raise ValueError(f"format {fmt!r}: expected 'png' or 'svg'")
