@@ -146,6 +146,8 @@ def test_plants_report_same_ee_state(hexa, rng):
     for plant in (CoupledPlant(hexa), DecoupledPlant(hexa)):
         plant.reset(s)
         outs.append(plant.ee())
+        p_pt, v_pt = plant.ee_point()  # the loop's cheaper form: the same point and velocity
+        assert np.allclose(p_pt, outs[-1][0], atol=1e-13) and np.allclose(v_pt, outs[-1][2], atol=1e-13)
         st = plant.state()
         assert np.allclose(st.R_WB, R0, atol=1e-12) and np.allclose(st.v_W, v0, atol=1e-12)
     p_ee, R_ee, v_ee, _ = hexa.arm.ee_world(p0, R0, v0, w, q0, qd0)

@@ -186,7 +186,8 @@ class Sinusoid(DisturbanceBase):
         self._has_offset = bool(np.any(self.offset))
         self.t_start, self.t_stop = _window(t_start, t_stop)
         self.name = name or f"sinusoid_{target}"
-        self._buf = np.empty(k)
+        self._awp = list(zip(self.amplitude.tolist(), self.omega.tolist(), self.phase.tolist()))
+        self._offset_list = self.offset.tolist()
 
     @classmethod
     def table_d(cls, target: Target, *, scale: float = 1.0, name: Optional[str] = None) -> "Sinusoid":
@@ -206,15 +207,12 @@ class Sinusoid(DisturbanceBase):
     def add_to(self, t: float, ctx: DisturbanceContext, out: DisturbanceWrench) -> None:
         if not (self.t_start <= t < self.t_stop):
             return
-        b = self._buf
-        np.multiply(self.omega, t, out=b)
-        b += self.phase
-        np.sin(b, out=b)
-        b *= self.amplitude
+        # On floats (math.sin per axis: a few axes, each far cheaper than a NumPy call).
+        vals = [a * math.sin(w * t + p) for a, w, p in self._awp]
         if self._has_offset:
-            b += self.offset
+            vals = [x + c for x, c in zip(vals, self._offset_list)]
         target = getattr(out, self._field)
-        target += b
+        target += vals
 
 
 def table_d_sinusoids(*, scale: float = 1.0) -> list[Sinusoid]:

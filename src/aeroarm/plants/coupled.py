@@ -80,6 +80,13 @@ class CoupledPlant:
         vel = pin.getFrameVelocity(self.model, self.data, self.ee_frame, pin.LOCAL_WORLD_ALIGNED)
         return M.translation.copy(), M.rotation.copy(), vel.linear.copy()
 
+    def ee_point(self) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position and linear velocity, inertial (:meth:`ee` without the orientation)."""
+        pin.forwardKinematics(self.model, self.data, self.q, self.v)
+        M = pin.updateFramePlacement(self.model, self.data, self.ee_frame)
+        vel = pin.getFrameVelocity(self.model, self.data, self.ee_frame, pin.LOCAL_WORLD_ALIGNED)
+        return M.translation.copy(), vel.linear.copy()
+
     # -- invariants (for tests and diagnostics) ---------------------------------------------------
     def momentum(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Total linear momentum [kg m/s], angular momentum about the system CoM [kg m^2/s], CoM [m]."""

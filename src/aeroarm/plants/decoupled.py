@@ -130,3 +130,22 @@ class DecoupledPlant:
         q, v = self.q, self.v
         p_ee, R_ee, v_ee, _ = self.arm.ee_world(q[:3], R, R @ v[:3], v[3:6], q[7:], v[6:])
         return p_ee, R_ee, v_ee
+
+    def ee_point(self) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position and linear velocity, inertial: :meth:`ee` without the orientation,
+        on floats (``p + R p_ee^B``, ``R (v_B + w x p_ee^B + J_p qd)``; the loop asks every step)."""
+        arm = self.arm
+        pin.forwardKinematics(arm.model, arm.data, self.q[7:], self.v[6:])
+        M = pin.updateFramePlacement(arm.model, arm.data, arm.ee_frame)
+        rel = pin.getFrameVelocity(arm.model, arm.data, arm.ee_frame, pin.LOCAL_WORLD_ALIGNED)
+        b0, b1, b2 = M.translation.tolist()
+        l0, l1, l2 = rel.linear.tolist()
+        x, y, z, u0, u1, u2, w0, w1, w2 = self.q[:3].tolist() + self.v[:6].tolist()
+        c0 = u0 + (w1 * b2 - w2 * b1) + l0  # body frame: v_B + w x p_ee^B + J_p qd
+        c1 = u1 + (w2 * b0 - w0 * b2) + l1
+        c2 = u2 + (w0 * b1 - w1 * b0) + l2
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._R.tolist()
+        return (np.array([x + r00 * b0 + r01 * b1 + r02 * b2, y + r10 * b0 + r11 * b1 + r12 * b2,
+                          z + r20 * b0 + r21 * b1 + r22 * b2]),
+                np.array([r00 * c0 + r01 * c1 + r02 * c2, r10 * c0 + r11 * c1 + r12 * c2,
+                          r20 * c0 + r21 * c1 + r22 * c2]))

@@ -114,13 +114,13 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
     t = 0.0
 
     ee_of = [None, None]  # [state, (p_ee, v_ee)]: the end effector of the current step's state, once
+    ee_point = getattr(plant, "ee_point", None) or (lambda: plant.ee()[::2])
 
     def ee_at(s):
         if not has_arm:
             return s.p_W, s.v_W
         if ee_of[0] is not s:
-            p_ee, _, v_ee = plant.ee()
-            ee_of[0], ee_of[1] = s, (p_ee, v_ee)
+            ee_of[0], ee_of[1] = s, ee_point()
         return ee_of[1]
 
     def ctx_at(t, s):
