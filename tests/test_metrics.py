@@ -261,6 +261,15 @@ def test_lumped_joint_torque_and_moment_recover_injected_constants():
     q = r.stack("q_1", "q_2", "q_3")[k]
     arm = b.platform.arm
     assert np.allclose(Dm_R[k] - Dm[k], arm.G(q, R) - arm.G(q), atol=1e-9)
+    # The one-pass RNEA form equals H q_dd + C q_d + G(q, R) - tau term by term.
+    from aeroarm.metrics.signals import time_derivative
+
+    qd_all = r.stack("qd_1", "qd_2", "qd_3")
+    qdd = time_derivative(r.t, qd_all)[k]
+    qd_k = qd_all[k]
+    tau_k = r.stack("app_tau_1", "app_tau_2", "app_tau_3")[k]
+    terms = arm.H(q) @ qdd + arm.C(q, qd_k) @ qd_k + arm.G(q, R) - tau_k
+    assert np.allclose(Dm_R[k], terms, atol=1e-12)
     assert not np.allclose(Dm[k], tau, atol=2e-3)
     # with a level arm base (sim.arm_gravity: level) it is the level model that recovers tau
     b2, r2 = _hover({"disturbances": [{"type": "constant", "joint": tau, "uav_moment": Mo}],
@@ -270,3 +279,18 @@ def test_lumped_joint_torque_and_moment_recover_injected_constants():
     assert np.allclose(Do[2:-2], Mo, atol=2e-3)
     with pytest.raises(ValueError, match="columns"):
         lumped_force_eq(SimResult({"t": np.zeros(3)}, "completed", "", 0.0), 1.0)
+
+
+def test_ee_body_targets_cache_returns_fresh_copies_of_the_forward_kinematics(hexa, rng):
+    from aeroarm.metrics.ee import ee_body_targets
+
+    arm = hexa.arm
+    q_d = arm.q_home + rng.uniform(-0.5, 0.5, size=(40, 3))
+    q_d[10:20] = q_d[9]  # held rows
+    first = ee_body_targets(arm, q_d)
+    assert np.allclose(first, [arm.fk(row.copy())[0] for row in q_d], atol=1e-15)
+    first[:] = 0.0  # a caller writing into its result does not reach the cache
+    again = ee_body_targets(arm, q_d)
+    assert np.allclose(again, [arm.fk(row.copy())[0] for row in q_d], atol=1e-15)
+    other = ee_body_targets(arm, q_d + 0.1)  # another reference is another entry
+    assert not np.allclose(other, again)

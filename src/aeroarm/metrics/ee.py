@@ -12,9 +12,12 @@ effector in the body frame B, mount included), so ``p_ee,d = P_d + R_z(psi_d) fk
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from .tables import CM_PER_M, DiffStats, PaperTable, check_same_grid, difference_stats, window_mask
 
@@ -39,21 +42,50 @@ def _n_joints(cols: dict) -> int:
     return n
 
 
+#: ``ee_body_targets`` of recent (arm, q_d) pairs: the ideal and disturbed runs of a scenario share
+#: their joint reference, so its forward kinematics is computed once for both.
+_TARGETS_CACHE: OrderedDict = OrderedDict()
+_TARGETS_CACHE_SIZE = 8
+
+
+def _arm_key(arm) -> bytes:
+    """What determines the arm's kinematics: its description (or the object, for other models)."""
+    spec = getattr(arm, "spec", None)
+    if spec is not None and hasattr(spec, "model_dump_json"):
+        return spec.model_dump_json().encode()
+    return repr(id(arm)).encode()
+
+
 def ee_body_targets(arm, q_d: np.ndarray) -> np.ndarray:
     """``p^q_0 + R^q_0 p^0_ee(q_d)`` for each row of ``q_d`` (N, n) -> (N, 3) [m], body frame.
 
-    Rows that repeat (a held joint reference) are computed once.
+    Rows that repeat (a held joint reference) are computed once, and so is a ``q_d`` already seen
+    with the same arm (a small cache keyed by the arm's description and a digest of ``q_d``).
     """
     q_d = np.ascontiguousarray(q_d, dtype=float)
+    key = hashlib.sha1(_arm_key(arm) + str(q_d.shape).encode() + q_d.tobytes()).digest()
+    hit = _TARGETS_CACHE.get(key)
+    if hit is not None:
+        _TARGETS_CACHE.move_to_end(key)
+        return hit.copy()
     out = np.empty((q_d.shape[0], 3))
-    cache: dict[bytes, np.ndarray] = {}
+    rows: dict[bytes, np.ndarray] = {}
+    model, data, frame = getattr(arm, "model", None), getattr(arm, "data", None), getattr(arm, "ee_frame", None)
+    fast = isinstance(model, pin.Model) and frame is not None
     for k, row in enumerate(q_d):
-        key = row.tobytes()
-        p = cache.get(key)
+        rk = row.tobytes()
+        p = rows.get(rk)
         if p is None:
-            p = np.asarray(arm.fk(row.copy())[0], dtype=float)
-            cache[key] = p
+            if fast:  # ArmModel.fk without its copies: one kinematics pass, the EE frame's translation
+                pin.framesForwardKinematics(model, data, row)
+                p = data.oMf[frame].translation.copy()
+            else:
+                p = np.asarray(arm.fk(row.copy())[0], dtype=float)
+            rows[rk] = p
         out[k] = p
+    _TARGETS_CACHE[key] = out.copy()
+    while len(_TARGETS_CACHE) > _TARGETS_CACHE_SIZE:
+        _TARGETS_CACHE.popitem(last=False)
     return out
 
 

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from .ee import _arm_of
 from .tables import sd_over_mean, window_mask  # noqa: F401  (sd_over_mean: one home, re-exported)
@@ -257,8 +258,18 @@ def lumped_joint_torque_eq(result, arm, *, attitude_gravity: bool = True,
     qdd = time_derivative(t, qd)
     R = rotations_from_quat(result) if attitude_gravity else None
     out = np.empty((t.size, n))
+    # H q_dd + C q_d + G in one pass: Pinocchio's RNEA with the gravity of the attitude, R^T (-g e3)
+    # (C q_d is the same vector for every admissible C; the tests compare with H, C, G term by term).
+    model = arm.model.copy()
+    data = model.createData()
+    g = float(arm.g)
+    level = pin.Motion(np.array([0.0, 0.0, -g]), np.zeros(3))
+    model.gravity = level
+    z3 = np.zeros(3)
+    q, qd, qdd = np.ascontiguousarray(q), np.ascontiguousarray(qd), np.ascontiguousarray(qdd)
     for k in range(t.size):
-        qk, qdk = np.ascontiguousarray(q[k]), np.ascontiguousarray(qd[k])
-        G = arm.G(qk, R[k]) if R is not None else arm.G(qk)
-        out[k] = arm.H(qk) @ qdd[k] + arm.C(qk, qdk) @ qdk + G - tau[k]
+        if R is not None:
+            model.gravity = pin.Motion(-g * R[k][2], z3)  # R^T (-g e3): minus g times R's third row
+        out[k] = pin.rnea(model, data, q[k], qd[k], qdd[k])
+    out -= tau
     return out
