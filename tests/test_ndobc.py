@@ -708,3 +708,18 @@ def test_reset_gives_identical_runs(octo, mode):
     for k in a.columns:
         assert np.array_equal(a[k], b[k], equal_nan=True), k
     assert np.abs(a["uav_Delta_p_hat_1"]).max() > 0.1  # the state did evolve
+
+
+def test_desired_frame_is_desired_attitude_without_the_rates(rng):
+    # Option numeric builds R_d alone (its rates come from the log-difference): it must be the R_d
+    # and b1d of the full construction exactly, the heading guard included.
+    for k in range(200):
+        A = rng.normal(size=3) + [0.0, 0.0, 60.0]
+        psi = float(rng.uniform(-math.pi, math.pi))
+        if k % 20 == 0:  # A along the heading: the guard takes the previous b1d
+            A = np.array([math.cos(psi), math.sin(psi), 0.0]) * 50.0
+        b1_prev = tuple(laws._cross((0.0, 0.0, 1.0), (math.cos(psi + 1.0), math.sin(psi + 1.0), 0.0)))
+        R_full, _, _, b1_full = laws._desired_attitude(A, rng.normal(size=3), rng.normal(size=3), psi, 0.3, 0.1,
+                                                      b1_prev)
+        R_d, b1 = laws._desired_frame(A, psi, b1_prev)
+        assert R_d == R_full and b1 == b1_full

@@ -215,6 +215,22 @@ def _desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     return R_d, w_d, w_d_dot, b1
 
 
+def _desired_frame(A, psi, b1_prev):
+    """``R_d`` of (24) and ``b1d`` without the rates: the same operations as :func:`_desired_attitude`
+    on ``A`` alone (option ``numeric`` differentiates ``R_d`` itself). Returns three rows and a 3-tuple."""
+    a = _t(A)
+    ia = 1.0 / math.sqrt(_dot(a, a))
+    b3 = (a[0] * ia, a[1] * ia, a[2] * ia)  # (24) b3d = A / |A|
+    b1c = (math.cos(psi), math.sin(psi), 0.0)
+    c = _cross(b3, b1c)
+    if _dot(c, c) < EPS_DEGENERATE**2:
+        c = _cross(b3, _t(b1_prev))  # guard: keep the previous b1d
+    ic = 1.0 / math.sqrt(_dot(c, c))
+    b2 = (c[0] * ic, c[1] * ic, c[2] * ic)  # (24) b2d
+    b1 = _cross(b2, b3)  # (24) b1d = b2d x b3d
+    return ((b1[0], b2[0], b3[0]), (b1[1], b2[1], b3[1]), (b1[2], b2[2], b3[2])), b1
+
+
 def _attitude_from_euler(rpy, rpy_d, rpy_dd):
     """Fully actuated target: ``R_d = R(eta_d)`` (1), ``w_d = W eta_d_dot``,
     ``w_d_dot = W eta_dd + W_dot eta_d`` (spec D.2). ``R_d`` as three rows, the rates as 3-tuples."""
@@ -466,15 +482,19 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
     else:
         A_raw = A
         A, _, _, clipped = tilt_clip(A_raw, _Z3T, _Z3T, P.tan_tilt, P.Az_min)
-        if P.omega_mode == OMEGA_ANALYTIC:
-            A_d, A_dd = _force_rates(m, g, P.kx, P.kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, P.tan_tilt,
-                                    P.Az_min, A_raw)
-        else:  # ff, or numeric (rates unused there)
-            j_d, s_d = _v(j_d), _v(s_d)
-            A_d, A_dd = _scale(m, j_d), _scale(m, s_d)
-            if clipped:
-                _, A_d, A_dd, _ = tilt_clip(A_raw, A_d, A_dd, P.tan_tilt, P.Az_min)
-        R_d, w_d, w_d_dot, b1_prev = _desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, S.b1_prev)
+        if P.omega_mode == OMEGA_NUMERIC:  # R_d alone: the rates come from its log-difference below
+            R_d, b1_prev = _desired_frame(A, psi, S.b1_prev)
+            w_d = w_d_dot = None
+        else:
+            if P.omega_mode == OMEGA_ANALYTIC:
+                A_d, A_dd = _force_rates(m, g, P.kx, P.kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped,
+                                         P.tan_tilt, P.Az_min, A_raw)
+            else:  # ff: the flatness rates only
+                j_d, s_d = _v(j_d), _v(s_d)
+                A_d, A_dd = _scale(m, j_d), _scale(m, s_d)
+                if clipped:
+                    _, A_d, A_dd, _ = tilt_clip(A_raw, A_d, A_dd, P.tan_tilt, P.Az_min)
+            R_d, w_d, w_d_dot, b1_prev = _desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, S.b1_prev)
         f_B = (0.0, 0.0, A[0] * R[0][2] + A[1] * R[1][2] + A[2] * R[2][2])  # (21) f = A^T R e3
     w_f, wd_f = S.w_f, S.wd_f
     if P.omega_mode == OMEGA_NUMERIC:
