@@ -7,12 +7,19 @@ figures and analysis), the floor before and after (the host's drift during the r
 time divided by the floor.
 
 Run by hand: ``.venv/bin/python bench/bench_reproduce.py [--processes 2] [--keep DIR]``.
+
+``--against REV`` times another revision back to back instead: a git worktree of ``REV`` and this
+tree take turns (``--rounds`` times each, in fresh processes with the same virtual environment), and
+the medians and their ratio are printed. On a host whose speed drifts, this is the figure to quote
+for a before/after comparison.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -26,11 +33,63 @@ from aeroarm.reproduce import reproduce  # noqa: E402
 TARGET_S = 60.0
 
 
+ROOT = Path(__file__).resolve().parent.parent
+_ONE = """
+import sys, time
+from pathlib import Path
+import aeroarm
+src = Path(sys.argv[1]).resolve()
+if not Path(aeroarm.__file__).resolve().is_relative_to(src):
+    sys.exit(f"imported {aeroarm.__file__}, expected the package under {src}")
+from aeroarm.reproduce import reproduce
+t0 = time.perf_counter()
+res = reproduce(sys.argv[2], plants=("decoupled", "coupled"), progress=lambda *a: None)
+print(time.perf_counter() - t0, *[f"{p}={h}/{n}" for p, (h, n) in res.hard.items()])
+"""
+
+
+def _timed(src: Path, out: Path) -> tuple[float, str]:
+    """One ``reproduce --plant both`` with the package under ``src`` (a fresh process)."""
+    env = dict(os.environ, PYTHONPATH=str(src))
+    done = subprocess.run([sys.executable, "-c", _ONE, str(src), str(out)], env=env, cwd=out.parent,
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"reproduce with {src} failed:\n{done.stderr[-2000:]}")
+    wall, *hard = done.stdout.split()
+    return float(wall), " ".join(hard)
+
+
+def against(rev: str, rounds: int) -> None:
+    """This tree and ``rev`` back to back, ``rounds`` times each, alternating."""
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / "baseline"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), rev], check=True,
+                       capture_output=True)
+        try:
+            walls: dict[str, list[float]] = {rev: [], "this tree": []}
+            for i in range(rounds):
+                for name, src in ((rev, tree / "src"), ("this tree", ROOT / "src")):
+                    wall, hard = _timed(src, Path(tmp) / f"rep_{i}_{len(walls[name])}_{name.replace(' ', '_')}")
+                    walls[name].append(wall)
+                    print(f"{name}: {wall:.1f} s ({hard})", flush=True)
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], capture_output=True)
+    base, new = statistics.median(walls[rev]), statistics.median(walls["this tree"])
+    print(f"median: {rev} {base:.1f} s, this tree {new:.1f} s; this tree / {rev} = {new / base:.3f} "
+          f"(target {TARGET_S:g} s: x{new / TARGET_S:.2f})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--processes", type=int, default=None, help="worker processes (default: all cores)")
     ap.add_argument("--keep", type=Path, default=None, help="write the reproduction here (default: a temp dir)")
+    ap.add_argument("--against", metavar="REV", default=None,
+                    help="time this git revision and this tree back to back instead")
+    ap.add_argument("--rounds", type=int, default=2, help="with --against: runs of each (default 2)")
     args = ap.parse_args()
+    if args.against is not None:
+        against(args.against, max(1, args.rounds))
+        return
     floor_before = statistics.median(bench_floor(5.0, 4) for _ in range(3))
     with tempfile.TemporaryDirectory() as tmp:
         out = args.keep or Path(tmp) / "rep"

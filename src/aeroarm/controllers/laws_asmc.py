@@ -406,9 +406,13 @@ def _filter_t(wn, zeta, dt, x, xd, u):
     """:func:`command_filter` on sequences (tuples out)."""
     k = wn * wn
     c = 2.0 * zeta * wn
-    n = len(x)
-    return (tuple(x[i] + dt * xd[i] for i in range(n)),
-            tuple(xd[i] + dt * (k * (u[i] - x[i]) - c * xd[i]) for i in range(n)))
+    if len(x) != 3:
+        n = len(x)
+        return (tuple(x[i] + dt * xd[i] for i in range(n)),
+                tuple(xd[i] + dt * (k * (u[i] - x[i]) - c * xd[i]) for i in range(n)))
+    return ((x[0] + dt * xd[0], x[1] + dt * xd[1], x[2] + dt * xd[2]),
+            (xd[0] + dt * (k * (u[0] - x[0]) - c * xd[0]), xd[1] + dt * (k * (u[1] - x[1]) - c * xd[1]),
+             xd[2] + dt * (k * (u[2] - x[2]) - c * xd[2])))
 
 
 def _outer_t(k_phi, rpy, rpy_d, rpy_d_dot):

@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
-from ..geometry import E3, cross, euler_rate_matrix, euler_zyx_to_R, so3_log, vee
+from ..geometry import so3_log
 
 #: ``|A|`` and ``|b3d x b1c|`` below this are degenerate (D.2 guards).
 EPS_DEGENERATE = 1e-6
@@ -454,7 +454,6 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
     # -- position loop (D.1) ----------------------------------------------------------------------
     e_P = _sub(p, p_d)
     e_v = _sub(v, v_d)
-    mg = m * g
     if P.observers:
         e = (e_v[0] + k1[0] * e_P[0], e_v[1] + k1[1] * e_P[1], e_v[2] + k1[2] * e_P[2])  # D.1
         K_dp, k2 = _v(P.K_dp), _v(P.k2)
@@ -471,8 +470,8 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
         e = _Z3T
         Dp_hat = _Z3T
         kx, kv = _v(P.kx), _v(P.kv)
-        A = (m * (a_d[0]) - kx[0] * e_P[0] - kv[0] * e_v[0],  # Lee 2010 (12), z-up
-             m * (a_d[1]) - kx[1] * e_P[1] - kv[1] * e_v[1],
+        A = (m * a_d[0] - kx[0] * e_P[0] - kv[0] * e_v[0],  # Lee 2010 (12), z-up
+             m * a_d[1] - kx[1] * e_P[1] - kv[1] * e_v[1],
              m * (a_d[2] + g) - kx[2] * e_P[2] - kv[2] * e_v[2])
     # -- desired attitude (D.2 under-actuated; P31 fully actuated) -------------------------------
     if P.fully_actuated:
