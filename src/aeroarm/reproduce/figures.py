@@ -40,6 +40,7 @@ def lighten(fig):
     slowest part of the layout)."""
     first = True
     for ax in fig.axes:
+        ax.locator_params(nbins=4)  # at most about 5 ticks an axis: fewer labels to lay out and draw
         for line in ax.get_lines():
             line.set_antialiased(False)
         leg = ax.get_legend()
