@@ -275,12 +275,14 @@ def numeric_rates(R_d, R_d_prev, w_f, wd_f, dt, alpha, first):
     return w_new, wd_new
 
 
-def _attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
+def _attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat, RtRd=None):
     """Moment (28) and the errors (26)-(27). Returns ``M, e_R, e_w, n_o`` (3-tuples) where
     ``n_o = w x J w - J (hat(w) R^T R_d w_d - R^T R_d w_d_dot)`` (the model part, reused by (30)).
-    Vectors are arrays or 3-sequences, matrices arrays or three rows."""
+    Vectors are arrays or 3-sequences, matrices arrays or three rows; ``RtRd``: ``R^T R_d`` if the
+    caller has it already."""
     J, K_R, K_w, w, w_d, w_d_dot, Do_hat = _v(J), _v(K_R), _v(K_w), _v(w), _v(w_d), _v(w_d_dot), _v(Do_hat)
-    RtRd = _mtm(_v(R), _v(R_d))
+    if RtRd is None:
+        RtRd = _mtm(_v(R), _v(R_d))
     (_, m01, m02), (m10, _, m12), (m20, m21, _) = RtRd
     e_R = (0.5 * (m12 - m21), 0.5 * (m20 - m02), 0.5 * (m01 - m10))  # (26) e_R = 1/2 (R_d^T R - R^T R_d)^vee
     wd_B = _mv(RtRd, w_d)
@@ -500,9 +502,10 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
         w_f, wd_f = numeric_rates(R_d, S.R_d_prev, S.w_f, S.wd_f, dt, P.alpha_f, not S.started)
         w_d, w_d_dot = w_f, wd_f
     # -- attitude loop (D.3-D.4) ------------------------------------------------------------------
+    RtRd = _mtm(R, R_d)
     if P.observers:
         J, K_do = _v(P.J), _v(P.K_do)
-        e_w0 = _sub(w, _mv(_mtm(R, R_d), w_d))  # (27), needed for y_o(0)
+        e_w0 = _sub(w, _mv(RtRd, w_d))  # (27), needed for y_o(0)
         Je = _mv(J, e_w0)
         if not S.started:
             Do0 = _v(P.Do0)
@@ -512,7 +515,7 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
         Do_hat = (y_o[0] + K_do[0] * Je[0], y_o[1] + K_do[1] * Je[1], y_o[2] + K_do[2] * Je[2])  # (29)
     else:
         Do_hat = _Z3T
-    M_B, e_R, e_w, n_o = _attitude_law(P.J, P.K_R, P.K_w, R, w, R_d, w_d, w_d_dot, Do_hat)  # (26)-(28)
+    M_B, e_R, e_w, n_o = _attitude_law(P.J, P.K_R, P.K_w, R, w, R_d, w_d, w_d_dot, Do_hat, RtRd)  # (26)-(28)
     Dp_a, Do_a = np.array(Dp_hat), np.array(Do_hat)
     S_new = UAVState(True, np.array(y_p), np.array(y_o), R, e_v, a_d, e, Dp_a, n_o, Do_a, e_w, e_R, b1_prev, R_d,
                      w_f, wd_f)
