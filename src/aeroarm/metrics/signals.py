@@ -263,8 +263,7 @@ def lumped_joint_torque_eq(result, arm, *, attitude_gravity: bool = True,
     model = arm.model.copy()
     data = model.createData()
     g = float(arm.g)
-    level = pin.Motion(np.array([0.0, 0.0, -g]), np.zeros(3))
-    model.gravity = level
+    model.gravity = pin.Motion(np.array([0.0, 0.0, -g]), np.zeros(3))  # level (attitude_gravity=False)
     z3 = np.zeros(3)
     q, qd, qdd = np.ascontiguousarray(q), np.ascontiguousarray(qd), np.ascontiguousarray(qdd)
     for k in range(t.size):
