@@ -10,8 +10,6 @@ Joints other than the root are Euclidean and need no correction.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 
@@ -84,8 +82,7 @@ def rk4_step(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, Q: 
     q_new = integrate(model, q, h6 * (v + 2.0 * k2 + 2.0 * k3 + k4))
     v_new = v + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
     if free_flyer:
-        quat = q_new[3:7]
-        q_new[3:7] = quat / math.sqrt(quat @ quat)
+        q_new = pin.normalize(model, q_new)  # the quaternion back on the unit sphere (round-off)
     return q_new, v_new
 
 
@@ -99,7 +96,7 @@ def euler_step(model, data, q, v, Q, h, free_flyer):
     v_new = v + h * a
     q_new = pin.integrate(model, q, h * v_new)
     if free_flyer:
-        q_new[3:7] /= np.linalg.norm(q_new[3:7])
+        q_new = pin.normalize(model, q_new)
     return q_new, v_new
 
 
