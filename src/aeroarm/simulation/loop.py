@@ -49,27 +49,28 @@ class Limits:
 
 
 def check_state(s: PlantState, limits: Limits) -> tuple[str, str] | None:
-    """The status and message if ``s`` ends the run, else ``None`` (cheap: runs every step)."""
-    p = s.p_W.tolist()
-    v = s.v_W.tolist()
-    w = s.w_B.tolist()
-    qd = s.qd.tolist()
-    total = sum(p) + sum(v) + sum(w) + sum(s.q.tolist()) + sum(qd) + float(s.R_WB[2, 2])
-    if not math.isfinite(total):
-        return DIVERGED, "state is not finite (NaN or inf)"
+    """The status and message if ``s`` ends the run, else ``None`` (cheap: runs every step, on floats)."""
+    p0, p1, p2 = p = s.p_W.tolist()
+    v0, v1, v2 = s.v_W.tolist()
+    w0, w1, w2 = s.w_B.tolist()
+    q, qd = s.q.tolist(), s.qd.tolist()
     c = float(s.R_WB[2, 2])
+    if not math.isfinite(p0 + p1 + p2 + v0 + v1 + v2 + w0 + w1 + w2 + sum(q) + sum(qd) + c):
+        return DIVERGED, "state is not finite (NaN or inf)"
     if c < math.cos(math.radians(limits.tilt_max_deg)):
         tilt = math.degrees(math.acos(max(-1.0, min(1.0, c))))
         return TILT_LIMIT, f"tilt {tilt:.1f} deg exceeds tilt_max_deg {limits.tilt_max_deg:g}"
-    if limits.ground_z is not None and p[2] < limits.ground_z:
-        return GROUND_STRIKE, f"UAV height {p[2]:.3f} m below ground_z {limits.ground_z:g} m"
-    for name, x, bound in (("|p|", p, limits.position_bound), ("|v|", v, limits.velocity_bound),
-                           ("|w|", w, limits.rate_bound)):
-        mag2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
+    if limits.ground_z is not None and p2 < limits.ground_z:
+        return GROUND_STRIKE, f"UAV height {p2:.3f} m below ground_z {limits.ground_z:g} m"
+    for name, mag2, bound in (("|p|", p0 * p0 + p1 * p1 + p2 * p2, limits.position_bound),
+                              ("|v|", v0 * v0 + v1 * v1 + v2 * v2, limits.velocity_bound),
+                              ("|w|", w0 * w0 + w1 * w1 + w2 * w2, limits.rate_bound)):
         if mag2 > bound * bound:
             return STATE_BOUND, f"{name} = {math.sqrt(mag2):.3g} exceeds its bound {bound:g}"
-    if qd and max(abs(x) for x in qd) > limits.joint_rate_bound:
-        return STATE_BOUND, f"max |qd| = {max(abs(x) for x in qd):.3g} exceeds joint_rate_bound {limits.joint_rate_bound:g}"
+    if qd:
+        top = max(map(abs, qd))
+        if top > limits.joint_rate_bound:
+            return STATE_BOUND, f"max |qd| = {top:.3g} exceeds joint_rate_bound {limits.joint_rate_bound:g}"
     return None
 
 
