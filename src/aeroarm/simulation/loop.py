@@ -50,7 +50,7 @@ class Limits:
 
 def check_state(s: PlantState, limits: Limits) -> tuple[str, str] | None:
     """The status and message if ``s`` ends the run, else ``None`` (cheap: runs every step, on floats)."""
-    p0, p1, p2 = p = s.p_W.tolist()
+    p0, p1, p2 = s.p_W.tolist()
     v0, v1, v2 = s.v_W.tolist()
     w0, w1, w2 = s.w_B.tolist()
     q, qd = s.q.tolist(), s.qd.tolist()
