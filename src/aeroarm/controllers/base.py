@@ -106,3 +106,9 @@ def saturation_mask(meas: Measurement):
     """``meas.axis_saturated`` as a bool array, or ``None`` when no axis is saturated."""
     sat = np.asarray(meas.axis_saturated, dtype=bool)
     return sat if any(sat.tolist()) else None  # (any() on the list: cheaper than ndarray.any per step)
+
+
+def as_floats(x):
+    """An array as (nested) lists of floats, anything else as it is: the per-step laws compute on
+    floats, and take arrays, tuples or lists alike."""
+    return x.tolist() if type(x) is np.ndarray else x

@@ -21,6 +21,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .base import as_floats as _v  # arrays in, floats computed on
+
 
 
 E3 = np.array([0.0, 0.0, 1.0])
@@ -333,10 +335,6 @@ class UAVDiag(NamedTuple):
 # uav_asmc_step does its arithmetic on floats and 3-tuples: a few hundred scalar operations, each far
 # cheaper than a NumPy call on a 3-vector. The array laws above (position_asmc, attitude_asmc,
 # command_filter, attitude_outer_*) are these with array inputs and results.
-def _v(x):
-    return x.tolist() if type(x) is np.ndarray else x
-
-
 def _adapt_t(dhat, rate, dt, bound, freeze):
     """:func:`adapt` on 3-sequences; ``freeze`` a 3-sequence of bools or None. Returns a 3-tuple."""
     x0, x1, x2 = dhat[0] + dt * rate[0], dhat[1] + dt * rate[1], dhat[2] + dt * rate[2]

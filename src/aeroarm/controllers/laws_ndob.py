@@ -24,6 +24,7 @@ import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
 from ..geometry import so3_log
+from .base import as_floats as _v  # arrays in, floats computed on
 
 #: ``|A|`` and ``|b3d x b1c|`` below this are degenerate (D.2 guards).
 EPS_DEGENERATE = 1e-6
@@ -90,11 +91,6 @@ def _mtm(A, B):
     return ((a00 * b00 + a10 * b10 + a20 * b20, a00 * b01 + a10 * b11 + a20 * b21, a00 * b02 + a10 * b12 + a20 * b22),
             (a01 * b00 + a11 * b10 + a21 * b20, a01 * b01 + a11 * b11 + a21 * b21, a01 * b02 + a11 * b12 + a21 * b22),
             (a02 * b00 + a12 * b10 + a22 * b20, a02 * b01 + a12 * b11 + a22 * b21, a02 * b02 + a12 * b12 + a22 * b22))
-
-
-def _v(x):
-    """A 3-vector or 3 x 3 matrix (array or nested sequences) as tuples/lists of floats."""
-    return x.tolist() if type(x) is np.ndarray else x
 
 
 def _cross(a, b):

@@ -53,9 +53,6 @@ class DecoupledPlant:
         self.n_joints = 0 if self.arm is None else self.arm.n
         self._arm_roots: list[tuple[int, pin.SE3]] = []
         if self.arm is not None:
-            # The arm's own model, for its end-effector Jacobian (forces at the EE, spec Part 1 F).
-            self.arm_model = self.arm.model.copy()
-            self.arm_data = self.arm_model.createData()
             arm = self.arm.model.copy()
             for x in (m, arm):  # Pinocchio's default lower velocity limit (+max) fails appendModel's check
                 x.lowerVelocityLimit = -x.upperVelocityLimit
@@ -101,13 +98,14 @@ class DecoupledPlant:
             T_ee = u.tau_ee_W if u.tau_ee_W is not None else self._Z3
             if any(F_ee.tolist()) or any(T_ee.tolist()):  # (nonzero or NaN; cheaper than ndarray.any)
                 qa = self.q[7:]
-                J = pin.computeFrameJacobian(self.arm_model, self.arm_data, qa, self.arm.ee_frame,
+                # The arm's own model (base = body frame) gives the EE Jacobian (spec Part 1 F).
+                J = pin.computeFrameJacobian(self.arm.model, self.arm.data, qa, self.arm.ee_frame,
                                              pin.LOCAL_WORLD_ALIGNED)
                 F_B = R.T @ F_ee
                 T_B = R.T @ T_ee
                 Qa = Qa + J[:3].T @ F_B + J[3:].T @ T_B
                 if self.reaction:
-                    p_ee_B = self.arm_data.oMf[self.arm.ee_frame].translation
+                    p_ee_B = self.arm.data.oMf[self.arm.ee_frame].translation
                     F_W = F_ee if F_W is None else F_W + F_ee
                     M_B = M_B + np.cross(p_ee_B, F_B) + T_B
             Q[6:] = Qa
