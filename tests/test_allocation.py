@@ -125,3 +125,70 @@ def test_explicit_rotor_list_with_cant_equals_the_ring(hexa):
     assert np.allclose(uav.B, hexa.uav.B, atol=1e-12) and uav.fully_actuated
     with pytest.raises(ValueError, match="either 'axis' or 'cant_deg'"):
         UAVSpec(mass=7.5, inertia=0.5, rotors=[{**rotors[0], "axis": [0, 0, 1]}])
+
+
+def _kkt_violation(A, b, lo, hi, x):
+    """Largest violation of the box-constrained least-squares optimality conditions at ``x``."""
+    g = A.T @ (A @ x - b)
+    at_lo, at_hi = x <= lo + 1e-12, x >= hi - 1e-12
+    free = ~(at_lo | at_hi)
+    return max(np.max(np.abs(g[free]), initial=0.0), np.max(-g[at_lo], initial=0.0),
+               np.max(g[at_hi], initial=0.0))
+
+
+def test_bounded_lsq_separable_closed_form(rng):
+    # A diagonal A separates the problem: the minimiser is the clipped unconstrained solution.
+    from aeroarm.controllers.allocation import bounded_lsq
+
+    for _ in range(50):
+        d = rng.uniform(0.5, 2.0, size=6)
+        A, b = np.diag(d), rng.normal(size=6) * 3.0
+        lo, hi = -np.ones(6), np.ones(6)
+        x = bounded_lsq(A, b, lo, hi, rng.uniform(-1, 1, size=6))
+        assert np.allclose(x, np.clip(b / d, lo, hi), atol=1e-14)
+
+
+@pytest.mark.parametrize("name", ["octo", "hexa"])
+def test_bounded_lsq_matches_bvls_and_kkt(name, request, rng):
+    from aeroarm.controllers.allocation import bounded_lsq
+
+    P = request.getfixturevalue(name)
+    al, uav = P.allocator(), P.uav
+    n_checked = 0
+    for _ in range(300):
+        w = P.static_hover_wrench() + rng.normal(size=6) * np.array([20, 20, 40, 15, 15, 3])
+        wr = w[al.rows]
+        T0 = al._K @ wr + al._k0
+        if np.all((T0 >= uav.T_min) & (T0 <= uav.T_max)):
+            continue
+        n_checked += 1
+        b = np.concatenate([al.sqrtW * wr, al._b_reg])
+        x = bounded_lsq(al._A, b, uav.T_min, uav.T_max, T0)
+        ref = lsq_linear(al._A, b, bounds=(uav.T_min, uav.T_max), method="bvls", tol=1e-12).x
+        assert x is not None
+        assert np.all(x >= uav.T_min) and np.all(x <= uav.T_max)
+        assert np.max(np.abs(x - ref)) < 1e-9  # N; the minimiser is unique (strictly convex)
+        assert _kkt_violation(al._A, b, uav.T_min, uav.T_max, x) < 1e-12
+        # Any start in (or out of) the box reaches the same minimiser.
+        x2 = bounded_lsq(al._A, b, uav.T_min, uav.T_max, rng.uniform(-10, 40, size=uav.n_rotors))
+        assert np.max(np.abs(x2 - x)) < 1e-9
+        assert al.solve(w).thrusts.tolist() == np.clip(x, uav.T_min, uav.T_max).tolist()
+    assert n_checked > 100
+
+
+def test_bounded_lsq_gives_up_and_allocator_falls_back(octo, monkeypatch):
+    import aeroarm.controllers.allocation as alloc
+
+    al, uav = octo.allocator(), octo.uav
+    w = octo.static_hover_wrench().copy()
+    w[3] += 60.0
+    wr = w[al.rows]
+    b = np.concatenate([al.sqrtW * wr, al._b_reg])
+    T0 = al._K @ wr + al._k0
+    assert alloc.bounded_lsq(al._A, b, uav.T_min, uav.T_max, T0, max_iter=0) is None
+    fast = al.solve(w).thrusts
+    monkeypatch.setattr(alloc, "bounded_lsq", lambda *a, **k: None)
+    slow = al.solve(w).thrusts  # SciPy's BVLS
+    ref = lsq_linear(al._A, b, bounds=(uav.T_min, uav.T_max), method="bvls", tol=1e-12).x
+    assert np.allclose(slow, np.clip(ref, uav.T_min, uav.T_max), atol=0, rtol=0)
+    assert np.max(np.abs(fast - slow)) < 1e-9

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dgels as _dgels
 from scipy.optimize import lsq_linear
 
 from ..models.multirotor import Multirotor
@@ -27,6 +28,74 @@ SATURATION_FRACTION = 1e-3
 #: Priorities (spec C.3): under-actuated (f, Mx, My, Mz); fully actuated (fx, fy, fz, Mx, My, Mz).
 PRIORITY_UNDER = np.array([100.0, 100.0, 100.0, 1.0])
 PRIORITY_FULL = np.array([10.0, 10.0, 100.0, 100.0, 100.0, 1.0])
+#: A bound's multiplier counts as negative below ``-MULTIPLIER_TOL max|A^T b|`` (active set).
+MULTIPLIER_TOL = 1e-12
+
+
+def bounded_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,
+                max_iter: int | None = None) -> np.ndarray | None:
+    """``argmin ||A x - b||`` subject to ``lo <= x <= hi`` for ``A`` of full column rank (primal
+    active set, Lawson & Hanson ch. 23; Haerkegaard's form for control allocation).
+
+    ``x0`` is the starting point; it is clipped into the box, and the entries it puts on a bound
+    start in the working set. Each iteration solves the least-squares problem of the free entries
+    (LAPACK ``dgels``, QR) with the others held on their bounds: a feasible solution whose
+    multipliers all have the right sign is the minimiser; otherwise the most negative multiplier
+    frees its entry, or a blocking bound joins the working set. Returns ``None`` if the working
+    set has not settled after ``max_iter`` iterations (default ``3 n + 3``).
+    """
+    n = A.shape[1]
+    max_iter = 3 * n + 3 if max_iter is None else max_iter
+    x = np.minimum(np.maximum(x0, lo), hi)
+    state = [(-1 if v <= l else (1 if v >= h else 0)) for v, l, h in zip(x.tolist(), lo.tolist(), hi.tolist())]
+    tol = MULTIPLIER_TOL * float(np.max(np.abs(A.T @ b)))
+    lo_l, hi_l = lo.tolist(), hi.tolist()
+    for _ in range(max_iter):
+        free = [i for i in range(n) if state[i] == 0]
+        r = b - A @ x
+        if free:
+            _, sol, info = _dgels(A[:, free], r)
+            if info != 0:
+                return None
+            p = sol[:len(free)].tolist()
+        else:
+            p = []
+        xl = x.tolist()
+        # The longest step along p that keeps the free entries in the box, and what blocks it.
+        alpha, block = 1.0, None
+        for i, pi in zip(free, p):
+            target = xl[i] + pi
+            if target > hi_l[i] and pi > 0.0:
+                a = (hi_l[i] - xl[i]) / pi
+                if a < alpha:
+                    alpha, block = a, (i, 1)
+            elif target < lo_l[i] and pi < 0.0:
+                a = (lo_l[i] - xl[i]) / pi
+                if a < alpha:
+                    alpha, block = a, (i, -1)
+        if block is not None:
+            for i, pi in zip(free, p):
+                xl[i] += alpha * pi
+            i, side = block
+            xl[i] = hi_l[i] if side > 0 else lo_l[i]
+            state[i] = side
+            x = np.minimum(np.maximum(np.array(xl), lo), hi)
+            continue
+        for i, pi in zip(free, p):
+            xl[i] += pi
+        x = np.array(xl)
+        # Multipliers of the bounds held: g_i >= 0 at a lower bound, g_i <= 0 at an upper one.
+        g = (A.T @ (A @ x - b)).tolist()
+        worst, worst_m = None, -tol
+        for i in range(n):
+            if state[i]:
+                m = g[i] if state[i] < 0 else -g[i]
+                if m < worst_m:
+                    worst, worst_m = i, m
+        if worst is None:
+            return x
+        state[worst] = 0
+    return None
 
 
 @dataclass(frozen=True)
@@ -67,6 +136,7 @@ class Allocator:
         self.T_hov = np.clip(np.asarray(hover_thrusts, dtype=float), uav.T_min, uav.T_max)
         A = self.sqrtW[:, None] * self.Br
         self._A = np.vstack([A, np.sqrt(EPS_REG) * np.eye(n)])
+        self._b_reg = np.sqrt(EPS_REG) * self.T_hov
         # Interior solution (eps -> 0): the thrusts closest to T_hov that meet the demand exactly,
         # T = T_hov + B_r^+ (w - B_r T_hov) = K w + k0; equals B^+ w when T_hov is in B's row space.
         self._K = np.linalg.pinv(self.Br)
@@ -87,9 +157,11 @@ class Allocator:
         if all(lo <= x <= hi for x, lo, hi in zip(T.tolist(), self._lo_list, self._hi_list)):
             # Interior: the demand is met exactly (the unallocated wrench is zero).
             return Allocation(T, uav.B @ T, self._zero6, False, self._false6)
-        b = np.concatenate([self.sqrtW * wr, np.sqrt(EPS_REG) * self.T_hov])
-        res = lsq_linear(self._A, b, bounds=(uav.T_min, uav.T_max), method="bvls", tol=1e-12)
-        T = np.clip(res.x, uav.T_min, uav.T_max)
+        b = np.concatenate([self.sqrtW * wr, self._b_reg])
+        T = bounded_lsq(self._A, b, uav.T_min, uav.T_max, T)
+        if T is None:  # the active set did not settle (degenerate multipliers): SciPy's BVLS
+            T = lsq_linear(self._A, b, bounds=(uav.T_min, uav.T_max), method="bvls", tol=1e-12).x
+        T = np.clip(T, uav.T_min, uav.T_max)
         active = True
         applied = uav.B @ T
         unalloc = np.zeros(6)
