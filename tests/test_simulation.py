@@ -235,3 +235,21 @@ def test_branch_acts_through_the_loop_on_both_plants(tmp_path):
     free = run_built(load_and_build({**base, "sim": sim}))
     held = run_built(load_and_build({**base, "sim": sim, "disturbances": [branch]}))
     assert np.array_equal(free["p_x"], held["p_x"]) and not np.array_equal(free["q_1"], held["q_1"])
+
+
+def test_parquet_log_float_columns_byte_stream_split_round_trip(tmp_path):
+    import pyarrow.parquet as pq
+
+    cols = {"t": np.arange(5) * 0.1, "x": np.array([1.0, np.nan, np.inf, -np.inf, -0.0])}
+    r = SimResult(cols, "completed", "ok", 0.4, {"seed": 3})
+    r.save_parquet(tmp_path / "log.parquet")
+    back = SimResult.load_parquet(tmp_path / "log.parquet")
+    assert logs_identical(back, r) and np.signbit(back["x"][4])  # NaN, infinities and -0.0 kept
+    assert back.status == "completed" and back.meta == {"seed": 3}
+    meta = pq.ParquetFile(tmp_path / "log.parquet").metadata.row_group(0)
+    for i in range(meta.num_columns):
+        assert "BYTE_STREAM_SPLIT" in meta.column(i).encodings
+    # A log without samples (a run that ended at once) writes and reads back too.
+    empty = SimResult({"t": np.zeros(0)}, "diverged", "at once", 0.0, {})
+    empty.save_parquet(tmp_path / "empty.parquet")
+    assert len(SimResult.load_parquet(tmp_path / "empty.parquet").t) == 0
