@@ -62,3 +62,38 @@ def test_numeric_omega_d_needs_a_filter_longer_than_a_few_steps_on_the_coupled_p
         r = run_built(b)
         sat[tau] = float(np.mean(r["saturated"][r.t > 0.1]))
     assert sat[0.003] > 0.5 and sat[0.01] == 0.0
+
+
+@pytest.mark.parametrize("uav", ["ndobc", "asmc", "geometric"])
+@pytest.mark.parametrize("platform", ["octo", "hexa"])
+def test_uav_laws_give_the_same_bits_with_float_params(platform, uav):
+    # The controllers hand the laws their parameters as lists of floats (converted once); the laws
+    # computed on the arrays themselves give the same command, bit for bit, over a disturbed run.
+    from aeroarm.controllers import laws_asmc, laws_ndob
+    from aeroarm.controllers.base import float_params
+
+    b = load_and_build({"platform": platform, "sim": {"duration": 0.3, "log_rate": 1000},
+                        "initial": {"velocity": [0.4, 0.9424777960769379, 0.0]},
+                        "controller": {"uav": uav, "arm": "ndob"}})
+    r = run_built(b)
+    c = b.controller.uav
+    P = c.params if uav == "asmc" else c.P
+    Pf = float_params(P)
+    assert all(type(x) is not np.ndarray for x in Pf)
+    assert any(type(x) is np.ndarray for x in P)
+    from aeroarm.geometry import quat_to_R
+    S1 = S2 = laws_asmc.UAVState.initial() if uav == "asmc" else laws_ndob.uav_initial_state()
+    for k in range(len(r.t)):
+        p, v, w = (np.array([r[f"{a}_{x}"][k] for x in "xyz"]) for a in ("p", "v", "w"))
+        R = quat_to_R(np.array([r[f"quat_{x}"][k] for x in "xyzw"]))
+        ref = b.reference(r.t[k])
+        if uav == "asmc":
+            args = (p, v, R, w, None, ref.p, ref.v, ref.a, ref.rpy)
+            f1, M1, S1, _ = laws_asmc.uav_asmc_step(P, S1, *args)
+            f2, M2, S2, _ = laws_asmc.uav_asmc_step(Pf, S2, *args)
+        else:
+            rr = (ref.p, ref.v, ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd, ref.rpy, ref.rpy_d, ref.rpy_dd)
+            u = (np.array([r[f"app_f_{x}"][k] for x in "xyz"]), np.array([r[f"app_M_{x}"][k] for x in "xyz"]))
+            f1, M1, S1, _ = laws_ndob.uav_step(P, S1, (p, v, R, w), u, rr)
+            f2, M2, S2, _ = laws_ndob.uav_step(Pf, S2, (p, v, R, w), u, rr)
+        assert f1.tolist() == f2.tolist() and M1.tolist() == M2.tolist()

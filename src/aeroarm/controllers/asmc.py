@@ -22,7 +22,7 @@ from pydantic import Discriminator, Field, Tag, model_validator
 from ..config import Strict
 from ..references.base import Reference
 from . import laws_asmc as _laws
-from .base import Measurement, attitude_target, check_dt, saturation_mask, uav_model
+from .base import FloatParamsCache, Measurement, attitude_target, check_dt, saturation_mask, uav_model
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
@@ -208,13 +208,14 @@ class ASMC:
         """Restore every internal state: estimates, integral state, command filters."""
         self._st = _laws.UAVState.initial()
         self._diag = None
+        self._floats = FloatParamsCache()
 
     def update(self, t: float, meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
         """Body force ``f_B`` (3,) [N] and moment ``M_B`` (3,) [N m] for this control period."""
         sat = saturation_mask(meas)
         rpy_ref = attitude_target(ref, self.params.fully_actuated, self._psi_ref)
         f_B, M_B, self._st, self._diag = _laws.uav_asmc_step(
-            self.params, self._st, meas.p_W, meas.v_W, meas.R_WB, meas.w_B, sat, ref.p, ref.v, ref.a, rpy_ref)
+            self._floats(self.params), self._st, meas.p_W, meas.v_W, meas.R_WB, meas.w_B, sat, ref.p, ref.v, ref.a, rpy_ref)
         return f_B, M_B
 
     def log_values(self) -> dict[str, np.ndarray]:

@@ -112,3 +112,23 @@ def as_floats(x):
     """An array as (nested) lists of floats, anything else as it is: the per-step laws compute on
     floats, and take arrays, tuples or lists alike."""
     return x.tolist() if type(x) is np.ndarray else x
+
+
+def float_params(P):
+    """A parameter NamedTuple with its arrays as (nested) lists of floats: what the per-step UAV laws
+    compute on, converted once instead of at every step (the laws take either form, same bits)."""
+    return P._replace(**{k: v.tolist() for k, v in zip(P._fields, P) if type(v) is np.ndarray})
+
+
+class FloatParamsCache:
+    """``float_params`` of one parameter tuple, redone only when the tuple is replaced."""
+
+    __slots__ = ("_of", "_floats")
+
+    def __init__(self):
+        self._of = self._floats = None
+
+    def __call__(self, P):
+        if self._of is not P:
+            self._of, self._floats = P, float_params(P)
+        return self._floats

@@ -27,7 +27,7 @@ from ..config import Strict
 from ..errors import ConfigError
 from ..geometry import R_to_euler_zyx, R_to_quat
 from . import laws_ndob as laws
-from .base import Measurement, check_dt, uav_model
+from .base import FloatParamsCache, Measurement, check_dt, uav_model
 
 #: Forward-Euler observers need ``dt * lambda_max <= EULER_MAX`` (spec D.4, E).
 EULER_MAX = 0.2
@@ -135,11 +135,12 @@ class _UAVController:
         """Restore the initial state (observers, guards, filters)."""
         self.S = laws.uav_initial_state()
         self.out: laws.UAVOut | None = None
+        self._floats = FloatParamsCache()
 
     def update(self, t: float, meas: Measurement, ref) -> tuple[np.ndarray, np.ndarray]:
         r = (ref.p, ref.v, ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd,
              ref.rpy, ref.rpy_d, ref.rpy_dd)
-        f_B, M_B, self.S, self.out = laws.uav_step(self.P, self.S, (meas.p_W, meas.v_W, meas.R_WB, meas.w_B),
+        f_B, M_B, self.S, self.out = laws.uav_step(self._floats(self.P), self.S, (meas.p_W, meas.v_W, meas.R_WB, meas.w_B),
                                                    (meas.applied_f_B, meas.applied_M_B), r)
         return f_B, M_B
 
