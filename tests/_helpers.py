@@ -24,7 +24,7 @@ def flip_argument(module, monkeypatch, name, index):
 
     def wrong(*args):
         args = list(args)
-        args[index] = -args[index]
+        args[index] = -np.asarray(args[index], dtype=float)  # (the laws take arrays or lists of floats)
         return orig(*args)
 
     monkeypatch.setattr(module, name, wrong)
