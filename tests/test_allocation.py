@@ -132,8 +132,7 @@ def _kkt_violation(A, b, lo, hi, x):
     g = A.T @ (A @ x - b)
     at_lo, at_hi = x <= lo + 1e-12, x >= hi - 1e-12
     free = ~(at_lo | at_hi)
-    return max(np.max(np.abs(g[free]), initial=0.0), np.max(-g[at_lo], initial=0.0),
-               np.max(g[at_hi], initial=0.0))
+    return max(np.max(np.abs(g[free]), initial=0.0), np.max(-g[at_lo], initial=0.0), np.max(g[at_hi], initial=0.0))
 
 
 def test_bounded_lsq_separable_closed_form(rng):

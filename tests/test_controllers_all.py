@@ -71,6 +71,7 @@ def test_uav_laws_give_the_same_bits_with_float_params(platform, uav):
     # computed on the arrays themselves give the same command, bit for bit, over a disturbed run.
     from aeroarm.controllers import laws_asmc, laws_ndob
     from aeroarm.controllers.base import float_params
+    from aeroarm.geometry import quat_to_R
 
     b = load_and_build({"platform": platform, "sim": {"duration": 0.3, "log_rate": 1000},
                         "initial": {"velocity": [0.4, 0.9424777960769379, 0.0]},
@@ -81,7 +82,6 @@ def test_uav_laws_give_the_same_bits_with_float_params(platform, uav):
     Pf = float_params(P)
     assert all(type(x) is not np.ndarray for x in Pf)
     assert any(type(x) is np.ndarray for x in P)
-    from aeroarm.geometry import quat_to_R
     S1 = S2 = laws_asmc.UAVState.initial() if uav == "asmc" else laws_ndob.uav_initial_state()
     for k in range(len(r.t)):
         p, v, w = (np.array([r[f"{a}_{x}"][k] for x in "xyz"]) for a in ("p", "v", "w"))

@@ -47,9 +47,9 @@ def bounded_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0
     n = A.shape[1]
     max_iter = 3 * n + 3 if max_iter is None else max_iter
     x = np.minimum(np.maximum(x0, lo), hi)
-    state = [(-1 if v <= l else (1 if v >= h else 0)) for v, l, h in zip(x.tolist(), lo.tolist(), hi.tolist())]
-    tol = MULTIPLIER_TOL * float(np.max(np.abs(A.T @ b)))
     lo_l, hi_l = lo.tolist(), hi.tolist()
+    state = [(-1 if v <= l else (1 if v >= h else 0)) for v, l, h in zip(x.tolist(), lo_l, hi_l)]
+    tol = MULTIPLIER_TOL * float(np.max(np.abs(A.T @ b)))
     for _ in range(max_iter):
         free = [i for i in range(n) if state[i] == 0]
         r = b - A @ x
@@ -162,9 +162,8 @@ class Allocator:
         if T is None:  # the active set did not settle (degenerate multipliers): SciPy's BVLS
             T = lsq_linear(self._A, b, bounds=(uav.T_min, uav.T_max), method="bvls", tol=1e-12).x
         T = np.clip(T, uav.T_min, uav.T_max)
-        active = True
         applied = uav.B @ T
         unalloc = np.zeros(6)
         unalloc[self.rows] = wr - applied[self.rows]
         axis_sat = np.abs(unalloc) > SATURATION_FRACTION * self.w_ref
-        return Allocation(T, applied, unalloc, bool(active and np.any(axis_sat)), axis_sat)
+        return Allocation(T, applied, unalloc, bool(np.any(axis_sat)), axis_sat)

@@ -215,7 +215,8 @@ class ASMC:
         sat = saturation_mask(meas)
         rpy_ref = attitude_target(ref, self.params.fully_actuated, self._psi_ref)
         f_B, M_B, self._st, self._diag = _laws.uav_asmc_step(
-            self._floats(self.params), self._st, meas.p_W, meas.v_W, meas.R_WB, meas.w_B, sat, ref.p, ref.v, ref.a, rpy_ref)
+            self._floats(self.params), self._st, meas.p_W, meas.v_W, meas.R_WB, meas.w_B, sat, ref.p, ref.v, ref.a,
+            rpy_ref)
         return f_B, M_B
 
     def log_values(self) -> dict[str, np.ndarray]:

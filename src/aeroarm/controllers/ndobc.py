@@ -140,7 +140,8 @@ class _UAVController:
     def update(self, t: float, meas: Measurement, ref) -> tuple[np.ndarray, np.ndarray]:
         r = (ref.p, ref.v, ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd,
              ref.rpy, ref.rpy_d, ref.rpy_dd)
-        f_B, M_B, self.S, self.out = laws.uav_step(self._floats(self.P), self.S, (meas.p_W, meas.v_W, meas.R_WB, meas.w_B),
+        x = (meas.p_W, meas.v_W, meas.R_WB, meas.w_B)
+        f_B, M_B, self.S, self.out = laws.uav_step(self._floats(self.P), self.S, x,
                                                    (meas.applied_f_B, meas.applied_M_B), r)
         return f_B, M_B
 
