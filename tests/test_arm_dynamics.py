@@ -21,6 +21,10 @@ def test_H_symmetric_positive_definite_and_equal_to_eq16(hexa, rng):
         # And equal to Pinocchio's CRBA on an independent copy of the model.
         M = pin.crba(arm.model, arm.model.createData(), q)
         assert np.allclose(H, np.triu(M) + np.triu(M, 1).T, atol=1e-14)
+        # H is the caller's own array: the next evaluation does not change it.
+        kept = H.copy()
+        arm.H(q + 0.3)
+        assert np.array_equal(H, kept) and np.array_equal(H, H.T)
 
 
 def test_table_D_values_at_home(hexa):

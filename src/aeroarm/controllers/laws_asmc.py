@@ -236,9 +236,10 @@ def arm_asmc(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_
     """
     e = q - q_d  # (59)
     ed = qd - qd_d  # (59)
-    qr_d = qd_d - lam * e  # (60) q_r' = q_d' - Lambda_q e
+    le = lam * e
+    qr_d = qd_d - le  # (60) q_r' = q_d' - Lambda_q e
     qr_dd = qdd_d - lam * ed  # (60) q_r'' = q_d'' - Lambda_q e'
-    S = ed + lam * e  # (61) S_q = q' - q_r'
+    S = ed + le  # (61) S_q = q' - q_r'
     tau = H @ qr_dd + C @ qr_d + G - k_v * ed - k_p * e - dhat  # (62) corrected (-Delta_hat)
     if k_s is not None:
         tau = tau - k_s * np.minimum(np.maximum(S / eps, -1.0), 1.0)  # boundary layer (A.3 option)

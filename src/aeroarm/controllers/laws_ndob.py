@@ -582,9 +582,10 @@ def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, t
         y = y + P.dt * arm_observer_rate(P.K_o, S.prev_H, S.prev_n, tau_app, S.prev_Dm)  # (35)
     e = q - q_d  # E: e_q
     ed = qd - qd_d
-    qd_r = qd_d - P.gamma * e  # qd_r = qd_d - gamma e_q
+    ge = P.gamma * e
+    qd_r = qd_d - ge  # qd_r = qd_d - gamma e_q
     qdd_r = qdd_d - P.gamma * ed  # qdd_r = qdd_d - gamma ed_q
-    s = ed + P.gamma * e  # s = qd - qd_r
+    s = ed + ge  # s = qd - qd_r
     p_x = P.K_o @ qd  # p(qd) = X^-1 qd
     if not S.started:
         y = P.Dm0 - p_x  # estimate starts at Dm0

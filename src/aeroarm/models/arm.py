@@ -243,12 +243,11 @@ class ArmModel:
     # -- dynamics ---------------------------------------------------------------------------------
     def H(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix ``H(q)`` [kg m^2] (P16), symmetric."""
-        rows = pin.crba(self.model, self.data, q).tolist()  # CRBA fills the upper triangle
+        M = pin.crba(self.model, self.data, q)  # CRBA fills the upper triangle of its buffer, data.M
         for i in range(1, self.n):
-            row = rows[i]
             for j in range(i):
-                row[j] = rows[j][i]
-        return np.array(rows)
+                M[i, j] = M[j, i]
+        return M.copy()
 
     def C(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Christoffel-consistent Coriolis matrix (P19): ``H_dot - 2 C`` is skew-symmetric."""
