@@ -3,8 +3,8 @@ the Pinocchio floor measured in the same run (four ``aba`` calls per 1 ms step, 
 possible work), so that figures taken on a host of another speed compare as ratios.
 
 Prints the wall time, the runs' summed wall time (how the CPU time splits between the runs and the
-figures and analysis), the floor before and after (the host's drift during the run), and the wall
-time divided by the floor.
+figures and analysis), when the last run finished (the serial tail after it), the floor before and
+after (the host's drift during the run), and the wall time divided by the floor.
 
 Run by hand: ``.venv/bin/python bench/bench_reproduce.py [--processes 2] [--keep DIR]``.
 
@@ -94,13 +94,20 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = args.keep or Path(tmp) / "rep"
         t0 = time.perf_counter()
-        res = reproduce(out, plants=("decoupled", "coupled"), processes=args.processes, progress=lambda *a: None)
+        last_run = [0.0]  # when the last run finished [s from the start]
+
+        def progress(done, total, label):
+            last_run[0] = time.perf_counter() - t0
+
+        res = reproduce(out, plants=("decoupled", "coupled"), processes=args.processes, progress=progress)
         wall = time.perf_counter() - t0
     floor_after = statistics.median(bench_floor(5.0, 4) for _ in range(3))
     floor = 0.5 * (floor_before + floor_after)
     runs = sum(r.wall_time_s for r in res.runs)
     print(f"aeroarm reproduce --plant both: {wall:.1f} s wall ({len(res.runs)} runs, summed run wall {runs:.1f} s); "
           f"target {TARGET_S:g} s: x{wall / TARGET_S:.2f}")
+    print(f"the last run finished at {last_run[0]:.1f} s; tables, claims and page took {wall - last_run[0]:.1f} s "
+          "after it")
     print(f"floor (4 aba / step): {1e6 * floor_before:.2f} us before, {1e6 * floor_after:.2f} us after")
     print(f"wall / floor: {wall / floor / 1e6:.2f} M floor-steps (the target is {TARGET_S / floor / 1e6:.2f} M "
           f"on this host)")
