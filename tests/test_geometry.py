@@ -48,6 +48,8 @@ def test_euler_matrix_matches_spec_P1(rng):
         assert np.allclose(R, P1, atol=1e-14)
         assert np.allclose(R, g.Rz(psi) @ g.Ry(th) @ g.Rx(phi), atol=1e-15)  # the product it writes out
         assert np.allclose(g.R_to_euler_zyx(R), [phi, th, psi], atol=1e-12)
+        # The float form (used per step by the ASMC law) gives the same bits from an array or its rows.
+        assert g.euler_zyx_of(R) == g.euler_zyx_of(tuple(map(tuple, R.tolist()))) == tuple(g.R_to_euler_zyx(R))
 
 
 def test_euler_rate_matrix_by_finite_differences(rng):

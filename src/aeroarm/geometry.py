@@ -13,9 +13,15 @@ import numpy as np
 E3 = np.array([0.0, 0.0, 1.0])
 
 
+def as_floats(x):
+    """An array as (nested) lists of floats, anything else as it is: the per-step code computes on
+    floats, and takes arrays, tuples or lists alike."""
+    return x.tolist() if type(x) is np.ndarray else x
+
+
 def hat(a: np.ndarray) -> np.ndarray:
     """Skew matrix of a 3-vector: ``hat(a) @ b == a x b`` (P14)."""
-    a0, a1, a2 = a.tolist() if type(a) is np.ndarray else a
+    a0, a1, a2 = as_floats(a)
     return np.array([[0.0, -a2, a1], [a2, 0.0, -a0], [-a1, a0, 0.0]])
 
 
@@ -27,8 +33,8 @@ def vee(S: np.ndarray) -> np.ndarray:
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors (several times faster than ``np.cross`` on 3-vectors)."""
-    a0, a1, a2 = a.tolist() if type(a) is np.ndarray else a
-    b0, b1, b2 = b.tolist() if type(b) is np.ndarray else b
+    a0, a1, a2 = as_floats(a)
+    b0, b1, b2 = as_floats(b)
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
@@ -81,10 +87,15 @@ def euler_zyx_to_R(phi: float, theta: float, psi: float) -> np.ndarray:
                      [-st, ct * sf, ct * cf]])
 
 
+def euler_zyx_of(R) -> tuple[float, float, float]:
+    """Roll, pitch, yaw of ``R`` (an array or three rows) as floats; see :func:`R_to_euler_zyx`."""
+    (r00, _, _), (r10, _, _), (r20, r21, r22) = as_floats(R)
+    return math.atan2(r21, r22), -math.asin(max(-1.0, min(1.0, r20))), math.atan2(r10, r00)
+
+
 def R_to_euler_zyx(R: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw ``[phi, theta, psi]`` of ``R`` (inverse of P1, valid for ``|theta| < pi/2``)."""
-    (r00, _, _), (r10, _, _), (r20, r21, r22) = R.tolist()
-    return np.array([math.atan2(r21, r22), -math.asin(max(-1.0, min(1.0, r20))), math.atan2(r10, r00)])
+    return np.array(euler_zyx_of(R))
 
 
 def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:

@@ -108,12 +108,6 @@ def saturation_mask(meas: Measurement):
     return sat if any(sat.tolist()) else None  # (any() on the list: cheaper than ndarray.any per step)
 
 
-def as_floats(x):
-    """An array as (nested) lists of floats, anything else as it is: the per-step laws compute on
-    floats, and take arrays, tuples or lists alike."""
-    return x.tolist() if type(x) is np.ndarray else x
-
-
 def float_params(P):
     """A parameter NamedTuple with its arrays as (nested) lists of floats: what the per-step UAV laws
     compute on, converted once instead of at every step (the laws take either form, same bits)."""

@@ -21,7 +21,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .base import as_floats as _v  # arrays in, floats computed on
+from ..geometry import as_floats as _v  # arrays in, floats computed on
+from ..geometry import euler_zyx_of
 
 
 
@@ -479,8 +480,7 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
         rpy_raw = (phi_d, theta_d, psi_ref)
     if clamped and prm.freeze:
         dhat_p = dhat_p0  # anti-windup: a controller-side clamp acts like a saturation
-    rpy = (math.atan2(Rr[2][1], Rr[2][2]), -math.asin(max(-1.0, min(1.0, Rr[2][0]))),
-           math.atan2(Rr[1][0], Rr[0][0]))  # R_to_euler_zyx
+    rpy = euler_zyx_of(Rr)
     if prm.paper_outer:
         w_d = _outer_t(None, rpy, rpy_raw, None)  # (48) literal
         w_d_dot = (0.0, 0.0, 0.0)

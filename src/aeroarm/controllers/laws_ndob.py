@@ -23,8 +23,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
+from ..geometry import as_floats as _v  # arrays in, floats computed on
 from ..geometry import so3_log
-from .base import as_floats as _v  # arrays in, floats computed on
 
 #: ``|A|`` and ``|b3d x b1c|`` below this are degenerate (D.2 guards).
 EPS_DEGENERATE = 1e-6
