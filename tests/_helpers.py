@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 
+from aeroarm import _jit
+
 
 def lti_response(A, x0, n, dt=1e-3):
     """``x_k = expm(A k dt) x0`` for ``k = 0..n-1`` (exact for an LTI system)."""
@@ -19,8 +21,10 @@ def lti_response(A, x0, n, dt=1e-3):
 
 def flip_argument(module, monkeypatch, name, index):
     """Make law ``module.name`` use minus its argument ``index`` (e.g. ``-Delta_hat``): a wrong-signed
-    observer, for the tests that show the sign matters."""
+    observer, for the tests that show the sign matters. The controllers reset after this run the
+    Python laws (a compiled kernel would not see the patched function)."""
     orig = getattr(module, name)
+    monkeypatch.setattr(_jit, "ENABLED", False)
 
     def wrong(*args):
         args = list(args)

@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+from . import _jit
+from ._jit import jitable
 
 E3 = np.array([0.0, 0.0, 1.0])
 
@@ -17,6 +19,18 @@ def as_floats(x):
     """An array as (nested) lists of floats, anything else as it is: the per-step code computes on
     floats, and takes arrays, tuples or lists alike."""
     return x.tolist() if type(x) is np.ndarray else x
+
+
+if _jit.ENABLED:
+    # In a compiled kernel the laws see tuples and arrays: as_floats is the identity on a tuple and turns
+    # an array (3,) or (3, 3) into a 3-tuple or three rows (the laws only ever ask it for those shapes).
+    @_jit.overload(as_floats)
+    def _as_floats_compiled(x):
+        if isinstance(x, _jit.types.Array) and x.ndim == 1:
+            return lambda x: (x[0], x[1], x[2])
+        if isinstance(x, _jit.types.Array) and x.ndim == 2:
+            return lambda x: ((x[0, 0], x[0, 1], x[0, 2]), (x[1, 0], x[1, 1], x[1, 2]), (x[2, 0], x[2, 1], x[2, 2]))
+        return lambda x: x
 
 
 def hat(a: np.ndarray) -> np.ndarray:
@@ -87,6 +101,7 @@ def euler_zyx_to_R(phi: float, theta: float, psi: float) -> np.ndarray:
                      [-st, ct * sf, ct * cf]])
 
 
+@jitable
 def euler_zyx_of(R) -> tuple[float, float, float]:
     """Roll, pitch, yaw of ``R`` (an array or three rows) as floats; see :func:`R_to_euler_zyx`."""
     (r00, _, _), (r10, _, _), (r20, r21, r22) = as_floats(R)
@@ -120,27 +135,33 @@ def quat_to_R(q_xyzw: np.ndarray) -> np.ndarray:
     )
 
 
-def R_to_quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion ``(x, y, z, w)`` of ``R``, with ``w >= 0`` (Shepperd's method)."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+@jitable
+def quat_of(R) -> tuple[float, float, float, float]:
+    """Unit quaternion ``(x, y, z, w)`` of ``R`` (an array or three rows) as floats, with ``w >= 0``
+    (Shepperd's method); see :func:`R_to_quat`."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = as_floats(R)
     tr = r00 + r11 + r22
     if tr > 0.0:
         s = 2.0 * math.sqrt(tr + 1.0)
-        q = ((r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s, 0.25 * s)
+        x, y, z, w = (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s, 0.25 * s
     elif r00 > r11 and r00 > r22:
         s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
-        q = (0.25 * s, (r01 + r10) / s, (r02 + r20) / s, (r21 - r12) / s)
+        x, y, z, w = 0.25 * s, (r01 + r10) / s, (r02 + r20) / s, (r21 - r12) / s
     elif r11 > r22:
         s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
-        q = ((r01 + r10) / s, 0.25 * s, (r12 + r21) / s, (r02 - r20) / s)
+        x, y, z, w = (r01 + r10) / s, 0.25 * s, (r12 + r21) / s, (r02 - r20) / s
     else:
         s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
-        q = ((r02 + r20) / s, (r12 + r21) / s, 0.25 * s, (r10 - r01) / s)
-    x, y, z, w = q
+        x, y, z, w = (r02 + r20) / s, (r12 + r21) / s, 0.25 * s, (r10 - r01) / s
     n = math.sqrt(x * x + y * y + z * z + w * w)
     if w / n < 0:
-        return np.array([-(x / n), -(y / n), -(z / n), -(w / n)])
-    return np.array([x / n, y / n, z / n, w / n])
+        return -(x / n), -(y / n), -(z / n), -(w / n)
+    return x / n, y / n, z / n, w / n
+
+
+def R_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion ``(x, y, z, w)`` of ``R``, with ``w >= 0`` (Shepperd's method)."""
+    return np.array(quat_of(R))
 
 
 def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:

@@ -23,8 +23,9 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
+from .._jit import get3, get33, jitable, kernel, put3, put33
 from ..geometry import as_floats as _v  # arrays in, floats computed on
-from ..geometry import so3_log
+from ..geometry import euler_zyx_of, quat_of
 
 #: ``|A|`` and ``|b3d x b1c|`` below this are degenerate (D.2 guards).
 EPS_DEGENERATE = 1e-6
@@ -39,37 +40,45 @@ _Z3T = (0.0, 0.0, 0.0)
 # Small building blocks. The desired-attitude chain works on 3-tuples of floats: a few dozen
 # 3-vector operations per step cost ~0.3 us each this way, against ~1-3 us as NumPy calls.
 # ------------------------------------------------------------------------------------------------
+@jitable
 def _t(x):
     """A 3-vector (array or 3-sequence) as a 3-tuple of floats."""
     return (float(x[0]), float(x[1]), float(x[2]))
 
 
+@jitable
 def _scale(s, a):
     return (s * a[0], s * a[1], s * a[2])
 
 
+@jitable
 def _add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
+@jitable
 def _lin(sa, a, sb, b):
     """``sa a + sb b``."""
     return (sa * a[0] + sb * b[0], sa * a[1] + sb * b[1], sa * a[2] + sb * b[2])
 
 
+@jitable
 def _sub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
+@jitable
 def _mul(a, b):
     """Per-axis product (a gain vector times a vector)."""
     return (a[0] * b[0], a[1] * b[1], a[2] * b[2])
 
 
+@jitable
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
+@jitable
 def _mv(M, x):
     """``M x`` for ``M`` given as three rows."""
     r0, r1, r2 = M
@@ -77,6 +86,7 @@ def _mv(M, x):
             r2[0] * x[0] + r2[1] * x[1] + r2[2] * x[2])
 
 
+@jitable
 def _mtv(M, x):
     """``M^T x`` for ``M`` given as three rows."""
     r0, r1, r2 = M
@@ -84,6 +94,7 @@ def _mtv(M, x):
             r0[2] * x[0] + r1[2] * x[1] + r2[2] * x[2])
 
 
+@jitable
 def _mtm(A, B):
     """``A^T B`` for matrices given as three rows (rows of the result)."""
     (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
@@ -93,10 +104,12 @@ def _mtm(A, B):
             (a02 * b00 + a12 * b10 + a22 * b20, a02 * b01 + a12 * b11 + a22 * b21, a02 * b02 + a12 * b12 + a22 * b22))
 
 
+@jitable
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
+@jitable
 def _cross_rates(a, a_d, a_dd, b, b_d, b_dd):
     """``a x b`` and its first two time derivatives (product rule)."""
     c = _cross(a, b)
@@ -105,6 +118,7 @@ def _cross_rates(a, a_d, a_dd, b, b_d, b_dd):
     return c, c_d, c_dd
 
 
+@jitable
 def unit_rates(a, a_d, a_dd):
     """``u = a / |a|`` and its first two time derivatives (spec D.2); 3-sequences in, 3-tuples out.
 
@@ -121,6 +135,7 @@ def unit_rates(a, a_d, a_dd):
     return u, u_d, u_dd
 
 
+@jitable
 def tilt_clip(A, A_d, A_dd, tan_max: float, Az_min: float):
     """Clip the tilt of the force demand ``A`` to ``atan(tan_max)`` and its vertical part to ``Az_min``.
 
@@ -144,6 +159,7 @@ def tilt_clip(A, A_d, A_dd, tan_max: float, Az_min: float):
     return (h[0], h[1], Az), (h_d[0], h_d[1], Az_d), (h_dd[0], h_dd[1], Az_dd), True
 
 
+@jitable
 def _force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, tan_max, Az_min, A_raw):
     """``A_dot`` and ``A_ddot`` from the model-predicted acceleration (spec D.2, steps 1-4).
 
@@ -180,6 +196,7 @@ def _force_rates(m, g, kx, kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped, tan
     return A_d, A_dd
 
 
+@jitable
 def _desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     """``R_d`` of (24) and its body rate and acceleration (25), with the D.2 guards.
 
@@ -211,6 +228,7 @@ def _desired_attitude(A, A_d, A_dd, psi, psi_d, psi_dd, b1_prev):
     return R_d, w_d, w_d_dot, b1
 
 
+@jitable
 def _desired_frame(A, psi, b1_prev):
     """``R_d`` of (24) and ``b1d`` without the rates: the same operations as :func:`_desired_attitude`
     on ``A`` alone (option ``numeric`` differentiates ``R_d`` itself). Returns three rows and a 3-tuple."""
@@ -227,6 +245,7 @@ def _desired_frame(A, psi, b1_prev):
     return ((b1[0], b2[0], b3[0]), (b1[1], b2[1], b3[1]), (b1[2], b2[2], b3[2])), b1
 
 
+@jitable
 def _attitude_from_euler(rpy, rpy_d, rpy_dd):
     """Fully actuated target: ``R_d = R(eta_d)`` (1), ``w_d = W eta_d_dot``,
     ``w_d_dot = W eta_dd + W_dot eta_d`` (spec D.2). ``R_d`` as three rows, the rates as 3-tuples."""
@@ -247,6 +266,32 @@ def _attitude_from_euler(rpy, rpy_d, rpy_dd):
     return R_d, w_d, w_d_dot
 
 
+@jitable
+def _log_rows(Rr):
+    """:func:`aeroarm.geometry.so3_log` of three rows of floats, special cases included (angle near 0:
+    the skew part; near pi: the axis from the symmetric part, as there). Returns a 3-tuple."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = Rr
+    th = math.acos(max(-1.0, min(1.0, 0.5 * (r00 + r11 + r22 - 1.0))))
+    v = (0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01))
+    if th < 1e-8:
+        return v
+    if math.pi - th < 1e-6:
+        d0, d1, d2 = 0.5 * (r00 + 1.0), 0.5 * (r11 + 1.0), 0.5 * (r22 + 1.0)  # diag of B = (R + I) / 2
+        if d0 >= d1 and d0 >= d2:  # the first largest, as numpy.argmax
+            col, dk = (d0, 0.5 * r10, 0.5 * r20), d0
+        elif d1 >= d2:
+            col, dk = (0.5 * r01, d1, 0.5 * r21), d1
+        else:
+            col, dk = (0.5 * r02, 0.5 * r12, d2), d2
+        s = math.sqrt(max(dk, 1e-300))
+        ax = (col[0] / s, col[1] / s, col[2] / s)
+        n = math.sqrt(_dot(ax, ax))
+        return (th * ax[0] / n, th * ax[1] / n, th * ax[2] / n)
+    k = th / math.sin(th)
+    return (k * v[0], k * v[1], k * v[2])
+
+
+@jitable
 def numeric_rates(R_d, R_d_prev, w_f, wd_f, dt, alpha, first):
     """Option ``numeric`` (D.2): ``w_k = Log(R_{d,k-1}^T R_{d,k})^vee / dt``, first-order filtered, and a
     filtered difference for ``w_d_dot``. ``alpha = dt / (tau_f + dt)``. Matrices are arrays or three
@@ -261,7 +306,8 @@ def numeric_rates(R_d, R_d_prev, w_f, wd_f, dt, alpha, first):
         k = th / math.sin(th) * 0.5 / dt
         w_raw = (k * (r21 - r12), k * (r02 - r20), k * (r10 - r01))
     else:
-        w_raw = _v(so3_log(np.array(Rr)) / dt)
+        lg = _log_rows(Rr)
+        w_raw = (lg[0] / dt, lg[1] / dt, lg[2] / dt)
     w_f, wd_f = _v(w_f), _v(wd_f)
     w_new = (w_f[0] + alpha * (w_raw[0] - w_f[0]), w_f[1] + alpha * (w_raw[1] - w_f[1]),
              w_f[2] + alpha * (w_raw[2] - w_f[2]))
@@ -271,6 +317,7 @@ def numeric_rates(R_d, R_d_prev, w_f, wd_f, dt, alpha, first):
     return w_new, wd_new
 
 
+@jitable
 def _attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat, RtRd=None):
     """Moment (28) and the errors (26)-(27). Returns ``M, e_R, e_w, n_o`` (3-tuples) where
     ``n_o = w x J w - J (hat(w) R^T R_d w_d - R^T R_d w_d_dot)`` (the model part, reused by (30)).
@@ -316,6 +363,7 @@ def attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat):
     return tuple(np.array(x) for x in _attitude_law(J, K_R, K_w, R, w, R_d, w_d, w_d_dot, Do_hat))
 
 
+@jitable
 def position_observer_rate(K_dp, beta_p, m, g, k1, F_u, e_v, a_d, Dp_hat, e):
     """``y_p_dot`` of (23)/(32), with the corrected ``+beta_p e`` term (D.1); a 3-tuple.
 
@@ -328,6 +376,7 @@ def position_observer_rate(K_dp, beta_p, m, g, k1, F_u, e_v, a_d, Dp_hat, e):
             -K_dp[2] * (F_u[2] - mg + m * (k1[2] * e_v[2] - a_d[2]) + Dp_hat[2]) + beta_p[2] * e[2])  # (23)
 
 
+@jitable
 def attitude_observer_rate(K_do, beta_o, c, J_inv, M, n_o, Do_hat, e_w, e_R):
     """``y_o_dot`` of (30): ``-K_do (M - n_o + Do_hat) + beta_o (e_w + c J^-1 e_R)``; a 3-tuple.
 
@@ -417,6 +466,7 @@ def uav_initial_state() -> UAVState:
     return UAVState(False, z, z, np.eye(3), z, z, z, z, z, z, z, z, (1.0, 0.0, 0.0), np.eye(3), z, z)
 
 
+@jitable
 def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
     """One control step of NDOBC (``P.observers``) or of Lee's geometric controller.
 
@@ -481,7 +531,7 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
         A, _, _, clipped = tilt_clip(A_raw, _Z3T, _Z3T, P.tan_tilt, P.Az_min)
         if P.omega_mode == OMEGA_NUMERIC:  # R_d alone: the rates come from its log-difference below
             R_d, b1_prev = _desired_frame(A, psi, S.b1_prev)
-            w_d = w_d_dot = None
+            w_d = w_d_dot = _Z3T  # (overwritten below)
         else:
             if P.omega_mode == OMEGA_ANALYTIC:
                 A_d, A_dd = _force_rates(m, g, P.kx, P.kv, A, Dp_hat, R, w, e_v, a_d, j_d, s_d, clipped,
@@ -519,6 +569,99 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
     out = UAVOut(f_B, M_B, Dp_a, Do_a, np.array(A), np.array(R_d), np.array(w_d), np.array(w_d_dot),
                  np.array(e_P), np.array(e_v), np.array(e_R), np.array(e_w))
     return f_B, M_B, S_new, out
+
+
+# -- the compiled path: uav_step on packed arrays -----------------------------------------------------
+#: Sizes of the packed parameters, state and outputs of :data:`UAV_KERNEL`.
+UAV_P_SIZE, UAV_S_SIZE, UAV_OUT_SIZE = 64, 58, 49
+#: Where each output of :data:`UAV_KERNEL` lies in its buffer: name -> (start, stop).
+UAV_OUT = {"f_B": (0, 3), "M_B": (3, 6), "Dp_hat": (6, 9), "Do_hat": (9, 12), "A": (12, 15), "R_d": (15, 24),
+           "w_d": (24, 27), "w_d_dot": (27, 30), "e_P": (30, 33), "e_v": (33, 36), "e_R": (36, 39),
+           "e_w": (39, 42), "rpy_d": (42, 45), "quat_d": (45, 49)}
+
+
+def _flat(values) -> np.ndarray:
+    return np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in values])
+
+
+def pack_uav_params(P: UAVParams) -> np.ndarray:
+    """``P`` as the float array :data:`UAV_KERNEL` reads (fields in order, matrices row-major)."""
+    a = _flat(P)
+    if a.size != UAV_P_SIZE:
+        raise ValueError(f"UAVParams packs to {a.size} floats, expected {UAV_P_SIZE}")
+    return a
+
+
+def pack_uav_state(S: UAVState) -> np.ndarray:
+    """``S`` as the float array :data:`UAV_KERNEL` updates in place."""
+    a = _flat(S)
+    if a.size != UAV_S_SIZE:
+        raise ValueError(f"UAVState packs to {a.size} floats, expected {UAV_S_SIZE}")
+    return a
+
+
+def unpack_uav_state(a: np.ndarray) -> UAVState:
+    """The :class:`UAVState` of a packed state (arrays; rows as (3, 3) arrays)."""
+    a = np.asarray(a, dtype=float)
+    v = lambda i: a[i:i + 3].copy()  # noqa: E731
+    m = lambda i: a[i:i + 9].reshape(3, 3).copy()  # noqa: E731
+    return UAVState(bool(a[0]), v(1), v(4), m(7), v(16), v(19), v(22), v(25), v(28), v(31), v(34), v(37),
+                    tuple(a[40:43].tolist()), m(43), v(52), v(55))
+
+
+def unpack_uav_out(o: np.ndarray) -> UAVOut:
+    """The :class:`UAVOut` of a packed output buffer (copies)."""
+    return UAVOut(*[o[i:j].reshape(3, 3).copy() if j - i == 9 else o[i:j].copy()
+                    for name, (i, j) in UAV_OUT.items() if name not in ("rpy_d", "quat_d")])
+
+
+@kernel("bbvvmvvvvvvvvfffvvvb")
+def UAV_KERNEL(Pa, Sa, p, v, R, w, f_app, M_app, r_p, r_v, r_a, r_j, r_s, psi, psi_d, psi_dd, rpy, rpy_d, rpy_dd,
+               out):
+    """:func:`uav_step` with its parameters ``Pa`` and state ``Sa`` packed (:func:`pack_uav_params`,
+    :func:`pack_uav_state`): ``Sa`` is updated in place and ``out`` receives the outputs at
+    :data:`UAV_OUT`, the desired attitude's roll, pitch, yaw and quaternion included."""
+    P = UAVParams(Pa[0], Pa[1], get33(Pa, 2), get33(Pa, 11), get3(Pa, 20), get3(Pa, 23), get3(Pa, 26),
+                  get3(Pa, 29), get3(Pa, 32), get3(Pa, 35), get3(Pa, 38), get3(Pa, 41), get3(Pa, 44),
+                  get3(Pa, 47), Pa[50], get3(Pa, 51), get3(Pa, 54), Pa[57], Pa[58] != 0.0, Pa[59] != 0.0,
+                  int(Pa[60]), Pa[61], Pa[62], Pa[63])
+    S = UAVState(Sa[0] != 0.0, get3(Sa, 1), get3(Sa, 4), get33(Sa, 7), get3(Sa, 16), get3(Sa, 19),
+                 get3(Sa, 22), get3(Sa, 25), get3(Sa, 28), get3(Sa, 31), get3(Sa, 34), get3(Sa, 37),
+                 get3(Sa, 40), get33(Sa, 43), get3(Sa, 52), get3(Sa, 55))
+    _, _, N, o = uav_step(P, S, (p, v, R, w), (f_app, M_app),
+                          (r_p, r_v, r_a, r_j, r_s, psi, psi_d, psi_dd, rpy, rpy_d, rpy_dd))
+    Sa[0] = 1.0
+    put3(Sa, 1, N.y_p)
+    put3(Sa, 4, N.y_o)
+    put33(Sa, 7, N.prev_R)
+    put3(Sa, 16, N.prev_e_v)
+    put3(Sa, 19, N.prev_a_d)
+    put3(Sa, 22, N.prev_e)
+    put3(Sa, 25, N.prev_Dp)
+    put3(Sa, 28, N.prev_n_o)
+    put3(Sa, 31, N.prev_Do)
+    put3(Sa, 34, N.prev_e_w)
+    put3(Sa, 37, N.prev_e_R)
+    put3(Sa, 40, N.b1_prev)
+    put33(Sa, 43, N.R_d_prev)
+    put3(Sa, 52, N.w_f)
+    put3(Sa, 55, N.wd_f)
+    put3(out, 0, o.f_B)
+    put3(out, 3, o.M_B)
+    put3(out, 6, o.Dp_hat)
+    put3(out, 9, o.Do_hat)
+    put3(out, 12, o.A)
+    put33(out, 15, o.R_d)
+    put3(out, 24, o.w_d)
+    put3(out, 27, o.w_d_dot)
+    put3(out, 30, o.e_P)
+    put3(out, 33, o.e_v)
+    put3(out, 36, o.e_R)
+    put3(out, 39, o.e_w)
+    put3(out, 42, euler_zyx_of(o.R_d))
+    q = quat_of(o.R_d)
+    put3(out, 45, q)
+    out[48] = q[3]
 
 
 # ------------------------------------------------------------------------------------------------

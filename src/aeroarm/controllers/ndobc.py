@@ -23,6 +23,7 @@ from typing import Annotated, Literal, Optional, Union
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat, model_validator
 
+from .. import _jit
 from ..config import Strict
 from ..errors import ConfigError
 from ..geometry import R_to_euler_zyx, R_to_quat
@@ -125,29 +126,79 @@ def c_bound(K_R, K_w, J: np.ndarray) -> float:
     return min(kw, 4.0 * kw * kR * lm**2 / (kw**2 * lM + 4.0 * kR * lm**2), math.sqrt(kR * lm))
 
 
+def _f64(x):
+    """An argument of a compiled kernel as it takes it: a float array, or a float."""
+    if isinstance(x, (int, float, np.floating, np.integer)):
+        return float(x)
+    return np.asarray(x, dtype=float)
+
+
 class _UAVController:
-    """Shared machinery: state handling around :func:`laws.uav_step`."""
+    """Shared machinery: state handling around :func:`laws.uav_step`.
+
+    With :data:`aeroarm._jit.ENABLED` (the default when Numba is installed) the step runs as the
+    compiled :data:`laws.UAV_KERNEL` on packed parameters and state; otherwise as the Python law.
+    Both run the same source and give the same bits (tests). ``compiled`` may be set per instance
+    before :meth:`reset`.
+    """
 
     name = "uav"
     P: laws.UAVParams
+    #: True: the compiled kernel, False: the Python law, None: as :data:`aeroarm._jit.ENABLED` at reset.
+    compiled: bool | None = None
 
     def reset(self) -> None:
         """Restore the initial state (observers, guards, filters)."""
-        self.S = laws.uav_initial_state()
-        self.out: laws.UAVOut | None = None
+        self._compiled = _jit.ENABLED if self.compiled is None else bool(self.compiled)
+        self._S = laws.uav_initial_state()
+        self._out: laws.UAVOut | None = None
         self._floats = FloatParamsCache()
+        self._packed_of = None
+        self._o = None
+        if self._compiled:
+            self._kernel = laws.UAV_KERNEL.get()
+            self._Sa = laws.pack_uav_state(self._S)
+            self._buf = np.zeros(laws.UAV_OUT_SIZE)
+
+    @property
+    def S(self) -> laws.UAVState:
+        """The internal state after the last step."""
+        return laws.unpack_uav_state(self._Sa) if self._compiled else self._S
+
+    @property
+    def out(self) -> laws.UAVOut | None:
+        """What the last step produced (None before the first)."""
+        if self._compiled:
+            return None if self._o is None else laws.unpack_uav_out(self._o)
+        return self._out
 
     def update(self, t: float, meas: Measurement, ref) -> tuple[np.ndarray, np.ndarray]:
+        if self._compiled:
+            P = self.P
+            if self._packed_of is not P:
+                self._Pa, self._packed_of = laws.pack_uav_params(P), P
+            args = (meas.p_W, meas.v_W, meas.R_WB, meas.w_B, meas.applied_f_B, meas.applied_M_B, ref.p, ref.v,
+                    ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd, ref.rpy, ref.rpy_d, ref.rpy_dd)
+            try:
+                self._kernel(self._Pa, self._Sa, *args, self._buf)
+            except TypeError:  # not float arrays and floats (lists, integers): converted, then the same step
+                self._kernel(self._Pa, self._Sa, *[_f64(a) for a in args], self._buf)
+            o = self._o = self._buf.copy()  # this step's outputs (the buffer is the next step's)
+            return o[0:3], o[3:6]
         r = (ref.p, ref.v, ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd,
              ref.rpy, ref.rpy_d, ref.rpy_dd)
         x = (meas.p_W, meas.v_W, meas.R_WB, meas.w_B)
-        f_B, M_B, self.S, self.out = laws.uav_step(self._floats(self.P), self.S, x,
-                                                   (meas.applied_f_B, meas.applied_M_B), r)
+        f_B, M_B, self._S, self._out = laws.uav_step(self._floats(self.P), self._S, x,
+                                                     (meas.applied_f_B, meas.applied_M_B), r)
         return f_B, M_B
 
     def log_values(self) -> dict[str, np.ndarray]:
         """Estimates, desired attitude (ZYX rpy and quaternion xyzw), desired rate and errors."""
-        o = self.out
+        if self._compiled and self._o is not None:
+            o = self._o
+            return {"Delta_p_hat": o[6:9], "Delta_o_hat": o[9:12], "rpy_d": o[42:45], "quat_d": o[45:49],
+                    "omega_d": o[24:27], "e_R": o[36:39], "e_omega": o[39:42], "e_p": o[30:33]}
+        o = self._out
         if o is None:
             z = np.zeros(3)
             return {"Delta_p_hat": z, "Delta_o_hat": z, "rpy_d": z, "quat_d": np.array([0.0, 0.0, 0.0, 1.0]),

@@ -1,0 +1,164 @@
+"""Compiled per-step kernels with Numba, and the switch that turns them off.
+
+The per-step laws (:mod:`~aeroarm.controllers.laws_ndob`, :mod:`~aeroarm.controllers.laws_asmc`) are
+written once, in Python on floats and tuples. A *kernel* is a thin function around a law that takes
+its parameters and state packed in float arrays, calls the law and writes the new state and the
+outputs back into arrays. Numba compiles the kernel together with the law it calls (the law's
+helpers are registered with :func:`jitable`, which leaves them plain Python functions outside the
+kernel), so the compiled path runs the same source as the Python path; the tests check that both
+give the same bits, step after step.
+
+``AEROARM_JIT=0`` in the environment (or Numba missing) selects the Python path everywhere:
+:data:`ENABLED` is then False, :func:`jitable` returns its function unchanged and a
+:class:`Kernel` gives its Python function.
+
+Compiled kernels are cached on disk (Numba's ``cache=True``) in a folder named after a hash of this
+package's sources, under ``$AEROARM_CACHE_DIR`` or ``$XDG_CACHE_HOME/aeroarm`` (default
+``~/.cache/aeroarm``): a change to any source file gives a new folder, so a cached kernel never
+outlives the laws it was compiled from (Numba itself only checks the kernel's own file). The first
+run after a change compiles, a few seconds per kernel and process.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+#: The environment variable that turns the compiled kernels off (``0``, ``off``, ``false``, ``no``).
+ENV_SWITCH = "AEROARM_JIT"
+#: The environment variable that moves the kernel cache (default ``$XDG_CACHE_HOME/aeroarm``).
+ENV_CACHE = "AEROARM_CACHE_DIR"
+
+
+def _wanted() -> bool:
+    return os.environ.get(ENV_SWITCH, "1").strip().lower() not in ("0", "off", "false", "no")
+
+
+numba = None
+if _wanted():
+    try:
+        import numba
+        from numba import types
+        from numba.extending import overload
+        from numba.extending import register_jitable as _register_jitable
+    except ImportError:  # the Python path still works; only slower
+        numba = None
+
+#: True when the controllers run their compiled kernels.
+ENABLED = numba is not None
+
+
+def _source_hash() -> str:
+    """A hash of every Python source of the package (names and bytes), in a fixed order."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """The folder of this source tree's compiled kernels (created; a temporary folder if the cache
+    folder cannot be written)."""
+    base = os.environ.get(ENV_CACHE) or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "aeroarm")
+    tag = f"numba-{numba.__version__ if numba else 'none'}-{_source_hash()}"
+    path = Path(base) / tag
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".probe-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError:
+        path = Path(tempfile.gettempdir()) / f"aeroarm-{os.getuid() if hasattr(os, 'getuid') else 0}" / tag
+        path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+_CACHE_DIR: Path | None = None
+
+
+def jitable(fn):
+    """``fn`` unchanged, also made callable from compiled kernels (Numba's ``register_jitable``)."""
+    return _register_jitable(fn) if ENABLED else fn
+
+
+#: Argument kinds of a kernel signature: a float, an input float array of any layout, writable or
+#: not (1-D, 2-D), a contiguous float buffer (parameters, state and outputs, written in place).
+_KINDS = {"f": "float64", "v": "Array(float64, 1, 'A', readonly=True)",
+          "m": "Array(float64, 2, 'A', readonly=True)", "b": "float64[::1]"}
+
+
+class Kernel:
+    """A kernel: ``fn`` and its argument kinds (a string of :data:`_KINDS` keys, one per argument).
+
+    :meth:`get` gives the function to call: compiled in nopython mode for exactly that signature
+    (one compilation per process at most, loaded from :func:`cache_dir` when cached), or ``fn``
+    itself when the kernels are off. The kernel returns nothing; it writes into its buffers.
+    """
+
+    def __init__(self, fn, kinds: str):
+        if set(kinds) - set(_KINDS):
+            raise ValueError(f"kernel {fn.__name__}: kinds {kinds!r}, expected letters of {sorted(_KINDS)}")
+        self.py_func = fn
+        self.kinds = kinds
+        self._compiled = None
+        self.__doc__ = fn.__doc__
+        self.__name__ = fn.__name__
+
+    def get(self):
+        if not ENABLED:
+            return self.py_func
+        if self._compiled is None:
+            global _CACHE_DIR
+            if _CACHE_DIR is None:
+                _CACHE_DIR = cache_dir()
+            env = {"Array": types.Array, "float64": types.float64}
+            sig = types.void(*[eval(_KINDS[k], env) for k in self.kinds])  # noqa: S307 (our own table)
+            old = numba.config.CACHE_DIR
+            numba.config.CACHE_DIR = str(_CACHE_DIR)  # read when the dispatcher sets up its cache
+            try:
+                self._compiled = numba.njit(sig, cache=True)(self.py_func)
+            finally:
+                numba.config.CACHE_DIR = old
+        return self._compiled
+
+    def __call__(self, *args):
+        return self.get()(*args)
+
+
+def kernel(kinds: str):
+    """Decorator: ``@kernel("bbvvf...")`` makes a :class:`Kernel` of the function."""
+    return lambda fn: Kernel(fn, kinds)
+
+
+# -- packing: fixed-size pieces of a float array, as the laws' tuples ---------------------------------
+@jitable
+def get3(a, i):
+    """``a[i:i+3]`` as a 3-tuple."""
+    return (a[i], a[i + 1], a[i + 2])
+
+
+@jitable
+def get33(a, i):
+    """``a[i:i+9]`` as three rows (row-major)."""
+    return ((a[i], a[i + 1], a[i + 2]), (a[i + 3], a[i + 4], a[i + 5]), (a[i + 6], a[i + 7], a[i + 8]))
+
+
+@jitable
+def put3(a, i, x):
+    """``a[i:i+3] = x`` for a 3-tuple or array ``x``."""
+    a[i] = x[0]
+    a[i + 1] = x[1]
+    a[i + 2] = x[2]
+
+
+@jitable
+def put33(a, i, M):
+    """``a[i:i+9] = M`` (row-major) for three rows or a (3, 3) array."""
+    put3(a, i, M[0])
+    put3(a, i + 3, M[1])
+    put3(a, i + 6, M[2])

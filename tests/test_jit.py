@@ -1,0 +1,151 @@
+"""The compiled kernels (aeroarm._jit) against the Python laws they are compiled from: the same bits.
+
+The fast path equals the reference path: each test runs a scenario twice, once with the controllers'
+kernels and once with the Python laws, and compares every column of the log bit for bit. Without
+Numba (or with AEROARM_JIT=0) the kernels run as Python functions, which still checks the packing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aeroarm import _jit, geometry
+from aeroarm.controllers import laws_ndob
+from aeroarm.controllers.base import Measurement
+from aeroarm.scenarios.build import load_and_build, run_built
+
+HELIX = {"initial": {"velocity": [0.4, 0.9424777960769379, 0.0]},
+         "reference": {"type": "helix", "arm_amplitude": [10, 10, 10], "arm_period": [12, 10, 8]}}
+DIST = [{"type": "sinusoid", "target": "uav_force"}, {"type": "sinusoid", "target": "uav_moment"},
+        {"type": "sinusoid", "target": "joint"}]
+
+
+def _run(scenario: dict, compiled: bool):
+    b = load_and_build(scenario)
+    for part in (b.controller.uav, getattr(b.controller, "arm", None)):
+        if part is not None and hasattr(part, "compiled"):
+            part.compiled = compiled
+    return run_built(b)
+
+
+def assert_same_bits(a, b):
+    assert a.status == b.status and a.message == b.message
+    assert list(a.columns) == list(b.columns)
+    bad = [k for k in a.columns if not np.array_equal(a[k], b[k], equal_nan=True)]
+    assert not bad, f"columns differ: {bad[:6]}"
+
+
+def scenario(platform, plant, uav, arm, uav_gains=None, duration=0.6):
+    s = {"platform": platform, "sim": {"plant": plant, "duration": duration, "log_rate": 1000},
+         "disturbances": DIST, "uncertainty": {"uav_mass": 1.2, "uav_inertia": 1.2}, **HELIX,
+         "controller": {"uav": uav, "arm": arm}}
+    if uav_gains:
+        s["controller"]["uav_gains"] = uav_gains
+    return s
+
+
+@pytest.mark.parametrize("platform,plant,uav,gains", [
+    ("octo", "decoupled", "ndobc", None),
+    ("octo", "coupled", "ndobc", {"omega_d": "numeric"}),
+    ("octo", "decoupled", "ndobc", {"omega_d": "ff"}),
+    ("hexa", "coupled", "ndobc", None),
+    ("octo", "decoupled", "geometric", None),
+    ("hexa", "decoupled", "geometric", {"omega_d": "numeric"}),
+])
+def test_uav_kernel_gives_the_python_laws_bits(platform, plant, uav, gains):
+    s = scenario(platform, plant, uav, "ndob", gains)
+    assert_same_bits(_run(s, True), _run(s, False))
+
+
+def test_uav_kernel_state_and_outputs_read_back_as_the_python_law_has_them():
+    b = load_and_build(scenario("octo", "decoupled", "ndobc", "ndob", duration=0.05))
+    run_built(b)
+    c = b.controller.uav
+    assert c._compiled == _jit.ENABLED
+    S, o = c.S, c.out
+    assert isinstance(S, laws_ndob.UAVState) and S.started and isinstance(o, laws_ndob.UAVOut)
+    # Round trips of the packing: state, and the outputs at their documented places.
+    assert np.array_equal(laws_ndob.pack_uav_state(S), laws_ndob.pack_uav_state(laws_ndob.unpack_uav_state(
+        laws_ndob.pack_uav_state(S))))
+    assert o.R_d.shape == (3, 3) and np.allclose(o.R_d.T @ o.R_d, np.eye(3), atol=1e-12)
+    logs = c.log_values()
+    assert np.array_equal(logs["rpy_d"], geometry.R_to_euler_zyx(o.R_d))
+    assert np.array_equal(logs["quat_d"], geometry.R_to_quat(o.R_d))
+
+
+def test_packing_checks_sizes():
+    P = load_and_build(scenario("octo", "decoupled", "ndobc", "ndob")).controller.uav.P
+    assert laws_ndob.pack_uav_params(P).size == laws_ndob.UAV_P_SIZE
+    with pytest.raises(ValueError, match="UAVParams packs to 66 floats, expected 64"):
+        laws_ndob.pack_uav_params(P._replace(c=np.zeros(3)))
+    with pytest.raises(ValueError, match="kinds 'bq'"):
+        _jit.Kernel(lambda a, b: None, "bq")
+
+
+def test_kernel_converts_lists_and_integers():
+    # A measurement and reference of lists and ints (a user's own loop) reach the kernel as float arrays.
+    b = load_and_build(scenario("octo", "decoupled", "ndobc", "ndob"))
+    ref = b.reference(0.3)
+    outs = []
+    for as_lists in (False, True):
+        c = b.controller.uav
+        c.reset()
+        p = [0, 0, 0] if as_lists else np.zeros(3)
+        R = np.eye(3).astype(int).tolist() if as_lists else np.eye(3)
+        meas = Measurement(0.0, p, R, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
+                           np.zeros(3), np.zeros(3), np.zeros(6, bool), np.zeros(3, bool))
+        r = dataclasses.replace(ref, p=ref.p.tolist(), psi=0) if as_lists else dataclasses.replace(ref, psi=0.0)
+        outs.append(np.concatenate(c.update(0.0, meas, r)))
+    assert np.array_equal(outs[0], outs[1])
+
+
+@pytest.mark.parametrize("w", [np.zeros(3), [1e-9, -2e-9, 3e-10], [0.3, -1.1, 2.0], [math.pi - 1e-8, 0.0, 0.0],
+                               [0.0, (math.pi - 3e-7) / math.sqrt(2), (math.pi - 3e-7) / math.sqrt(2)]])
+def test_log_rows_is_so3_log_on_floats(w):
+    R = geometry.so3_exp(np.array(w, dtype=float))
+    got = np.array(laws_ndob._log_rows(R.tolist()))
+    want = geometry.so3_log(R)
+    assert np.allclose(got, want, rtol=0, atol=1e-12)
+    # The angle and the axis: a closed form (sign of the axis free at pi).
+    th = np.linalg.norm(want)
+    if th > 1e-6:
+        assert abs(np.linalg.norm(got) - th) < 1e-12
+
+
+def test_cache_folder_follows_the_environment_and_the_sources(tmp_path, monkeypatch):
+    monkeypatch.setenv(_jit.ENV_CACHE, str(tmp_path / "c"))
+    d = _jit.cache_dir()
+    assert d.parent == tmp_path / "c" and d.is_dir()
+    assert d.name.endswith(_jit._source_hash()) and _jit._source_hash() == _jit._source_hash()
+    # A cache folder that cannot be made (a file in its way): a temporary folder instead.
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv(_jit.ENV_CACHE, str(tmp_path / "file"))
+    d = _jit.cache_dir()
+    assert d.is_dir() and not d.is_relative_to(tmp_path) and d.name.endswith(_jit._source_hash())
+
+
+def test_switch_off_in_the_environment_gives_the_same_log(tmp_path):
+    # AEROARM_JIT=0 in a fresh process: the kernels are off, and the run's log is the same bits.
+    code = ("import sys, numpy as np; from aeroarm import _jit; from aeroarm.scenarios.build import "
+            "load_and_build, run_built; import json; s = json.loads(sys.argv[1]); r = run_built(load_and_build(s)); "
+            "np.savez(sys.argv[2], **r.columns); print(_jit.ENABLED)")
+    s = json.dumps(scenario("octo", "coupled", "ndobc", "ndob", duration=0.3))
+    out = {}
+    for flag in ("0", "1"):
+        env = dict(os.environ, AEROARM_JIT=flag)
+        done = subprocess.run([sys.executable, "-c", code, s, str(tmp_path / f"{flag}.npz")], env=env,
+                              capture_output=True, text=True, check=True)
+        out[flag] = done.stdout.split()[-1]
+    assert out["0"] == "False"
+    assert out["1"] == str(_jit.numba is not None)
+    a, b = np.load(tmp_path / "0.npz"), np.load(tmp_path / "1.npz")
+    assert a.files == b.files and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a.files)
