@@ -13,6 +13,7 @@ import pytest
 from pydantic import ValidationError
 from scipy import signal
 
+from aeroarm import _jit
 from aeroarm.controllers import laws_asmc
 from aeroarm.controllers.actuators import Actuators
 from aeroarm.controllers.asmc import ASMC, ASMCGains, ASMCPoles
@@ -618,6 +619,7 @@ def test_chi_must_be_held_while_moment_saturates(octo, monkeypatch, hold_chi):
             return M, S, e_w, tuple(chi[i] + DT * e_w[i] for i in range(3)), dhat  # chi integrates regardless
 
         monkeypatch.setattr(laws_asmc, "_attitude_asmc_t", freeze_only_dhat)
+        monkeypatch.setattr(_jit, "ENABLED", False)  # the Python law (a compiled kernel would not see the patch)
     r = run(octo, make_uav(octo), p0=(0.1, -0.05, 0.05), duration=2.0, mode="rotors", log_rate=100.0)
     assert r["saturated"].any()
     if hold_chi:

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from aeroarm import _jit, geometry
-from aeroarm.controllers import laws_ndob
+from aeroarm.controllers import laws_asmc, laws_ndob
 from aeroarm.controllers.base import Measurement
 from aeroarm.scenarios.build import load_and_build, run_built
 
@@ -66,6 +66,25 @@ def test_uav_kernel_gives_the_python_laws_bits(platform, plant, uav, gains):
     assert_same_bits(_run(s, True), _run(s, False))
 
 
+@pytest.mark.parametrize("platform,plant,gains,rest", [
+    ("octo", "decoupled", None, False),
+    ("hexa", "coupled", None, False),
+    ("octo", "decoupled", None, True),  # from rest: saturates, the adaptation freezes (A.7)
+    ("hexa", "decoupled", None, True),
+    ("octo", "coupled", {"k_s_p": [2.0, 2.0, 3.0], "k_s_o": [0.1, 0.1, 0.05], "thrust_mode": "norm"}, False),
+    ("octo", "decoupled", {"attitude_outer": "paper", "projection": False}, False),
+    ("hexa", "decoupled", {"freeze_on_saturation": False, "k_s_o": [0.2, 0.2, 0.1]}, True),
+])
+def test_asmc_kernel_gives_the_python_laws_bits(platform, plant, gains, rest):
+    s = scenario(platform, plant, "asmc", "asmc", gains)
+    if rest:
+        s["initial"] = {"velocity": [0.0, 0.0, 0.0]}
+    a, b = _run(s, True), _run(s, False)
+    assert_same_bits(a, b)
+    if rest and platform == "octo":
+        assert a["saturated"].any()  # the freeze path ran
+
+
 def test_uav_kernel_state_and_outputs_read_back_as_the_python_law_has_them():
     b = load_and_build(scenario("octo", "decoupled", "ndobc", "ndob", duration=0.05))
     run_built(b)
@@ -80,6 +99,22 @@ def test_uav_kernel_state_and_outputs_read_back_as_the_python_law_has_them():
     logs = c.log_values()
     assert np.array_equal(logs["rpy_d"], geometry.R_to_euler_zyx(o.R_d))
     assert np.array_equal(logs["quat_d"], geometry.R_to_quat(o.R_d))
+
+
+def test_asmc_state_and_diagnostics_read_back():
+    b = load_and_build(scenario("hexa", "decoupled", "asmc", "asmc", duration=0.05))
+    run_built(b)
+    c = b.controller.uav
+    st, d = c.state, c.diag
+    assert isinstance(st, laws_asmc.UAVState) and st.started and isinstance(d, laws_asmc.UAVDiag)
+    assert np.array_equal(laws_asmc.pack_uav_state(laws_asmc.unpack_uav_state(laws_asmc.pack_uav_state(st))),
+                          laws_asmc.pack_uav_state(st))
+    assert np.array_equal(c.log_values()["A"], d.A) and np.array_equal(c.dhat_p, st.dhat_p)
+    prm = c.params
+    a = laws_asmc.pack_uav_params(prm)
+    assert a.size == laws_asmc.UAV_P_SIZE and a[26] == 0.0  # no switching term: its flag is off
+    a = laws_asmc.pack_uav_params(prm._replace(k_s_p=np.array([1.0, 2.0, 3.0])))
+    assert a[26] == 1.0 and a[27:30].tolist() == [1.0, 2.0, 3.0]
 
 
 def test_packing_checks_sizes():

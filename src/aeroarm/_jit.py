@@ -22,9 +22,12 @@ run after a change compiles, a few seconds per kernel and process.
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 #: The environment variable that turns the compiled kernels off (``0``, ``off``, ``false``, ``no``).
 ENV_SWITCH = "AEROARM_JIT"
@@ -41,6 +44,8 @@ if _wanted():
     try:
         import numba
         from numba import types
+        from numba.core.imputils import impl_ret_borrowed as _impl_ret_borrowed
+        from numba.extending import intrinsic as _intrinsic
         from numba.extending import overload
         from numba.extending import register_jitable as _register_jitable
     except ImportError:  # the Python path still works; only slower
@@ -87,9 +92,11 @@ def jitable(fn):
 
 
 #: Argument kinds of a kernel signature: a float, an input float array of any layout, writable or
-#: not (1-D, 2-D), a contiguous float buffer (parameters, state and outputs, written in place).
+#: not (1-D, 2-D), an input bool array (1-D), a contiguous float buffer (parameters, state and
+#: outputs, written in place).
 _KINDS = {"f": "float64", "v": "Array(float64, 1, 'A', readonly=True)",
-          "m": "Array(float64, 2, 'A', readonly=True)", "b": "float64[::1]"}
+          "m": "Array(float64, 2, 'A', readonly=True)", "s": "Array(boolean, 1, 'A', readonly=True)",
+          "b": "float64[::1]"}
 
 
 class Kernel:
@@ -116,7 +123,7 @@ class Kernel:
             global _CACHE_DIR
             if _CACHE_DIR is None:
                 _CACHE_DIR = cache_dir()
-            env = {"Array": types.Array, "float64": types.float64}
+            env = {"Array": types.Array, "float64": types.float64, "boolean": types.boolean}
             sig = types.void(*[eval(_KINDS[k], env) for k in self.kinds])  # noqa: S307 (our own table)
             old = numba.config.CACHE_DIR
             numba.config.CACHE_DIR = str(_CACHE_DIR)  # read when the dispatcher sets up its cache
@@ -129,10 +136,49 @@ class Kernel:
     def __call__(self, *args):
         return self.get()(*args)
 
+    def convert(self, args):
+        """``args`` as the kernel takes them (floats, float or bool arrays; buffers as they are): for
+        a caller whose inputs are lists or integers, after the compiled function refused them."""
+        conv = {"f": float, "v": lambda x: np.asarray(x, dtype=float), "m": lambda x: np.asarray(x, dtype=float),
+                "s": lambda x: np.asarray(x, dtype=bool), "b": lambda x: x}
+        if len(args) != len(self.kinds):
+            raise TypeError(f"kernel {self.__name__}: {len(args)} arguments, expected {len(self.kinds)}")
+        return [conv[k](a) for k, a in zip(self.kinds, args)]
+
 
 def kernel(kinds: str):
     """Decorator: ``@kernel("bbvvf...")`` makes a :class:`Kernel` of the function."""
     return lambda fn: Kernel(fn, kinds)
+
+
+def some(x):
+    """``x``, known not to be None (a law calls it under ``if x is not None``): the identity in Python;
+    in a kernel it turns an optional value into its value, which Numba does not do by itself."""
+    return x
+
+
+if ENABLED:
+    @_intrinsic
+    def _unwrap_optional(typingctx, x):
+        if isinstance(x, types.Optional):
+            def codegen(context, builder, signature, args):
+                value = context.cast(builder, args[0], x, x.type)  # raises if None
+                return _impl_ret_borrowed(context, builder, x.type, value)  # a new reference (arrays)
+
+            return x.type(x), codegen
+        return None
+
+    @overload(some)
+    def _some_compiled(x):
+        if isinstance(x, types.Optional):
+            return lambda x: _unwrap_optional(x)
+        return lambda x: x
+
+    @overload(math.fmod)
+    def _fmod_compiled(x, y):  # Numba has NumPy's fmod (C's fmod, as math.fmod) but not math.fmod
+        if isinstance(x, types.Float) and isinstance(y, types.Float):
+            return lambda x, y: np.fmod(x, y)
+        return None
 
 
 # -- packing: fixed-size pieces of a float array, as the laws' tuples ---------------------------------

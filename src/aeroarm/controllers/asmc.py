@@ -19,6 +19,7 @@ from typing import Annotated, Literal, Optional, Union
 import numpy as np
 from pydantic import Discriminator, Field, Tag, model_validator
 
+from .. import _jit
 from ..config import Strict
 from ..references.base import Reference
 from . import laws_asmc as _laws
@@ -158,6 +159,8 @@ class ASMC:
     """
 
     name = "asmc"
+    #: True: the compiled kernel, False: the Python law, None: as :data:`aeroarm._jit.ENABLED` at reset.
+    compiled: bool | None = None
 
     def __init__(self, model, gains: Union[ASMCGains, ASMCPoles, None] = None, *, dt: float,
                  g: Optional[float] = None):
@@ -192,28 +195,55 @@ class ASMC:
     @property
     def state(self) -> _laws.UAVState:
         """The internal state (``Delta_hat_p``, ``Delta_hat_o``, ``chi``, command filters)."""
-        return self._st
+        return _laws.unpack_uav_state(self._Sa) if self._compiled else self._st
 
     @property
     def dhat_p(self) -> np.ndarray:
         """Current ``Delta_hat_p`` (3,) [N], inertial (estimates the force disturbance itself)."""
-        return self._st.dhat_p.copy()
+        return self.state.dhat_p.copy()
 
     @property
     def dhat_o(self) -> np.ndarray:
         """Current ``Delta_hat_o`` (3,) [N m], body frame."""
-        return self._st.dhat_o.copy()
+        return self.state.dhat_o.copy()
+
+    @property
+    def diag(self) -> _laws.UAVDiag | None:
+        """The diagnostics of the last period (None before the first)."""
+        if self._compiled:
+            return None if self._o is None else _laws.unpack_uav_diag(self._o)
+        return self._diag
 
     def reset(self) -> None:
         """Restore every internal state: estimates, integral state, command filters."""
+        self._compiled = _jit.ENABLED if self.compiled is None else bool(self.compiled)
         self._st = _laws.UAVState.initial()
         self._diag = None
         self._floats = FloatParamsCache()
+        self._packed_of = None
+        self._o = None
+        if self._compiled:
+            self._kernel = _laws.UAV_KERNEL.get()
+            self._Sa = _laws.pack_uav_state(self._st)
+            self._buf = np.zeros(_laws.UAV_OUT_SIZE)
 
     def update(self, t: float, meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
         """Body force ``f_B`` (3,) [N] and moment ``M_B`` (3,) [N m] for this control period."""
         sat = saturation_mask(meas)
         rpy_ref = attitude_target(ref, self.params.fully_actuated, self._psi_ref)
+        if self._compiled:
+            prm = self.params
+            if self._packed_of is not prm:
+                self._Pa, self._packed_of = _laws.pack_uav_params(prm), prm
+            args = (self._Pa, self._Sa, meas.p_W, meas.v_W, meas.R_WB, meas.w_B,
+                    _NO_SAT if sat is None else sat, 0.0 if sat is None else 1.0,
+                    ref.p, ref.v, ref.a, rpy_ref, self._buf)
+            try:
+                self._kernel(*args)
+            except TypeError:  # not float arrays and floats (lists, integers): converted, then the same step
+                self._kernel(*_laws.UAV_KERNEL.convert(args))
+            o = self._o = self._buf.copy()  # this period's outputs (the buffer is the next period's)
+            return o[0:3], o[3:6]
         f_B, M_B, self._st, self._diag = _laws.uav_asmc_step(
             self._floats(self.params), self._st, meas.p_W, meas.v_W, meas.R_WB, meas.w_B, sat, ref.p, ref.v, ref.a,
             rpy_ref)
@@ -223,6 +253,10 @@ class ASMC:
         """Values used by the last command: ``Delta_p_hat`` [N] (inertial), ``Delta_o_hat`` [N m] (body),
         ``A`` [N], ``S_p`` [m/s], ``rpy_d`` [rad] (filtered), ``omega_d`` [rad/s], ``S_o`` [rad/s],
         ``chi`` [rad]."""
+        if self._compiled and self._o is not None:
+            o = self._o
+            return {"Delta_p_hat": o[15:18], "Delta_o_hat": o[30:33], "A": o[6:9], "S_p": o[9:12],
+                    "rpy_d": o[18:21], "omega_d": o[21:24], "S_o": o[24:27], "chi": o[27:30]}
         d = self._diag
         if d is None:
             z = np.zeros(3)
@@ -230,6 +264,8 @@ class ASMC:
         return {"Delta_p_hat": d.dhat_p, "Delta_o_hat": d.dhat_o, "A": d.A, "S_p": d.S_p, "rpy_d": d.rpy_d,
                 "omega_d": d.w_d, "S_o": d.S_o, "chi": d.chi}
 
+
+_NO_SAT = np.zeros(6, dtype=bool)
 
 #: Keys of :meth:`ASMC.log_values` (each a 3-vector).
 LOG_KEYS = ("Delta_p_hat", "Delta_o_hat", "A", "S_p", "rpy_d", "omega_d", "S_o", "chi")

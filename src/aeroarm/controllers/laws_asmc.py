@@ -21,10 +21,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._jit import get3, get33, jitable, kernel, put3, some
 from ..geometry import as_floats as _v  # arrays in, floats computed on
 from ..geometry import euler_zyx_of
-
-
 
 E3 = np.array([0.0, 0.0, 1.0])
 TWO_PI = 2.0 * math.pi
@@ -32,6 +31,7 @@ TWO_PI = 2.0 * math.pi
 FREEZE_COUPLING = 0.1
 
 
+@jitable
 def wrap(a: float) -> float:
     """Wrap a scalar angle to ``(-pi, pi]`` [rad]."""
     a = math.fmod(a + math.pi, TWO_PI)
@@ -66,6 +66,7 @@ def cubic_pole_gains(inertia, pole: float, lam: float) -> tuple[np.ndarray, np.n
 
 
 # -- small laws -------------------------------------------------------------------------------------
+@jitable
 def desired_roll_pitch(A: np.ndarray, psi_d: float) -> tuple[float, float]:
     """Roll and pitch that align ``R e3`` with ``a = A / |A|`` at heading ``psi_d`` (A.4, eqs. 46-47).
 
@@ -81,9 +82,9 @@ def desired_roll_pitch(A: np.ndarray, psi_d: float) -> tuple[float, float]:
     return phi_d, theta_d
 
 
-def clamp_force(A: np.ndarray, az_min: float, tan_tilt_max: float) -> tuple[np.ndarray, bool]:
-    """Safety clamps of A.2 (beyond the paper): ``A_z >= az_min``, tilt of ``A`` from e3 at most
-    ``atan(tan_tilt_max)`` by scaling ``A_x, A_y``. Returns the clamped force and whether a clamp acted."""
+@jitable
+def _clamp_force_t(A, az_min: float, tan_tilt_max: float):
+    """:func:`clamp_force` on a 3-sequence: the (clamped) force as a 3-tuple and whether a clamp acted."""
     ax, ay, az = float(A[0]), float(A[1]), float(A[2])
     clamped = False
     if az < az_min:
@@ -93,9 +94,15 @@ def clamp_force(A: np.ndarray, az_min: float, tan_tilt_max: float) -> tuple[np.n
     if lat > lat_max:
         k = lat_max / lat
         ax, ay, clamped = ax * k, ay * k, True
-    if not clamped:
-        return A, False
-    return np.array([ax, ay, az]), True
+    return (ax, ay, az), clamped
+
+
+def clamp_force(A: np.ndarray, az_min: float, tan_tilt_max: float) -> tuple[np.ndarray, bool]:
+    """Safety clamps of A.2 (beyond the paper): ``A_z >= az_min``, tilt of ``A`` from e3 at most
+    ``atan(tan_tilt_max)`` by scaling ``A_x, A_y``. Returns the clamped force and whether a clamp acted
+    (``A`` itself when none did)."""
+    Ac, clamped = _clamp_force_t(A, az_min, tan_tilt_max)
+    return (np.array(Ac), True) if clamped else (A, False)
 
 
 def adapt(dhat: np.ndarray, rate: np.ndarray, dt: float, bound: np.ndarray, freeze) -> np.ndarray:
@@ -337,21 +344,25 @@ class UAVDiag(NamedTuple):
 # uav_asmc_step does its arithmetic on floats and 3-tuples: a few hundred scalar operations, each far
 # cheaper than a NumPy call on a 3-vector. The array laws above (position_asmc, attitude_asmc,
 # command_filter, attitude_outer_*) are these with array inputs and results.
+@jitable
 def _adapt_t(dhat, rate, dt, bound, freeze):
     """:func:`adapt` on 3-sequences; ``freeze`` a 3-sequence of bools or None. Returns a 3-tuple."""
     x0, x1, x2 = dhat[0] + dt * rate[0], dhat[1] + dt * rate[1], dhat[2] + dt * rate[2]
     if freeze is not None:
-        x0, x1, x2 = (dhat[0] if freeze[0] else x0), (dhat[1] if freeze[1] else x1), (dhat[2] if freeze[2] else x2)
+        fr = some(freeze)
+        x0, x1, x2 = (dhat[0] if fr[0] else x0), (dhat[1] if fr[1] else x1), (dhat[2] if fr[2] else x2)
     b0, b1, b2 = bound
     return min(max(x0, -b0), b0), min(max(x1, -b1), b1), min(max(x2, -b2), b2)
 
 
+@jitable
 def _sat_t(k_s, S, eps):
     return (k_s[0] * min(max(S[0] / eps, -1.0), 1.0),
             k_s[1] * min(max(S[1] / eps, -1.0), 1.0),
             k_s[2] * min(max(S[2] / eps, -1.0), 1.0))
 
 
+@jitable
 def _position_asmc_t(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d, v_d, a_d, dhat, freeze,
                      adapt_sign):
     """:func:`position_asmc` on 3-sequences (3-tuples out)."""
@@ -363,13 +374,14 @@ def _position_asmc_t(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d,
          m * (a_d[2] - lam[2] * ed[2]) - k_v[2] * ed[2] - k_p[2] * e[2] - dhat[2]]  # (40)
     A[2] += m * g
     if k_s is not None:
-        sw = _sat_t(k_s, S, eps)
+        sw = _sat_t(some(k_s), S, eps)
         A = [A[0] - sw[0], A[1] - sw[1], A[2] - sw[2]]
     rate = (adapt_sign * gamma[0] * S[0], adapt_sign * gamma[1] * S[1], adapt_sign * gamma[2] * S[2])
     dhat_next = _adapt_t(dhat, rate, dt, bound, freeze)
-    return tuple(A), S, e, dhat_next
+    return (A[0], A[1], A[2]), S, e, dhat_next
 
 
+@jitable
 def _attitude_asmc_t(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_dot, chi, dhat, freeze,
                      adapt_sign):
     """:func:`attitude_asmc` on 3-sequences, ``J`` as three rows (3-tuples out)."""
@@ -386,16 +398,20 @@ def _attitude_asmc_t(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_
          Jr[1] + wJw[1] - k_po[1] * e_w[1] - k_i[1] * chi[1] - dhat[1],
          Jr[2] + wJw[2] - k_po[2] * e_w[2] - k_i[2] * chi[2] - dhat[2])  # (52)-(53)
     if k_s is not None:
-        sw = _sat_t(k_s, S, eps)
+        sw = _sat_t(some(k_s), S, eps)
         M = (M[0] - sw[0], M[1] - sw[1], M[2] - sw[2])
-    chi_next = (chi[0] if (freeze is not None and freeze[0]) else chi[0] + dt * e_w[0],
-                chi[1] if (freeze is not None and freeze[1]) else chi[1] + dt * e_w[1],
-                chi[2] if (freeze is not None and freeze[2]) else chi[2] + dt * e_w[2])
+    if freeze is not None:
+        fr = some(freeze)
+        chi_next = (chi[0] if fr[0] else chi[0] + dt * e_w[0], chi[1] if fr[1] else chi[1] + dt * e_w[1],
+                    chi[2] if fr[2] else chi[2] + dt * e_w[2])
+    else:
+        chi_next = (chi[0] + dt * e_w[0], chi[1] + dt * e_w[1], chi[2] + dt * e_w[2])
     rate = (adapt_sign * gamma[0] * S[0], adapt_sign * gamma[1] * S[1], adapt_sign * gamma[2] * S[2])
     dhat_next = _adapt_t(dhat, rate, dt, bound, freeze)
     return M, S, e_w, chi_next, dhat_next
 
 
+@jitable
 def _euler_rates_t(phi, theta, x):
     """``W(phi, theta) x`` (spec Part 2 A.5) on floats."""
     cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
@@ -404,17 +420,26 @@ def _euler_rates_t(phi, theta, x):
 
 def _filter_t(wn, zeta, dt, x, xd, u):
     """:func:`command_filter` on sequences (tuples out)."""
+    if len(x) == 3:
+        return _filter3_t(wn, zeta, dt, x, xd, u)
     k = wn * wn
     c = 2.0 * zeta * wn
-    if len(x) != 3:
-        n = len(x)
-        return (tuple(x[i] + dt * xd[i] for i in range(n)),
-                tuple(xd[i] + dt * (k * (u[i] - x[i]) - c * xd[i]) for i in range(n)))
+    n = len(x)
+    return (tuple(x[i] + dt * xd[i] for i in range(n)),
+            tuple(xd[i] + dt * (k * (u[i] - x[i]) - c * xd[i]) for i in range(n)))
+
+
+@jitable
+def _filter3_t(wn, zeta, dt, x, xd, u):
+    """:func:`_filter_t` on 3-sequences."""
+    k = wn * wn
+    c = 2.0 * zeta * wn
     return ((x[0] + dt * xd[0], x[1] + dt * xd[1], x[2] + dt * xd[2]),
             (xd[0] + dt * (k * (u[0] - x[0]) - c * xd[0]), xd[1] + dt * (k * (u[1] - x[1]) - c * xd[1]),
              xd[2] + dt * (k * (u[2] - x[2]) - c * xd[2])))
 
 
+@jitable
 def _outer_t(k_phi, rpy, rpy_d, rpy_d_dot):
     """The outer attitude law on 3-sequences: ``W(Phi) [Phi_d' + K_Phi e]`` with ``e = Phi_d - Phi`` (yaw
     wrapped), A.5's correction of (48); ``k_phi = None`` is (48) as printed, ``W(Phi) e`` (the matrix shown
@@ -425,6 +450,17 @@ def _outer_t(k_phi, rpy, rpy_d, rpy_d_dot):
     return _euler_rates_t(rpy[0], rpy[1], e)
 
 
+@jitable
+def _sat_row_sum(row, sat):
+    """``sum_k sat_k |row_k|`` over the saturated force rows ``k < 3``, added left to right."""
+    total = 0.0
+    for k in range(3):
+        if sat[k]:
+            total = total + abs(row[k])
+    return total
+
+
+@jitable
 def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, a_d, rpy_ref):
     """One control period of the UAV ASMC (spec A.1-A.7).
 
@@ -447,21 +483,20 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
     Rr = _v(R)
     freeze_p = freeze_o = None  # nothing held: the adaptation runs on every axis
     if axis_sat is not None and prm.freeze:
-        sat = [bool(x) for x in _v(axis_sat)]
+        sa = some(axis_sat)
+        sat = [bool(sa[k]) for k in range(6)]
         if prm.fully_actuated:  # position_freeze: axis i when sum_k sat_k |R_ik| > FREEZE_COUPLING
-            freeze_p = (sum(abs(Rr[0][k]) for k in range(3) if sat[k]) > FREEZE_COUPLING,
-                        sum(abs(Rr[1][k]) for k in range(3) if sat[k]) > FREEZE_COUPLING,
-                        sum(abs(Rr[2][k]) for k in range(3) if sat[k]) > FREEZE_COUPLING)
+            freeze_p = (_sat_row_sum(Rr[0], sat) > FREEZE_COUPLING, _sat_row_sum(Rr[1], sat) > FREEZE_COUPLING,
+                        _sat_row_sum(Rr[2], sat) > FREEZE_COUPLING)
         else:
-            freeze_p = (sat[2],) * 3
-        freeze_o = sat[3:6]
+            freeze_p = (sat[2], sat[2], sat[2])
+        freeze_o = (sat[3], sat[4], sat[5])
     dhat_p0, dhat_o0, chi0 = _v(st.dhat_p), _v(st.dhat_o), _v(st.chi)
     A, S_p, e_p, dhat_p = _position_asmc_t(prm.m, prm.g, _v(prm.lam_p), _v(prm.k_v), _v(prm.k_p), _v(prm.gamma_p),
                                            None if prm.k_s_p is None else _v(prm.k_s_p), prm.eps_p,
                                            _v(prm.bound_p), prm.dt, _v(p), _v(v), _v(p_d), _v(v_d), _v(a_d),
                                            dhat_p0, freeze_p, prm.adapt_sign_p)  # (38)-(40)
-    A, clamped = clamp_force(A, prm.az_min, prm.tan_tilt_max)  # A.2 safety clamps
-    A = _v(A)
+    A, clamped = _clamp_force_t(A, prm.az_min, prm.tan_tilt_max)  # A.2 safety clamps
     psi_ref = float(rpy_ref[2])
     if prm.fully_actuated:
         f_B = (Rr[0][0] * A[0] + Rr[1][0] * A[1] + Rr[2][0] * A[2],  # (58) f = R^T A
@@ -485,7 +520,7 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
         w_d = _outer_t(None, rpy, rpy_raw, None)  # (48) literal
         w_d_dot = (0.0, 0.0, 0.0)
         rpy_df = rpy_raw
-        f1_x, f1_v, f2_x, f2_v = st.f1_x, st.f1_v, st.f2_x, st.f2_v
+        f1_x, f1_v, f2_x, f2_v = _v(st.f1_x), _v(st.f1_v), _v(st.f2_x), _v(st.f2_v)  # held
     else:
         if st.started:
             f1_x, f1_v = _v(st.f1_x), _v(st.f1_v)
@@ -496,9 +531,9 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
         w_d = _outer_t(_v(prm.k_phi), rpy, f1_x, f1_v)  # (48) corrected
         f2_x, f2_v = (_v(st.f2_x), _v(st.f2_v)) if st.started else (w_d, (0.0, 0.0, 0.0))
         w_d_dot = f2_v  # the w_d filter supplies only w_d'
-        f1_x, f1_v = _filter_t(prm.wn, prm.zeta, prm.dt, f1_x, f1_v, u1)
-        f2_x, f2_v = _filter_t(prm.wn, prm.zeta, prm.dt, f2_x, f2_v, w_d)
-        f1_x, f1_v, f2_x, f2_v = np.array(f1_x), np.array(f1_v), np.array(f2_x), np.array(f2_v)
+        f1_x, f1_v = _filter3_t(prm.wn, prm.zeta, prm.dt, f1_x, f1_v, u1)
+        f2_x, f2_v = _filter3_t(prm.wn, prm.zeta, prm.dt, f2_x, f2_v, w_d)
+    f1_x, f1_v, f2_x, f2_v = np.array(f1_x), np.array(f1_v), np.array(f2_x), np.array(f2_v)
     M_B, S_o, e_w, chi, dhat_o = _attitude_asmc_t(_v(prm.J), _v(prm.lam_o), _v(prm.k_po), _v(prm.k_i),
                                                   _v(prm.gamma_o), None if prm.k_s_o is None else _v(prm.k_s_o),
                                                   prm.eps_o, _v(prm.bound_o), prm.dt, _v(w), w_d, w_d_dot, chi0,
@@ -507,3 +542,80 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
     diag = UAVDiag(np.array(A), np.array(S_p), np.array(e_p), st.dhat_p, np.array(rpy_df), np.array(w_d),
                    np.array(S_o), st.chi, st.dhat_o, clamped)
     return np.array(f_B), np.array(M_B), st_next, diag
+
+
+# -- the compiled path: uav_asmc_step on packed arrays ------------------------------------------------
+#: Sizes of the packed parameters, state and outputs of :data:`UAV_KERNEL`.
+UAV_P_SIZE, UAV_S_SIZE, UAV_OUT_SIZE = 66, 22, 34
+#: Where each output of :data:`UAV_KERNEL` lies in its buffer: name -> (start, stop).
+UAV_OUT = {"f_B": (0, 3), "M_B": (3, 6), "A": (6, 9), "S_p": (9, 12), "e_p": (12, 15), "dhat_p": (15, 18),
+           "rpy_d": (18, 21), "w_d": (21, 24), "S_o": (24, 27), "chi": (27, 30), "dhat_o": (30, 33),
+           "clamped": (33, 34)}
+_OPTIONAL = ("k_s_p", "k_s_o")  # (3,) or None: packed as a flag and three floats
+
+
+def pack_uav_params(prm: UAVParams) -> np.ndarray:
+    """``prm`` as the float array :data:`UAV_KERNEL` reads (fields in order; ``J`` row-major; each
+    optional gain as a presence flag and three floats)."""
+    vals: list[float] = []
+    for name, v in zip(prm._fields, prm):
+        if name in _OPTIONAL:
+            vals += [0.0, 0.0, 0.0, 0.0] if v is None else [1.0] + np.asarray(v, dtype=float).ravel().tolist()
+        else:
+            vals += np.ravel(np.asarray(v, dtype=float)).tolist()
+    if len(vals) != UAV_P_SIZE:
+        raise ValueError(f"UAVParams packs to {len(vals)} floats, expected {UAV_P_SIZE}")
+    return np.array(vals)
+
+
+def pack_uav_state(st: UAVState) -> np.ndarray:
+    """``st`` as the float array :data:`UAV_KERNEL` updates in place."""
+    return np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in st])
+
+
+def unpack_uav_state(a: np.ndarray) -> UAVState:
+    """The :class:`UAVState` of a packed state (arrays)."""
+    return UAVState(*[a[i:i + 3].copy() for i in range(0, 21, 3)], bool(a[21]))
+
+
+def unpack_uav_diag(o: np.ndarray) -> UAVDiag:
+    """The :class:`UAVDiag` of a packed output buffer (copies)."""
+    return UAVDiag(*[o[i:j].copy() for name, (i, j) in UAV_OUT.items() if name not in ("f_B", "M_B", "clamped")],
+                   bool(o[33]))
+
+
+@kernel("bbvvmvsfvvvvb")
+def UAV_KERNEL(Pa, Sa, p, v, R, w, axis_sat, has_sat, p_d, v_d, a_d, rpy_ref, out):
+    """:func:`uav_asmc_step` with its parameters ``Pa`` and state ``Sa`` packed (:func:`pack_uav_params`,
+    :func:`pack_uav_state`); ``axis_sat`` (6,) bool, read when ``has_sat`` is nonzero. ``Sa`` is
+    updated in place and ``out`` receives the command and the diagnostics at :data:`UAV_OUT`."""
+    k_s_p = get3(Pa, 27) if Pa[26] != 0.0 else None
+    k_s_o = get3(Pa, 50) if Pa[49] != 0.0 else None
+    prm = UAVParams(Pa[0], Pa[1], get33(Pa, 2), Pa[11] != 0.0, Pa[12] != 0.0, Pa[13] != 0.0, get3(Pa, 14),
+                    get3(Pa, 17), get3(Pa, 20), get3(Pa, 23), k_s_p, Pa[30], get3(Pa, 31), get3(Pa, 34),
+                    get3(Pa, 37), get3(Pa, 40), get3(Pa, 43), get3(Pa, 46), k_s_o, Pa[53], get3(Pa, 54), Pa[57],
+                    Pa[58], Pa[59], Pa[60], Pa[61], Pa[62], Pa[63] != 0.0, Pa[64], Pa[65])
+    st = UAVState(get3(Sa, 0), get3(Sa, 3), get3(Sa, 6), get3(Sa, 9), get3(Sa, 12), get3(Sa, 15), get3(Sa, 18),
+                  Sa[21] != 0.0)
+    sat = axis_sat if has_sat != 0.0 else None
+    f_B, M_B, nxt, d = uav_asmc_step(prm, st, p, v, R, w, sat, p_d, v_d, a_d, rpy_ref)
+    put3(Sa, 0, nxt.dhat_p)
+    put3(Sa, 3, nxt.dhat_o)
+    put3(Sa, 6, nxt.chi)
+    put3(Sa, 9, nxt.f1_x)
+    put3(Sa, 12, nxt.f1_v)
+    put3(Sa, 15, nxt.f2_x)
+    put3(Sa, 18, nxt.f2_v)
+    Sa[21] = 1.0 if nxt.started else 0.0
+    put3(out, 0, f_B)
+    put3(out, 3, M_B)
+    put3(out, 6, d.A)
+    put3(out, 9, d.S_p)
+    put3(out, 12, d.e_p)
+    put3(out, 15, d.dhat_p)
+    put3(out, 18, d.rpy_d)
+    put3(out, 21, d.w_d)
+    put3(out, 24, d.S_o)
+    put3(out, 27, d.chi)
+    put3(out, 30, d.dhat_o)
+    out[33] = 1.0 if d.clamped else 0.0

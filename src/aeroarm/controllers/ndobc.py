@@ -126,13 +126,6 @@ def c_bound(K_R, K_w, J: np.ndarray) -> float:
     return min(kw, 4.0 * kw * kR * lm**2 / (kw**2 * lM + 4.0 * kR * lm**2), math.sqrt(kR * lm))
 
 
-def _f64(x):
-    """An argument of a compiled kernel as it takes it: a float array, or a float."""
-    if isinstance(x, (int, float, np.floating, np.integer)):
-        return float(x)
-    return np.asarray(x, dtype=float)
-
-
 class _UAVController:
     """Shared machinery: state handling around :func:`laws.uav_step`.
 
@@ -182,7 +175,7 @@ class _UAVController:
             try:
                 self._kernel(self._Pa, self._Sa, *args, self._buf)
             except TypeError:  # not float arrays and floats (lists, integers): converted, then the same step
-                self._kernel(self._Pa, self._Sa, *[_f64(a) for a in args], self._buf)
+                self._kernel(*laws.UAV_KERNEL.convert((self._Pa, self._Sa, *args, self._buf)))
             o = self._o = self._buf.copy()  # this step's outputs (the buffer is the next step's)
             return o[0:3], o[3:6]
         r = (ref.p, ref.v, ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd,
