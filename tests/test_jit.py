@@ -85,6 +85,54 @@ def test_asmc_kernel_gives_the_python_laws_bits(platform, plant, gains, rest):
         assert a["saturated"].any()  # the freeze path ran
 
 
+@pytest.mark.parametrize("arm,gains", [("ndob", None), ("asmc", None), ("ndob", {"observer": "paper", "gravity": "level"}),
+                                       ("asmc", {"k_s": [0.2, 0.3, 0.1], "projection": False})])
+def test_arm_kernels_give_the_python_laws_bits(arm, gains):
+    s = scenario("hexa", "coupled", "asmc", arm)
+    if gains:
+        s["controller"]["arm_gains"] = gains
+    assert_same_bits(_run(s, True), _run(s, False))
+
+
+def _random_inputs(rng, n_steps, n):
+    """Measurements (random attitude, rates, saturation flags) and references for a controller alone."""
+    out = []
+    for k in range(n_steps):
+        R = geometry.so3_exp(rng.normal(scale=0.3, size=3))
+        meas = Measurement(k * 1e-3, rng.normal(scale=0.1, size=3), R, rng.normal(size=3), rng.normal(size=3),
+                           rng.normal(scale=0.5, size=n), rng.normal(size=n), rng.normal(scale=5, size=3) + [0, 0, 70],
+                           rng.normal(size=3), rng.normal(size=n), rng.random(6) < 0.3, rng.random(n) < 0.3)
+        out.append(meas)
+    return out
+
+
+@pytest.mark.parametrize("uav,arm,uav_gains", [("ndobc", "ndob", None), ("asmc", "asmc", None),
+                                               ("asmc", "asmc", {"k_s_p": [1.0, 1.0, 2.0]}),
+                                               ("geometric", "ndob", {"omega_d": "numeric"})])
+@pytest.mark.parametrize("platform", ["octo", "hexa"])
+def test_controllers_alone_give_the_same_bits_on_random_inputs(platform, uav, arm, uav_gains):
+    # Random attitudes, rates and saturation flags (every freeze branch), the controllers outside a run.
+    pair = []
+    for compiled in (True, False):
+        b = load_and_build(scenario(platform, "decoupled", uav, arm, uav_gains))
+        if arm == "asmc":
+            b = load_and_build({**scenario(platform, "decoupled", uav, arm, uav_gains),
+                                "controller": {"uav": uav, "arm": arm, "uav_gains": uav_gains or {},
+                                               "arm_gains": {"k_s": [0.1, 0.1, 0.1]}}})
+        c = b.controller
+        c.uav.compiled = c.arm.compiled = compiled
+        c.reset()
+        pair.append((b, c))
+    rng = np.random.default_rng(7)
+    for meas in _random_inputs(rng, 60, 3):
+        ref = pair[0][0].reference(meas.t)
+        outs = []
+        for b, c in pair:
+            cmd = c.update(meas.t, meas, ref)
+            outs.append(np.concatenate([cmd.f_B, cmd.M_B, cmd.tau] + [np.ravel(v) for v in c.log_values().values()]))
+        assert np.array_equal(outs[0], outs[1], equal_nan=True)
+
+
 def test_uav_kernel_state_and_outputs_read_back_as_the_python_law_has_them():
     b = load_and_build(scenario("octo", "decoupled", "ndobc", "ndob", duration=0.05))
     run_built(b)

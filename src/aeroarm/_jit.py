@@ -25,6 +25,7 @@ import hashlib
 import math
 import os
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -128,7 +129,9 @@ class Kernel:
             old = numba.config.CACHE_DIR
             numba.config.CACHE_DIR = str(_CACHE_DIR)  # read when the dispatcher sets up its cache
             try:
-                self._compiled = numba.njit(sig, cache=True)(self.py_func)
+                with warnings.catch_warnings():  # '@' on arrays of any layout: a 3 x 3 product, not a concern
+                    warnings.simplefilter("ignore", numba.NumbaPerformanceWarning)
+                    self._compiled = numba.njit(sig, cache=True)(self.py_func)
             finally:
                 numba.config.CACHE_DIR = old
         return self._compiled

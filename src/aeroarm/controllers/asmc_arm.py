@@ -16,6 +16,7 @@ from typing import Annotated, Literal, Union
 import numpy as np
 from pydantic import Discriminator, Field, Tag, model_validator
 
+from .. import _jit
 from ..config import Strict
 from ..references.base import Reference
 from . import laws_asmc as _laws
@@ -146,11 +147,26 @@ class ArmASMC:
         """Current ``Delta_hat_m`` (n,) [N m]."""
         return self._dhat.copy()
 
+    #: True: the compiled kernel, False: the Python law, None: as :data:`aeroarm._jit.ENABLED` at reset.
+    compiled: bool | None = None
+
     def reset(self) -> None:
         """Restore ``Delta_hat_m = 0``."""
+        self._compiled = _jit.ENABLED if self.compiled is None else bool(self.compiled)
         self._dhat = np.zeros(self.n)
         self._S = np.zeros(self.n)
         self._dhat_used = self._dhat
+        self._packed_of = None
+        if self._compiled:
+            self._kernel = _laws.ARM_KERNEL.get()
+            self._buf = np.zeros(3 * self.n)
+
+    def _packed(self) -> np.ndarray:
+        """The packed parameters, redone when one of them is replaced (tests flip ``adapt_sign``)."""
+        key = (self.lam, self.k_v, self.k_p, self.gamma, self.k_s, self.eps, self.bound, self.dt, self.adapt_sign)
+        if self._packed_of is None or any(a is not b for a, b in zip(key, self._packed_of)):
+            self._Pa, self._packed_of = _laws.pack_arm_params(*key), key
+        return self._Pa
 
     def update(self, t: float, meas: Measurement, ref: Reference) -> np.ndarray:
         """Joint torques ``tau`` (n,) [N m] (before the actuators' clip)."""
@@ -164,12 +180,25 @@ class ArmASMC:
             js = np.asarray(meas.joint_saturated, dtype=bool)
             if js.size == self.n and any(js.tolist()):
                 freeze = js
-        tau, S, _, dhat_next = _laws.arm_asmc(H, C, G, self.lam, self.k_v, self.k_p, self.gamma, self.k_s,
-                                              self.eps, self.bound, self.dt, q, qd, ref.q, ref.qd, ref.qdd,
-                                              self._dhat, freeze, self.adapt_sign)  # (59)-(63)
+        if self._compiled:
+            args = (self._packed(), self._dhat, H, C, G, q, qd, ref.q, ref.qd, ref.qdd,
+                    _NO_FREEZE if freeze is None else freeze, 0.0 if freeze is None else 1.0, self._buf)
+            try:
+                self._kernel(*args)
+            except TypeError:  # not float arrays (lists, integers), or another joint count: converted
+                self._kernel(*_laws.ARM_KERNEL.convert(args))
+            o, n = self._buf.copy(), self.n  # this period's outputs (the buffer is the next period's)
+            tau, S, dhat_next = o[:n], o[n:2 * n], o[2 * n:]
+        else:
+            tau, S, _, dhat_next = _laws.arm_asmc(H, C, G, self.lam, self.k_v, self.k_p, self.gamma, self.k_s,
+                                                  self.eps, self.bound, self.dt, q, qd, ref.q, ref.qd, ref.qdd,
+                                                  self._dhat, freeze, self.adapt_sign)  # (59)-(63)
         self._dhat_used, self._S, self._dhat = self._dhat, S, dhat_next
         return tau
 
     def log_values(self) -> dict[str, np.ndarray]:
         """``Delta_m_hat`` [N m] and the surface ``S_q`` [rad/s] used by the last command."""
         return {"Delta_m_hat": self._dhat_used, "S_q": self._S}
+
+
+_NO_FREEZE = np.zeros(0, dtype=bool)  # (read only with has_freeze)

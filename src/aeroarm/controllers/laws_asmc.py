@@ -105,13 +105,14 @@ def clamp_force(A: np.ndarray, az_min: float, tan_tilt_max: float) -> tuple[np.n
     return (np.array(Ac), True) if clamped else (A, False)
 
 
+@jitable
 def adapt(dhat: np.ndarray, rate: np.ndarray, dt: float, bound: np.ndarray, freeze) -> np.ndarray:
     """Forward-Euler adaptation ``dhat + dt rate`` held on frozen axes, projected on ``|dhat_i| <= bound_i``.
 
     ``freeze`` is a bool array (True = hold that axis) or ``None`` (nothing frozen)."""
     nxt = dhat + dt * rate
     if freeze is not None:
-        nxt = np.where(freeze, dhat, nxt)
+        nxt = np.where(some(freeze), dhat, nxt)
     return np.minimum(np.maximum(nxt, -bound), bound)
 
 
@@ -215,6 +216,7 @@ def attitude_asmc(J, lam, k_po, k_i, gamma, k_s, eps, bound, dt, w, w_d, w_d_dot
     return tuple(np.array(x) for x in out)
 
 
+@jitable
 def arm_asmc(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_d, qdd_d, dhat, freeze,
              adapt_sign=1.0):
     """Arm ASMC, Slotine-Li form, spec B (paper eqs. 59-63, corrected).
@@ -250,7 +252,7 @@ def arm_asmc(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_
     S = ed + le  # (61) S_q = q' - q_r'
     tau = H @ qr_dd + C @ qr_d + G - k_v * ed - k_p * e - dhat  # (62) corrected (-Delta_hat)
     if k_s is not None:
-        tau = tau - k_s * np.minimum(np.maximum(S / eps, -1.0), 1.0)  # boundary layer (A.3 option)
+        tau = tau - some(k_s) * np.minimum(np.maximum(S / eps, -1.0), 1.0)  # boundary layer (A.3 option)
     dhat_next = adapt(dhat, adapt_sign * gamma * S, dt, bound, freeze)  # (63) Delta_hat_m' = +Gamma_q S_q
     return tau, S, e, dhat_next
 
@@ -619,3 +621,35 @@ def UAV_KERNEL(Pa, Sa, p, v, R, w, axis_sat, has_sat, p_d, v_d, a_d, rpy_ref, ou
     put3(out, 27, d.chi)
     put3(out, 30, d.dhat_o)
     out[33] = 1.0 if d.clamped else 0.0
+
+
+# -- the compiled path: arm_asmc on packed arrays -------------------------------------------------------
+def arm_params_size(n: int) -> int:
+    """Size of the packed parameters of :data:`ARM_KERNEL` for ``n`` joints."""
+    return 6 * n + 4
+
+
+def pack_arm_params(lam, k_v, k_p, gamma, k_s, eps, bound, dt, adapt_sign) -> np.ndarray:
+    """The arm ASMC's parameters as the float array :data:`ARM_KERNEL` reads: ``lam, k_v, k_p, gamma``,
+    a presence flag and ``k_s`` (zeros when None), ``eps``, ``bound``, ``dt``, ``adapt_sign``."""
+    n = np.size(lam)
+    ks = np.zeros(n) if k_s is None else np.asarray(k_s, dtype=float)
+    return np.concatenate([np.asarray(x, dtype=float).ravel() for x in (lam, k_v, k_p, gamma)]
+                          + [[0.0 if k_s is None else 1.0], ks, [float(eps)], np.asarray(bound, dtype=float),
+                             [float(dt), float(adapt_sign)]])
+
+
+@kernel("bvmmvvvvvvsfb")
+def ARM_KERNEL(Pa, dhat, H, C, G, q, qd, q_d, qd_d, qdd_d, freeze, has_freeze, out):
+    """:func:`arm_asmc` with its parameters packed (:func:`pack_arm_params`): ``out`` receives ``tau``,
+    ``S`` and the next ``Delta_hat_m`` (``n`` each); ``freeze`` (n,) bool is read when ``has_freeze`` is
+    nonzero."""
+    n = q.shape[0]
+    k_s = Pa[4 * n + 1:5 * n + 1] if Pa[4 * n] != 0.0 else None
+    fr = freeze if has_freeze != 0.0 else None
+    tau, S, _, dhat_next = arm_asmc(H, C, G, Pa[0:n], Pa[n:2 * n], Pa[2 * n:3 * n], Pa[3 * n:4 * n], k_s,
+                                    Pa[5 * n + 1], Pa[5 * n + 2:6 * n + 2], Pa[6 * n + 2], q, qd, q_d, qd_d, qdd_d,
+                                    dhat, fr, Pa[6 * n + 3])
+    out[0:n] = tau
+    out[n:2 * n] = S
+    out[2 * n:3 * n] = dhat_next

@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
+from .. import _jit
 from .._jit import get3, get33, jitable, kernel, put3, put33
 from ..geometry import as_floats as _v  # arrays in, floats computed on
 from ..geometry import euler_zyx_of, quat_of
@@ -709,12 +710,20 @@ def solve_small(H: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
+if _jit.ENABLED:
+    @_jit.overload(solve_small)
+    def _solve_small_compiled(H, b):  # in a kernel: NumPy's solve, LAPACK's dgesv as above
+        return lambda H, b: np.linalg.solve(H, b)
+
+
+@jitable
 def arm_observer_rate(K_o, H, n_qd, tau, Dm_hat):
     """``y_dot`` of (35), corrected: ``X^-1 H^-1 (C qd + G - tau - Dm_hat)``; ``tau`` is the applied torque.
     """
     return K_o @ solve_small(H, n_qd - tau - Dm_hat)  # (35)
 
 
+@jitable
 def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app):
     """One step of the arm NDOB controller. ``H, C, G`` are the controller's model at ``(q, qd, R)``.
 
@@ -752,3 +761,58 @@ def pd_gravity_law(K_p, K_v, G, q, qd, q_d, qd_d):
     e = q - q_d
     ed = qd - qd_d
     return -K_p * e - K_v * ed + G, e, ed
+
+
+# -- the compiled path: ndob_arm_step on packed arrays --------------------------------------------------
+def arm_sizes(n: int) -> tuple[int, int, int]:
+    """Sizes of the packed parameters, state and outputs of :data:`ARM_KERNEL` for ``n`` joints."""
+    return 4 * n + n * n + 1, 1 + 3 * n + n * n, 5 * n
+
+
+def pack_arm_params(P: ArmParams) -> np.ndarray:
+    """``P`` as the float array :data:`ARM_KERNEL` reads (``gamma, gamma_v, gamma_p, K_o`` row-major,
+    ``Dm0``, ``dt``)."""
+    return _flat(P)
+
+
+def pack_arm_state(S: ArmState) -> np.ndarray:
+    """``S`` as the float array :data:`ARM_KERNEL` updates in place."""
+    return _flat(S)
+
+
+def unpack_arm_state(a: np.ndarray, n: int) -> ArmState:
+    """The :class:`ArmState` of a packed state (copies)."""
+    a = np.asarray(a, dtype=float)
+    k = 1 + n + n * n
+    return ArmState(bool(a[0]), a[1:1 + n].copy(), a[1 + n:k].reshape(n, n).copy(), a[k:k + n].copy(),
+                    a[k + n:k + 2 * n].copy())
+
+
+def unpack_arm_out(o: np.ndarray, n: int) -> ArmOut:
+    """The :class:`ArmOut` of a packed output buffer (copies)."""
+    return ArmOut(*[o[i * n:(i + 1) * n].copy() for i in range(5)])
+
+
+@kernel("bbmmvvvvvvvb")
+def ARM_KERNEL(Pa, Sa, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app, out):
+    """:func:`ndob_arm_step` with its parameters ``Pa`` and state ``Sa`` packed (:func:`pack_arm_params`,
+    :func:`pack_arm_state`); ``Sa`` is updated in place and ``out`` receives ``tau, Dm_hat, e_q, ed_q,
+    s`` (``n`` each)."""
+    n = q.shape[0]
+    nn = n * n
+    P = ArmParams(Pa[0:n], Pa[n:2 * n], Pa[2 * n:3 * n], Pa[3 * n:3 * n + nn].reshape((n, n)),
+                  Pa[3 * n + nn:4 * n + nn], Pa[4 * n + nn])
+    k = 1 + n + nn
+    S = ArmState(Sa[0] != 0.0, Sa[1:1 + n].copy(), Sa[1 + n:k].copy().reshape((n, n)), Sa[k:k + n].copy(),
+                 Sa[k + n:k + 2 * n].copy())
+    tau, N, o = ndob_arm_step(P, S, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app)
+    Sa[0] = 1.0
+    Sa[1:1 + n] = N.y
+    Sa[1 + n:k] = N.prev_H.ravel()
+    Sa[k:k + n] = N.prev_n
+    Sa[k + n:k + 2 * n] = N.prev_Dm
+    out[0:n] = o.tau
+    out[n:2 * n] = o.Dm_hat
+    out[2 * n:3 * n] = o.e_q
+    out[3 * n:4 * n] = o.ed_q
+    out[4 * n:5 * n] = o.s

@@ -22,6 +22,7 @@ from typing import Literal, Optional, Union
 import numpy as np
 from pydantic import PositiveFloat
 
+from .. import _jit
 from ..config import Strict
 from ..errors import ConfigError
 from . import laws_ndob as laws
@@ -164,10 +165,32 @@ class NDOBArm(_ArmController):
         self.P = laws.ArmParams(gamma=gamma, gamma_v=gamma_v, gamma_p=gamma_p, K_o=K_o, Dm0=Dm0, dt=dt)
         self.reset()
 
+    #: True: the compiled kernel, False: the Python law, None: as :data:`aeroarm._jit.ENABLED` at reset.
+    compiled: bool | None = None
+
     def reset(self) -> None:
         """Restore the initial observer state."""
-        self.S = laws.arm_initial_state(self.n)
-        self.out: laws.ArmOut | None = None
+        self._compiled = _jit.ENABLED if self.compiled is None else bool(self.compiled)
+        self._S = laws.arm_initial_state(self.n)
+        self._out: laws.ArmOut | None = None
+        self._o = None
+        self._packed_of = None
+        if self._compiled:
+            self._kernel = laws.ARM_KERNEL.get()
+            self._Sa = laws.pack_arm_state(self._S)
+            self._buf = np.zeros(laws.arm_sizes(self.n)[2])
+
+    @property
+    def S(self) -> laws.ArmState:
+        """The observer state after the last step."""
+        return laws.unpack_arm_state(self._Sa, self.n) if self._compiled else self._S
+
+    @property
+    def out(self) -> laws.ArmOut | None:
+        """What the last step produced (None before the first)."""
+        if self._compiled:
+            return None if self._o is None else laws.unpack_arm_out(self._o, self.n)
+        return self._out
 
     def update(self, t: float, meas: Measurement, ref) -> np.ndarray:
         q, qd = meas.q, meas.qd
@@ -175,13 +198,27 @@ class NDOBArm(_ArmController):
         H = self.arm.H(q)
         C = self.arm.C(q, qd)
         G = self._G(q, meas.R_WB)
-        tau, self.S, self.out = laws.ndob_arm_step(self.P, self.S, H, C, G, q, qd, q_d, qd_d, qdd_d,
-                                                   meas.applied_tau)
+        if self._compiled:
+            P = self.P
+            if self._packed_of is not P:
+                self._Pa, self._packed_of = laws.pack_arm_params(P), P
+            args = (self._Pa, self._Sa, H, C, G, q, qd, q_d, qd_d, qdd_d, meas.applied_tau, self._buf)
+            try:
+                self._kernel(*args)
+            except TypeError:  # not float arrays (lists, integers): converted, then the same step
+                self._kernel(*laws.ARM_KERNEL.convert(args))
+            o = self._o = self._buf.copy()  # this step's outputs (the buffer is the next step's)
+            return o[:self.n]
+        tau, self._S, self._out = laws.ndob_arm_step(self.P, self._S, H, C, G, q, qd, q_d, qd_d, qdd_d,
+                                                     meas.applied_tau)
         return tau
 
     def log_values(self) -> dict[str, np.ndarray]:
         """``Delta_m_hat`` (n) [N m], ``e_q`` (n) [rad], ``s`` (n) [rad/s]."""
-        o = self.out
+        if self._compiled and self._o is not None:
+            o, n = self._o, self.n
+            return {"Delta_m_hat": o[n:2 * n], "e_q": o[2 * n:3 * n], "s": o[4 * n:5 * n]}
+        o = self._out
         if o is None:
             z = np.zeros(self.n)
             return {"Delta_m_hat": z, "e_q": z, "s": z}
