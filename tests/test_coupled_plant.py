@@ -4,6 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from aeroarm import _jit
 from aeroarm.geometry import euler_zyx_to_R
 from aeroarm.plants.base import PlantInput, PlantState
 from aeroarm.plants.coupled import CoupledPlant
@@ -200,6 +201,7 @@ def test_order_test_catches_uncorrected_lie_group_rk4(hexa, monkeypatch):
     import aeroarm.plants.integrators as integ
 
     monkeypatch.setattr(integ, "_dexpinv_ff", lambda theta, v: v)
+    monkeypatch.setattr(_jit, "ENABLED", False)  # the Python step (a compiled kernel would not see the patch)
     assert order_ratio(hexa) < 6.0
 
 

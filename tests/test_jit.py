@@ -232,3 +232,23 @@ def test_switch_off_in_the_environment_gives_the_same_log(tmp_path):
     assert out["1"] == str(_jit.numba is not None)
     a, b = np.load(tmp_path / "0.npz"), np.load(tmp_path / "1.npz")
     assert a.files == b.files and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a.files)
+
+
+@pytest.mark.parametrize("plant", ["decoupled", "coupled"])
+def test_rk4_kernels_give_the_python_steps_bits(plant, monkeypatch):
+    from aeroarm.plants import integrators
+
+    b = load_and_build(scenario("hexa", plant, "ndobc", "ndob", duration=0.05))
+    m, d = b.plant.model, b.plant.data
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        import pinocchio as pin
+
+        q = pin.randomConfiguration(m, -np.ones(m.nq), np.ones(m.nq))
+        v, Q = rng.normal(size=m.nv), rng.normal(scale=10.0, size=m.nv)
+        for ff in (True, False):
+            fast = integrators._rk4_step_compiled(m, d, q, v, Q, 1e-3, ff)
+            with monkeypatch.context() as mp:
+                mp.setattr(_jit, "ENABLED", False)
+                slow = integrators.rk4_step(m, d, q, v, Q, 1e-3, ff)
+            assert all(np.array_equal(x, y) for x, y in zip(fast, slow))
