@@ -94,10 +94,10 @@ def jitable(fn):
 
 #: Argument kinds of a kernel signature: a float, an input float array of any layout, writable or
 #: not (1-D, 2-D), an input bool array (1-D), a contiguous float buffer (parameters, state and
-#: outputs, written in place).
+#: outputs, written in place), a writable 2-D float array of any layout.
 _KINDS = {"f": "float64", "v": "Array(float64, 1, 'A', readonly=True)",
           "m": "Array(float64, 2, 'A', readonly=True)", "s": "Array(boolean, 1, 'A', readonly=True)",
-          "b": "float64[::1]"}
+          "b": "float64[::1]", "w": "Array(float64, 2, 'A')"}
 
 
 class Kernel:
@@ -143,7 +143,7 @@ class Kernel:
         """``args`` as the kernel takes them (floats, float or bool arrays; buffers as they are): for
         a caller whose inputs are lists or integers, after the compiled function refused them."""
         conv = {"f": float, "v": lambda x: np.asarray(x, dtype=float), "m": lambda x: np.asarray(x, dtype=float),
-                "s": lambda x: np.asarray(x, dtype=bool), "b": lambda x: x}
+                "s": lambda x: np.asarray(x, dtype=bool), "b": lambda x: x, "w": lambda x: x}
         if len(args) != len(self.kinds):
             raise TypeError(f"kernel {self.__name__}: {len(args)} arguments, expected {len(self.kinds)}")
         return [conv[k](a) for k, a in zip(self.kinds, args)]

@@ -21,6 +21,7 @@ class DecoupledController:
         self.arm = arm
         self.name = f"{getattr(uav, 'name', 'uav')}+{getattr(arm, 'name', 'none')}"
         self._tau0 = np.zeros(0)
+        self._keys: dict = {}  # (prefix, the part's keys) -> the prefixed keys (the log asks every step)
 
     def reset(self) -> None:
         self.uav.reset()
@@ -32,8 +33,15 @@ class DecoupledController:
         tau = self.arm.update(t, meas, ref) if self.arm is not None else self._tau0
         return Command(np.asarray(f_B, dtype=float), np.asarray(M_B, dtype=float), np.asarray(tau, dtype=float))
 
+    def _prefixed(self, prefix: str, values: dict) -> zip:
+        names = tuple(values)
+        keys = self._keys.get((prefix, names))
+        if keys is None:
+            keys = self._keys[(prefix, names)] = [f"{prefix}{k}" for k in names]
+        return zip(keys, values.values())
+
     def log_values(self) -> dict[str, np.ndarray]:
-        out = {f"uav_{k}": v for k, v in self.uav.log_values().items()}
+        out = dict(self._prefixed("uav_", self.uav.log_values()))
         if self.arm is not None:
-            out.update({f"arm_{k}": v for k, v in self.arm.log_values().items()})
+            out.update(self._prefixed("arm_", self.arm.log_values()))
         return out

@@ -114,7 +114,7 @@ def _rk4_step_compiled(model, data, q, v, Q, h, free_flyer):
     n = v.shape[0]
     ff = 1.0 if free_flyer else 0.0
     hh = 0.5 * h
-    v2, th, k2, v3, th3, k3, v4, th4, dq, v_new = (np.empty(n) for _ in range(10))
+    v2, th, k2, v3, th3, k3, v4, th4, dq, v_new = np.empty((10, n))  # rows: contiguous, one allocation
     a1 = aba(model, data, q, v, Q).copy()  # stage 1 (aba returns Pinocchio's buffer: copied)
     first(v, a1, hh, v2, th)
     a2 = aba(model, data, integrate(model, q, th), v2, Q).copy()  # stage 2

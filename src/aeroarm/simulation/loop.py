@@ -18,7 +18,8 @@ import numpy as np
 from ..controllers.actuators import Actuators
 from ..controllers.base import Measurement
 from ..disturbances.base import DisturbanceContext, DisturbanceWrench
-from ..geometry import R_to_euler_zyx, R_to_quat
+from .._jit import kernel
+from ..geometry import euler_zyx_of, quat_of
 from ..plants.base import PlantInput, PlantState
 from .result import COMPLETED, DIVERGED, GROUND_STRIKE, STATE_BOUND, TILT_LIMIT, SimResult
 
@@ -72,6 +73,32 @@ def check_state(s: PlantState, limits: Limits) -> tuple[str, str] | None:
         if top > limits.joint_rate_bound:
             return STATE_BOUND, f"max |qd| = {top:.3g} exceeds joint_rate_bound {limits.joint_rate_bound:g}"
     return None
+
+
+#: First log column of the attitude as a quaternion (x, y, z, w), then roll, pitch, yaw (after t, ref_psi,
+#: saturated, p, v); filled after the loop from the logged rotation matrices.
+_QUAT_COL = 9
+_HOLD7 = np.zeros(7)  # the attitude columns' place in a row until then
+
+
+@kernel("mwf")
+def _ATTITUDE_ROWS(R_rows, data, col):
+    """``data[k, col:col+4]`` = quaternion, ``data[k, col+4:col+7]`` = roll, pitch, yaw of the rotation
+    ``R_rows[k]`` (row-major), for every row: :func:`~aeroarm.geometry.quat_of` and
+    :func:`~aeroarm.geometry.euler_zyx_of`, as the rows were logged."""
+    c = int(col)
+    for k in range(R_rows.shape[0]):
+        r = R_rows[k]
+        R = ((r[0], r[1], r[2]), (r[3], r[4], r[5]), (r[6], r[7], r[8]))
+        qx, qy, qz, qw = quat_of(R)
+        phi, theta, psi = euler_zyx_of(R)
+        data[k, c] = qx
+        data[k, c + 1] = qy
+        data[k, c + 2] = qz
+        data[k, c + 3] = qw
+        data[k, c + 4] = phi
+        data[k, c + 5] = theta
+        data[k, c + 6] = psi
 
 
 def _vec(prefix: str, n: int, labels: str | None = None) -> list[str]:
@@ -128,13 +155,13 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
         p_ee, v_ee = ee_at(s) if needs_ee else (s.p_W, s.v_W)
         return DisturbanceContext(t, s.p_W, s.R_WB, s.v_W, s.w_B, s.q, s.qd, p_ee, v_ee)
 
-    buf: list = [None, 0]  # [the log (rows x columns, allocated at the first row), rows written]
+    buf: list = [None, 0, None]  # [the log (rows x columns, allocated at the first row), rows written, R_WB rows]
     n_rows = n_steps // log_every + 2
 
     def log_row(t, s, dw):
         nonlocal names
         p_ee, v_ee = ee_at(s)
-        parts = [(t, ref.psi, float(app.saturated)), s.p_W, s.v_W, R_to_quat(s.R_WB), R_to_euler_zyx(s.R_WB), s.w_B,
+        parts = [(t, ref.psi, float(app.saturated)), s.p_W, s.v_W, _HOLD7, s.w_B,
                  s.q, s.qd, p_ee, v_ee, ref.p, ref.v, ref.a, ref.rpy, ref.q, ref.qd,
                  cmd.f_B, cmd.M_B, cmd.tau, app.f_B, app.M_B, app.tau, app.thrusts, app.unallocated,
                  dw.force_W, dw.moment_B, dw.joint, dw.F_ee_W, dw.tau_ee_W]
@@ -157,8 +184,10 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
                 size = np.atleast_1d(v).size
                 names += [key] if size == 1 else [f"{key}_{i + 1}" for i in range(size)]
             buf[0] = np.empty((n_rows, len(names)))
+            buf[2] = np.empty((n_rows, 9))
         # One copy into the preallocated row (a part of another size than at the first row is an error).
         np.concatenate(parts, out=buf[0][buf[1]])
+        buf[2][buf[1]] = s.R_WB.reshape(9)
         buf[1] += 1
 
     dw = DisturbanceWrench(n)
@@ -206,6 +235,10 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
             k += 1
     finally:
         gc.unfreeze()
-    data = buf[0][:buf[1]] if buf[0] is not None else np.zeros((0, 1))
+    if buf[0] is not None:
+        data = buf[0][:buf[1]]
+        _ATTITUDE_ROWS.get()(buf[2][:buf[1]], data, float(_QUAT_COL))
+    else:
+        data = np.zeros((0, 1))
     cols = {name: data[:, i].copy() for i, name in enumerate(names or ["t"])}
     return SimResult(cols, status, message, t, dict(meta or {}))
