@@ -36,10 +36,17 @@ _ACT = {"under": "under-actuated", "full": "fully actuated"}
 
 def lighten(fig):
     """Lighter figures: data lines without anti-aliasing (PNGs about 2.5x smaller, so the page stays
-    a few MB) and one legend, in the first panel (all panels show the same runs; legends are the
-    slowest part of the layout)."""
+    a few MB), one legend, in the first panel (all panels show the same runs; legends are the
+    slowest part of the layout), and time tick labels only under the lowest panel of each column
+    (every panel has the same time axis; text is most of a figure's drawing time)."""
+    shown = {(ss.rowspan.start, ss.colspan.start) for ax in fig.axes if ax.get_visible()
+             for ss in [ax.get_subplotspec()] if ss is not None}
     first = True
     for ax in fig.axes:
+        ss = ax.get_subplotspec()
+        if ss is not None and (ss.rowspan.stop, ss.colspan.start) in shown:  # a panel below shows them
+            ax.tick_params(labelbottom=False)
+            ax.set_xlabel("")
         ax.locator_params(nbins=4)  # at most about 5 ticks an axis: fewer labels to lay out and draw
         for line in ax.get_lines():
             line.set_antialiased(False)
