@@ -24,6 +24,8 @@ from typing import Literal, Optional, Sequence
 
 import numpy as np
 
+from .. import _jit
+from .._jit import kernel
 from ..errors import ConfigError
 from .base import DisturbanceBase, DisturbanceContext, DisturbanceWrench
 
@@ -207,12 +209,26 @@ class Sinusoid(DisturbanceBase):
     def add_to(self, t: float, ctx: DisturbanceContext, out: DisturbanceWrench) -> None:
         if not (self.t_start <= t < self.t_stop):
             return
+        if _jit.ENABLED:  # the same sums in a kernel, added in place
+            _ADD_SINES.get()(getattr(out, self._field), self.amplitude, self.omega, self.phase, self.offset,
+                             1.0 if self._has_offset else 0.0, t)
+            return
         # On floats (math.sin per axis: a few axes, each far cheaper than a NumPy call).
         vals = [a * math.sin(w * t + p) for a, w, p in self._awp]
         if self._has_offset:
             vals = [x + c for x, c in zip(vals, self._offset_list)]
         target = getattr(out, self._field)
         target += vals
+
+
+@kernel("bvvvvff")
+def _ADD_SINES(target, amplitude, omega, phase, offset, has_offset, t):
+    """``target_i += A_i sin(w_i t + phi_i) (+ c_i)``: :meth:`Sinusoid.add_to`, in place."""
+    for i in range(amplitude.shape[0]):
+        x = amplitude[i] * math.sin(omega[i] * t + phase[i])
+        if has_offset != 0.0:
+            x = x + offset[i]
+        target[i] = target[i] + x
 
 
 def table_d_sinusoids(*, scale: float = 1.0) -> list[Sinusoid]:

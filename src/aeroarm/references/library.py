@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from .. import _jit
+from .._jit import kernel
 from .base import Reference
 
 _Z3 = np.zeros(3)
@@ -27,9 +29,26 @@ class JointSine:
         self._Aw, self._mAw2 = self.A * self.w, -self.A * self.w**2  # (per call: ~40 % fewer NumPy calls)
 
     def __call__(self, t):
+        if _jit.ENABLED:  # the same products in a kernel (NumPy's sin and cos are C's, as math's)
+            n = self.q0.shape[0]
+            out = np.empty(3 * n)
+            _JOINT_SINE.get()(self.q0, self.A, self.w, self._Aw, self._mAw2, t, out)
+            return out[:n], out[n:2 * n], out[2 * n:]
         wt = self.w * t
         s, c = np.sin(wt), np.cos(wt)
         return self.q0 + self.A * s, self._Aw * c, self._mAw2 * s
+
+
+@kernel("vvvvvfb")
+def _JOINT_SINE(q0, A, w, Aw, mAw2, t, out):
+    """:meth:`JointSine.__call__` into ``out`` = ``[q, qd, qdd]``."""
+    n = q0.shape[0]
+    for i in range(n):
+        wt = w[i] * t
+        s, c = math.sin(wt), math.cos(wt)
+        out[i] = q0[i] + A[i] * s
+        out[n + i] = Aw[i] * c
+        out[2 * n + i] = mAw2[i] * s
 
 
 class JointHold:
@@ -73,8 +92,14 @@ class Helix(_Base):
         super().__init__(joints, psi)
         self.vx, self.r, self.w = float(speed), float(radius), 2.0 * math.pi / float(period)
         self.origin = np.asarray(origin, dtype=float)
+        w = self.w
+        self._w234 = np.array([w**2, w**3, w**4])  # Python's powers, for the kernel
 
     def __call__(self, t: float) -> Reference:
+        if _jit.ENABLED:
+            out = np.empty((5, 3))
+            _HELIX.get()(self.origin, self.vx, self.r, self.w, self._w234, t, out)
+            return self._ref(t, out[0], out[1], out[2], out[3], out[4])
         r, w = self.r, self.w
         s, c = math.sin(w * t), math.cos(w * t)
         p = self.origin + np.array([self.vx * t, r * s, r * (1.0 - c)])
@@ -83,6 +108,28 @@ class Helix(_Base):
         j = np.array([0.0, -r * w**3 * c, -r * w**3 * s])
         sn = np.array([0.0, r * w**4 * s, -r * w**4 * c])
         return self._ref(t, p, v, a, j, sn)
+
+
+@kernel("vfffvfw")
+def _HELIX(origin, vx, r, w, w234, t, out):
+    """:meth:`Helix.__call__`'s ``p, v, a, j, s`` as the rows of ``out`` (5, 3), the same products."""
+    w2, w3, w4 = w234[0], w234[1], w234[2]
+    s, c = math.sin(w * t), math.cos(w * t)
+    out[0, 0] = origin[0] + vx * t
+    out[0, 1] = origin[1] + r * s
+    out[0, 2] = origin[2] + r * (1.0 - c)
+    out[1, 0] = vx
+    out[1, 1] = r * w * c
+    out[1, 2] = r * w * s
+    out[2, 0] = 0.0
+    out[2, 1] = -r * w2 * s
+    out[2, 2] = r * w2 * c
+    out[3, 0] = 0.0
+    out[3, 1] = -r * w3 * c
+    out[3, 2] = -r * w3 * s
+    out[4, 0] = 0.0
+    out[4, 1] = r * w4 * s
+    out[4, 2] = -r * w4 * c
 
 
 class Quintic(_Base):
