@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -133,6 +133,10 @@ class _Execution:
         self._rendered: dict[tuple[str, str], list[RenderedFigure]] = {}
         self._pool = None
         self._renders: dict = {}
+        #: Finished runs read back while the others go on (name -> RunData), for the analysis: by a
+        #: thread of this process, so that the loop hands out work as soon as a worker is free.
+        self.data: dict[str, RunData] = {}
+        self._reader: ThreadPoolExecutor | None = None
 
     def runs(self) -> list[RunRecord]:
         jobs, groups, total = self.jobs, self.groups, len(self.jobs)
@@ -150,6 +154,7 @@ class _Execution:
         done: dict[str, RunRecord] = {}
         sims: dict = {}
         renders = self._renders
+        self._reader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="aeroarm-read-back")
         while todo or sims:
             while len(sims) + sum(not f.done() for f in renders) < self.n and (ready or todo):
                 if ready:
@@ -165,6 +170,7 @@ class _Execution:
                 del sims[fut]
                 rec = fut.result()
                 done[rec.job.name] = rec
+                self._reader.submit(self._read_back, rec)
                 self.progress(len(done), total, f"{rec.job.name}: {rec.status} in {rec.wall_time_s:.1f} s")
                 for key, members in list(pending.items()):
                     if all(j.name in done for j in members):
@@ -173,6 +179,26 @@ class _Execution:
         for task in ready:
             renders[pool.submit(render_task, task)] = (task.plant, task.group)
         return [done[j.name] for j in jobs]
+
+    def _read_back(self, rec: RunRecord) -> None:
+        """Load what the analysis reads of a finished run: its log, end-effector error, summary,
+        scenario and, for the fully actuated helix (linear predictions), the rebuilt controllers.
+        A run that cannot be read is left to the analysis, which reports it."""
+        d = RunData(rec)
+        try:
+            _ = d.result, d.ee, d.summary, d.scenario_text
+            if rec.job.scenario in (HELIX["full", "ndobc"], HELIX["full", "asmc"]):
+                _ = d.built
+        except Exception:  # noqa: BLE001 (the analysis reads it again and says what is wrong)
+            return
+        self.data[rec.job.name] = d
+
+    def read_back(self) -> dict[str, RunData]:
+        """The runs read back during the runs (waits for the reads still going)."""
+        if self._reader is not None:
+            self._reader.shutdown(wait=True)
+            self._reader = None
+        return self.data
 
     def rendered(self) -> dict[tuple[str, str], list[RenderedFigure]]:
         try:
@@ -183,6 +209,7 @@ class _Execution:
         return {k: self._rendered[k] for k in self.groups}
 
     def close(self) -> None:
+        self.read_back()
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
@@ -363,8 +390,10 @@ def _analyse(out: Path, plants, records, work: _Execution, *, duration, extras, 
     figs: list = []
     run_rows, ee_rows, ee_diff = [], [], []
     scenarios = []
+    read = work.read_back()
     for plant in plants:
-        runs = {(r.job.scenario, r.job.case): RunData(r) for r in records if r.job.plant == plant}
+        runs = {(r.job.scenario, r.job.case): read.get(r.job.name) or RunData(r) for r in records
+                if r.job.plant == plant}
         t_tabs, s_tabs, full = _plant_tables(plant, runs, w, notes)
         per_plant[plant] = {"tables": t_tabs, "settle": s_tabs, "full": full}
         P = PlantRuns(plant, runs, t_tabs, s_tabs, full, w)
