@@ -130,6 +130,8 @@ def test_controllers_alone_give_the_same_bits_on_random_inputs(platform, uav, ar
         for b, c in pair:
             cmd = c.update(meas.t, meas, ref)
             outs.append(np.concatenate([cmd.f_B, cmd.M_B, cmd.tau] + [np.ravel(v) for v in c.log_values().values()]))
+            # What the log stores after its first row: the same values, in the same order.
+            assert np.array_equal(np.concatenate(c.log_parts()), outs[-1][6 + cmd.tau.size:], equal_nan=True)
         assert np.array_equal(outs[0], outs[1], equal_nan=True)
 
 
@@ -252,3 +254,14 @@ def test_rk4_kernels_give_the_python_steps_bits(plant, monkeypatch):
                 mp.setattr(_jit, "ENABLED", False)
                 slow = integrators.rk4_step(m, d, q, v, Q, 1e-3, ff)
             assert all(np.array_equal(x, y) for x, y in zip(fast, slow))
+
+
+@pytest.mark.parametrize("uav,arm", [("ndobc", "ndob"), ("asmc", "asmc")])
+def test_log_from_log_parts_equals_the_log_from_log_values(uav, arm, monkeypatch):
+    # After its first row the loop stores controller.log_parts(); without it, log_values(): one log.
+    s = scenario("hexa", "coupled", uav, arm, duration=0.3)
+    fast = run_built(load_and_build(s))
+    from aeroarm.controllers.composite import DecoupledController
+
+    monkeypatch.setattr(DecoupledController, "log_parts", lambda self: None)
+    assert_same_bits(fast, run_built(load_and_build(s)))

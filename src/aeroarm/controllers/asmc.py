@@ -249,6 +249,12 @@ class ASMC:
             rpy_ref)
         return f_B, M_B
 
+    def log_vector(self) -> np.ndarray:
+        """The values of :meth:`log_values` in one array, in their order (what the log stores)."""
+        if self._compiled and self._o is not None:
+            return self._o[_LOG_INDEX]
+        return np.concatenate(list(self.log_values().values()))
+
     def log_values(self) -> dict[str, np.ndarray]:
         """Values used by the last command: ``Delta_p_hat`` [N] (inertial), ``Delta_o_hat`` [N m] (body),
         ``A`` [N], ``S_p`` [m/s], ``rpy_d`` [rad] (filtered), ``omega_d`` [rad/s], ``S_o`` [rad/s],
@@ -266,6 +272,9 @@ class ASMC:
 
 
 _NO_SAT = np.zeros(6, dtype=bool)
+#: Where the values of ASMC.log_values lie in the compiled step's output buffer, in their order.
+_LOG_INDEX = np.concatenate([np.arange(*_laws.UAV_OUT[k]) for k in
+                             ("dhat_p", "dhat_o", "A", "S_p", "rpy_d", "w_d", "S_o", "chi")])
 
 #: Keys of :meth:`ASMC.log_values` (each a 3-vector).
 LOG_KEYS = ("Delta_p_hat", "Delta_o_hat", "A", "S_p", "rpy_d", "omega_d", "S_o", "chi")

@@ -200,5 +200,9 @@ class ArmASMC:
         """``Delta_m_hat`` [N m] and the surface ``S_q`` [rad/s] used by the last command."""
         return {"Delta_m_hat": self._dhat_used, "S_q": self._S}
 
+    def log_vector(self) -> np.ndarray:
+        """The values of :meth:`log_values` in one array, in their order (what the log stores)."""
+        return np.concatenate([self._dhat_used, self._S])
+
 
 _NO_FREEZE = np.zeros(0, dtype=bool)  # (read only with has_freeze)

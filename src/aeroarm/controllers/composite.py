@@ -40,6 +40,14 @@ class DecoupledController:
             keys = self._keys[(prefix, names)] = [f"{prefix}{k}" for k in names]
         return zip(keys, values.values())
 
+    def log_parts(self) -> list[np.ndarray] | None:
+        """The values of :meth:`log_values` as one array per loop, in their order (what the log
+        stores at every sample after the first), or None if a loop has no ``log_vector``."""
+        parts = [self.uav, self.arm] if self.arm is not None else [self.uav]
+        if not all(hasattr(p, "log_vector") for p in parts):
+            return None
+        return [p.log_vector() for p in parts]
+
     def log_values(self) -> dict[str, np.ndarray]:
         out = dict(self._prefixed("uav_", self.uav.log_values()))
         if self.arm is not None:

@@ -213,6 +213,13 @@ class NDOBArm(_ArmController):
                                                      meas.applied_tau)
         return tau
 
+    def log_vector(self) -> np.ndarray:
+        """The values of :meth:`log_values` in one array, in their order (what the log stores)."""
+        if self._compiled and self._o is not None:
+            n = self.n
+            return np.concatenate([self._o[n:3 * n], self._o[4 * n:5 * n]])
+        return np.concatenate(list(self.log_values().values()))
+
     def log_values(self) -> dict[str, np.ndarray]:
         """``Delta_m_hat`` (n) [N m], ``e_q`` (n) [rad], ``s`` (n) [rad/s]."""
         if self._compiled and self._o is not None:

@@ -185,6 +185,12 @@ class _UAVController:
                                                      (meas.applied_f_B, meas.applied_M_B), r)
         return f_B, M_B
 
+    def log_vector(self) -> np.ndarray:
+        """The values of :meth:`log_values` in one array, in their order (what the log stores)."""
+        if self._compiled and self._o is not None:
+            return self._o[_LOG_INDEX]
+        return np.concatenate(list(self.log_values().values()))
+
     def log_values(self) -> dict[str, np.ndarray]:
         """Estimates, desired attitude (ZYX rpy and quaternion xyzw), desired rate and errors."""
         if self._compiled and self._o is not None:
@@ -198,6 +204,11 @@ class _UAVController:
                     "omega_d": z, "e_R": z, "e_omega": z, "e_p": z}
         return {"Delta_p_hat": o.Dp_hat, "Delta_o_hat": o.Do_hat, "rpy_d": R_to_euler_zyx(o.R_d),
                 "quat_d": R_to_quat(o.R_d), "omega_d": o.w_d, "e_R": o.e_R, "e_omega": o.e_w, "e_p": o.e_P}
+
+
+#: Where the values of log_values lie in the compiled step's output buffer, in their order.
+_LOG_INDEX = np.concatenate([np.arange(*laws.UAV_OUT[k]) for k in
+                             ("Dp_hat", "Do_hat", "rpy_d", "quat_d", "w_d", "e_R", "e_w", "e_P")])
 
 
 class NDOBC(_UAVController):

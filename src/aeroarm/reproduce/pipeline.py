@@ -91,13 +91,9 @@ class ReproduceResult:
 # -- runs and figures over the worker processes -----------------------------------------------------
 def expected_cost(job: RunJob) -> float:
     """A rough relative wall time of a run (scheduling only): a start from rest saturates the
-    allocator (bounded least squares each step); NDOBC costs more per step than ASMC."""
-    cost = 1.0
-    if job.case == IDEAL_REST:
-        cost *= 1.6
-    if "ndobc" in job.scenario:
-        cost *= 1.3
-    return cost
+    allocator on the decoupled plant (bounded least squares each step). With the compiled laws,
+    NDOBC and ASMC runs cost about the same (3.5-4.5 s each, measured)."""
+    return 1.6 if job.case == IDEAL_REST and job.plant == "decoupled" else 1.0
 
 
 def run_order(jobs: Sequence[RunJob], groups: dict) -> list[RunJob]:

@@ -155,6 +155,7 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
         p_ee, v_ee = ee_at(s) if needs_ee else (s.p_W, s.v_W)
         return DisturbanceContext(t, s.p_W, s.R_WB, s.v_W, s.w_B, s.q, s.qd, p_ee, v_ee)
 
+    log_parts = getattr(controller, "log_parts", None)  # optional: the log values without their keys
     buf: list = [None, 0, None]  # [the log (rows x columns, allocated at the first row), rows written, R_WB rows]
     n_rows = n_steps // log_every + 2
 
@@ -165,9 +166,13 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
                  s.q, s.qd, p_ee, v_ee, ref.p, ref.v, ref.a, ref.rpy, ref.q, ref.qd,
                  cmd.f_B, cmd.M_B, cmd.tau, app.f_B, app.M_B, app.tau, app.thrusts, app.unallocated,
                  dw.force_W, dw.moment_B, dw.joint, dw.F_ee_W, dw.tau_ee_W]
-        est = controller.log_values()
-        parts += [v if (type(v) is np.ndarray and v.ndim == 1) else np.atleast_1d(np.asarray(v, dtype=float))
-                  for v in est.values()]
+        vec = log_parts() if (log_parts is not None and names is not None) else None
+        if vec is not None:  # the same values, one array per loop (no dictionaries)
+            parts += vec
+        else:
+            est = controller.log_values()
+            parts += [v if (type(v) is np.ndarray and v.ndim == 1) else np.atleast_1d(np.asarray(v, dtype=float))
+                      for v in est.values()]
         if names is None:
             m = app.thrusts.size
             names = (["t", "ref_psi", "saturated"] + _vec("p", 3, "xyz") + _vec("v", 3, "xyz")
