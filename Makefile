@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-# demo: the paper's reproduction on both plants (about 1.5 minutes on 2 cores)
+# demo: the paper's reproduction on both plants (about 1 minute on 2 cores; the first run also compiles the laws)
 demo: $(STAMP)
 	$(VENV)/bin/aeroarm reproduce --out runs/reproduce
 
