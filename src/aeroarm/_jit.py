@@ -16,7 +16,8 @@ Compiled kernels are cached on disk (Numba's ``cache=True``) in a folder named a
 package's sources, under ``$AEROARM_CACHE_DIR`` or ``$XDG_CACHE_HOME/aeroarm`` (default
 ``~/.cache/aeroarm``): a change to any source file gives a new folder, so a cached kernel never
 outlives the laws it was compiled from (Numba itself only checks the kernel's own file). The first
-run after a change compiles, a few seconds per kernel and process.
+run after a change compiles, about 25 s for all the kernels in a process; loading them from the cache
+takes about 0.2 s.
 """
 
 from __future__ import annotations
@@ -56,6 +57,12 @@ if _wanted():
 ENABLED = numba is not None
 
 
+def resolve(compiled: bool | None) -> bool:
+    """Whether a controller runs its kernel: ``compiled`` if given, else :data:`ENABLED` (read now, so
+    that a test can turn the kernels off for the controllers it resets)."""
+    return ENABLED if compiled is None else bool(compiled)
+
+
 def _source_hash() -> str:
     """A hash of every Python source of the package (names and bytes), in a fixed order."""
     root = Path(__file__).resolve().parent
@@ -92,12 +99,18 @@ def jitable(fn):
     return _register_jitable(fn) if ENABLED else fn
 
 
-#: Argument kinds of a kernel signature: a float, an input float array of any layout, writable or
-#: not (1-D, 2-D), an input bool array (1-D), a contiguous float buffer (parameters, state and
-#: outputs, written in place), a writable 2-D float array of any layout.
-_KINDS = {"f": "float64", "v": "Array(float64, 1, 'A', readonly=True)",
-          "m": "Array(float64, 2, 'A', readonly=True)", "s": "Array(boolean, 1, 'A', readonly=True)",
-          "b": "float64[::1]", "w": "Array(float64, 2, 'A')"}
+#: Argument kinds of a kernel signature -> (the Numba type, the conversion of a refused argument): a
+#: float; an input float array of any layout, writable or not (1-D, 2-D); an input bool array (1-D);
+#: a contiguous float buffer (parameters, state and outputs, written in place); a writable 2-D float
+#: array of any layout.
+_KINDS = {
+    "f": (lambda t: t.float64, float),
+    "v": (lambda t: t.Array(t.float64, 1, "A", readonly=True), lambda x: np.asarray(x, dtype=float)),
+    "m": (lambda t: t.Array(t.float64, 2, "A", readonly=True), lambda x: np.asarray(x, dtype=float)),
+    "s": (lambda t: t.Array(t.boolean, 1, "A", readonly=True), lambda x: np.asarray(x, dtype=bool)),
+    "b": (lambda t: t.float64[::1], lambda x: x),
+    "w": (lambda t: t.Array(t.float64, 2, "A"), lambda x: x),
+}
 
 
 class Kernel:
@@ -124,8 +137,7 @@ class Kernel:
             global _CACHE_DIR
             if _CACHE_DIR is None:
                 _CACHE_DIR = cache_dir()
-            env = {"Array": types.Array, "float64": types.float64, "boolean": types.boolean}
-            sig = types.void(*[eval(_KINDS[k], env) for k in self.kinds])  # noqa: S307 (our own table)
+            sig = types.void(*[_KINDS[k][0](types) for k in self.kinds])
             old = numba.config.CACHE_DIR
             numba.config.CACHE_DIR = str(_CACHE_DIR)  # read when the dispatcher sets up its cache
             try:
@@ -142,11 +154,17 @@ class Kernel:
     def convert(self, args):
         """``args`` as the kernel takes them (floats, float or bool arrays; buffers as they are): for
         a caller whose inputs are lists or integers, after the compiled function refused them."""
-        conv = {"f": float, "v": lambda x: np.asarray(x, dtype=float), "m": lambda x: np.asarray(x, dtype=float),
-                "s": lambda x: np.asarray(x, dtype=bool), "b": lambda x: x, "w": lambda x: x}
         if len(args) != len(self.kinds):
             raise TypeError(f"kernel {self.__name__}: {len(args)} arguments, expected {len(self.kinds)}")
-        return [conv[k](a) for k, a in zip(self.kinds, args)]
+        return [_KINDS[k][1](a) for k, a in zip(self.kinds, args)]
+
+    def call(self, fn, args) -> None:
+        """``fn(*args)``, ``fn`` from :meth:`get` (a caller keeps it); arguments it refuses (lists,
+        integers) are converted with :meth:`convert` and the call made again."""
+        try:
+            fn(*args)
+        except TypeError:
+            fn(*self.convert(args))
 
 
 def kernel(kinds: str):

@@ -216,7 +216,7 @@ class ASMC:
 
     def reset(self) -> None:
         """Restore every internal state: estimates, integral state, command filters."""
-        self._compiled = _jit.ENABLED if self.compiled is None else bool(self.compiled)
+        self._compiled = _jit.resolve(self.compiled)
         self._st = _laws.UAVState.initial()
         self._diag = None
         self._floats = FloatParamsCache()
@@ -238,10 +238,7 @@ class ASMC:
             args = (self._Pa, self._Sa, meas.p_W, meas.v_W, meas.R_WB, meas.w_B,
                     _NO_SAT if sat is None else sat, 0.0 if sat is None else 1.0,
                     ref.p, ref.v, ref.a, rpy_ref, self._buf)
-            try:
-                self._kernel(*args)
-            except TypeError:  # not float arrays and floats (lists, integers): converted, then the same step
-                self._kernel(*_laws.UAV_KERNEL.convert(args))
+            _laws.UAV_KERNEL.call(self._kernel, args)
             o = self._o = self._buf.copy()  # this period's outputs (the buffer is the next period's)
             return o[0:3], o[3:6]
         f_B, M_B, self._st, self._diag = _laws.uav_asmc_step(

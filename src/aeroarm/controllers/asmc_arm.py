@@ -152,7 +152,7 @@ class ArmASMC:
 
     def reset(self) -> None:
         """Restore ``Delta_hat_m = 0``."""
-        self._compiled = _jit.ENABLED if self.compiled is None else bool(self.compiled)
+        self._compiled = _jit.resolve(self.compiled)
         self._dhat = np.zeros(self.n)
         self._S = np.zeros(self.n)
         self._dhat_used = self._dhat
@@ -183,10 +183,7 @@ class ArmASMC:
         if self._compiled:
             args = (self._packed(), self._dhat, H, C, G, q, qd, ref.q, ref.qd, ref.qdd,
                     _NO_FREEZE if freeze is None else freeze, 0.0 if freeze is None else 1.0, self._buf)
-            try:
-                self._kernel(*args)
-            except TypeError:  # not float arrays (lists, integers), or another joint count: converted
-                self._kernel(*_laws.ARM_KERNEL.convert(args))
+            _laws.ARM_KERNEL.call(self._kernel, args)
             o, n = self._buf.copy(), self.n  # this period's outputs (the buffer is the next period's)
             tau, S, dhat_next = o[:n], o[n:2 * n], o[2 * n:]
         else:

@@ -170,7 +170,7 @@ class NDOBArm(_ArmController):
 
     def reset(self) -> None:
         """Restore the initial observer state."""
-        self._compiled = _jit.ENABLED if self.compiled is None else bool(self.compiled)
+        self._compiled = _jit.resolve(self.compiled)
         self._S = laws.arm_initial_state(self.n)
         self._out: laws.ArmOut | None = None
         self._o = None
@@ -203,10 +203,7 @@ class NDOBArm(_ArmController):
             if self._packed_of is not P:
                 self._Pa, self._packed_of = laws.pack_arm_params(P), P
             args = (self._Pa, self._Sa, H, C, G, q, qd, q_d, qd_d, qdd_d, meas.applied_tau, self._buf)
-            try:
-                self._kernel(*args)
-            except TypeError:  # not float arrays (lists, integers): converted, then the same step
-                self._kernel(*laws.ARM_KERNEL.convert(args))
+            laws.ARM_KERNEL.call(self._kernel, args)
             o = self._o = self._buf.copy()  # this step's outputs (the buffer is the next step's)
             return o[:self.n]
         tau, self._S, self._out = laws.ndob_arm_step(self.P, self._S, H, C, G, q, qd, q_d, qd_d, qdd_d,

@@ -142,7 +142,7 @@ class _UAVController:
 
     def reset(self) -> None:
         """Restore the initial state (observers, guards, filters)."""
-        self._compiled = _jit.ENABLED if self.compiled is None else bool(self.compiled)
+        self._compiled = _jit.resolve(self.compiled)
         self._S = laws.uav_initial_state()
         self._out: laws.UAVOut | None = None
         self._floats = FloatParamsCache()
@@ -170,12 +170,10 @@ class _UAVController:
             P = self.P
             if self._packed_of is not P:
                 self._Pa, self._packed_of = laws.pack_uav_params(P), P
-            args = (meas.p_W, meas.v_W, meas.R_WB, meas.w_B, meas.applied_f_B, meas.applied_M_B, ref.p, ref.v,
-                    ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd, ref.rpy, ref.rpy_d, ref.rpy_dd)
-            try:
-                self._kernel(self._Pa, self._Sa, *args, self._buf)
-            except TypeError:  # not float arrays and floats (lists, integers): converted, then the same step
-                self._kernel(*laws.UAV_KERNEL.convert((self._Pa, self._Sa, *args, self._buf)))
+            args = (self._Pa, self._Sa, meas.p_W, meas.v_W, meas.R_WB, meas.w_B, meas.applied_f_B, meas.applied_M_B,
+                    ref.p, ref.v, ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd, ref.rpy, ref.rpy_d, ref.rpy_dd,
+                    self._buf)
+            laws.UAV_KERNEL.call(self._kernel, args)
             o = self._o = self._buf.copy()  # this step's outputs (the buffer is the next step's)
             return o[0:3], o[3:6]
         r = (ref.p, ref.v, ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd,

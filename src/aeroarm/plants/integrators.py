@@ -79,14 +79,20 @@ def _RK4_FIRST(v, a1, hh, v2, th):
         th[i] = hh * v[i]
 
 
-@kernel("vvvvfffbbb")
-def _RK4_NEXT(th, vs, v, a, c, cn, ff, k, vn, thn):
-    """``k = dexp^-1_th vs`` (``vs`` when ``ff`` is 0), ``vn = v + c a``, ``thn = cn k``."""
+@jitable
+def _increment_into(th, vs, ff, k):
+    """``k = dexp^-1_th vs`` with a free flyer (``ff`` nonzero), else ``k = vs``."""
     if ff != 0.0:
         _dexpinv_into(th, vs, k)
     else:
         for i in range(vs.shape[0]):
             k[i] = vs[i]
+
+
+@kernel("vvvvfffbbb")
+def _RK4_NEXT(th, vs, v, a, c, cn, ff, k, vn, thn):
+    """``k = dexp^-1_th vs`` (``vs`` when ``ff`` is 0), ``vn = v + c a``, ``thn = cn k``."""
+    _increment_into(th, vs, ff, k)
     for i in range(v.shape[0]):
         vn[i] = v[i] + c * a[i]
         thn[i] = cn * k[i]
@@ -97,11 +103,7 @@ def _RK4_LAST(th, v4, v, k2, k3, a1, a2, a3, a4, h6, ff, dq, v_new):
     """``k4 = dexp^-1_th v4``, ``dq = h6 (v + 2 k2 + 2 k3 + k4)``, ``v_new = v + h6 (a1 + 2 a2 + 2 a3 + a4)``,
     each sum left to right as NumPy evaluates it."""
     k4 = np.empty(v4.shape[0])
-    if ff != 0.0:
-        _dexpinv_into(th, v4, k4)
-    else:
-        for i in range(v4.shape[0]):
-            k4[i] = v4[i]
+    _increment_into(th, v4, ff, k4)
     for i in range(v.shape[0]):
         dq[i] = h6 * (((v[i] + 2.0 * k2[i]) + 2.0 * k3[i]) + k4[i])
         v_new[i] = v[i] + h6 * (((a1[i] + 2.0 * a2[i]) + 2.0 * a3[i]) + a4[i])
