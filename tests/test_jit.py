@@ -8,6 +8,7 @@ Numba (or with AEROARM_JIT=0) the kernels run as Python functions, which still c
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import math
 import os
@@ -231,7 +232,7 @@ def test_switch_off_in_the_environment_gives_the_same_log(tmp_path):
                               capture_output=True, text=True, check=True)
         out[flag] = done.stdout.split()[-1]
     assert out["0"] == "False"
-    assert out["1"] == str(_jit.numba is not None)
+    assert out["1"] == str(importlib.util.find_spec("numba") is not None)  # on wherever Numba is installed
     a, b = np.load(tmp_path / "0.npz"), np.load(tmp_path / "1.npz")
     assert a.files == b.files and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a.files)
 
