@@ -12,11 +12,14 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-# demo: the paper's reproduction on both plants (about 1 minute on 2 cores; the first run also compiles the laws)
+# demo: the paper's reproduction on both plants (about 1 minute on 2 cores). Both targets first compile
+# the laws into their cache (python -m aeroarm._jit: about 15 s after an install or a change, else 1 s).
 demo: $(STAMP)
+	$(PY) -m aeroarm._jit
 	$(VENV)/bin/aeroarm reproduce --out runs/reproduce
 
 test: $(STAMP)
+	$(PY) -m aeroarm._jit
 	$(PY) -m pytest -q -n 2
 
 test-slow: $(STAMP)

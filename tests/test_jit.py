@@ -266,3 +266,17 @@ def test_log_from_log_parts_equals_the_log_from_log_values(uav, arm, monkeypatch
 
     monkeypatch.setattr(DecoupledController, "log_parts", lambda self: None)
     assert_same_bits(fast, run_built(load_and_build(s)))
+
+
+def test_every_kernel_is_registered_and_compile_all_fills_the_cache():
+    names = set(_jit.kernels())
+    assert {"aeroarm.controllers.laws_ndob.UAV_KERNEL", "aeroarm.controllers.laws_ndob.ARM_KERNEL",
+            "aeroarm.controllers.laws_asmc.UAV_KERNEL", "aeroarm.controllers.laws_asmc.ARM_KERNEL",
+            "aeroarm.plants.integrators._RK4_LAST", "aeroarm.simulation.loop._ATTITUDE_ROWS"} <= names
+    done = subprocess.run([sys.executable, "-m", "aeroarm._jit"], capture_output=True, text=True, check=True)
+    if _jit.ENABLED:
+        assert f"{len(names)} kernels in " in done.stdout
+        # Filled: a kernel's cache files are there (index and data, per signature).
+        assert any(_jit.cache_dir().rglob("*.nbi")) and any(_jit.cache_dir().rglob("*.nbc"))
+    else:
+        assert "nothing to compile" in done.stdout

@@ -17,16 +17,21 @@ package's sources, under ``$AEROARM_CACHE_DIR`` or ``$XDG_CACHE_HOME/aeroarm`` (
 ``~/.cache/aeroarm``): a change to any source file gives a new folder, so a cached kernel never
 outlives the laws it was compiled from (Numba itself only checks the kernel's own file). The first
 run after a change compiles, about 25 s for all the kernels in a process; loading them from the cache
-takes about 0.2 s.
+takes about 0.2 s. ``python -m aeroarm._jit`` compiles every kernel into the cache ahead of time (the
+Makefile does it after installing), over two processes.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib
 import math
 import os
+import sys
 import tempfile
+import time
 import warnings
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -129,6 +134,7 @@ class Kernel:
         self._compiled = None
         self.__doc__ = fn.__doc__
         self.__name__ = fn.__name__
+        _REGISTRY[f"{fn.__module__}.{fn.__name__}"] = self
 
     def get(self):
         if not ENABLED:
@@ -165,6 +171,37 @@ class Kernel:
             fn(*args)
         except TypeError:
             fn(*self.convert(args))
+
+
+#: Every kernel defined so far: "module.name" -> Kernel.
+_REGISTRY: dict[str, Kernel] = {}
+#: The modules that define kernels (imported by :func:`compile_all`).
+KERNEL_MODULES = ("aeroarm.controllers.laws_ndob", "aeroarm.controllers.laws_asmc", "aeroarm.plants.integrators",
+                  "aeroarm.simulation.loop", "aeroarm.disturbances.models", "aeroarm.references.library")
+
+
+def kernels() -> dict[str, Kernel]:
+    """Every kernel of the package: "module.name" -> :class:`Kernel` (its modules imported)."""
+    for mod in KERNEL_MODULES:
+        importlib.import_module(mod)
+    return dict(_REGISTRY)
+
+
+def _compile_one(name: str) -> float:
+    t0 = time.perf_counter()
+    kernels()[name].get()
+    return time.perf_counter() - t0
+
+
+def compile_all(processes: int = 2) -> dict[str, float]:
+    """Compile every kernel into :func:`cache_dir` (or load it from there): name -> seconds. The
+    kernels are shared over ``processes`` worker processes, the largest first; the caller's own
+    kernels then load from the cache at their first use."""
+    if not ENABLED:
+        return {}
+    names = sorted(kernels(), key=lambda n: -len(kernels()[n].kinds))  # (more arguments: a larger law)
+    with ProcessPoolExecutor(max_workers=max(1, int(processes))) as pool:
+        return dict(zip(names, pool.map(_compile_one, names)))
 
 
 def kernel(kinds: str):
@@ -229,3 +266,20 @@ def put33(a, i, M):
     put3(a, i, M[0])
     put3(a, i + 3, M[1])
     put3(a, i + 6, M[2])
+
+
+def main() -> int:
+    """``python -m aeroarm._jit``: compile every kernel into the cache; prints one line."""
+    from aeroarm import _jit as this  # (run as __main__: the kernels register with the package's module)
+
+    if not this.ENABLED:
+        print(f"aeroarm._jit: the compiled kernels are off ({ENV_SWITCH}=0 or Numba missing): nothing to compile")
+        return 0
+    t0 = time.perf_counter()
+    done = this.compile_all()
+    print(f"aeroarm._jit: {len(done)} kernels in {this.cache_dir()} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
