@@ -2,6 +2,9 @@
 coupled plant with NDOBC (UAV) + NDOB (arm) at 1 kHz, beside the floor measured in the same run
 (a bare Python loop of Pinocchio ``aba`` calls on the same model, four per RK4 step).
 
+Each update cost is measured twice in the same run, with the controllers' compiled kernels and with
+the Python laws (PID and the computed-torque and PD baselines have no kernel: ratio about 1).
+
 Run by hand: ``.venv/bin/python bench/bench_controllers.py [--seconds 10] [--repeat 5]``.
 """
 
@@ -21,8 +24,9 @@ UAV = ["ndobc", "asmc", "geometric", "pid"]
 ARM = ["ndob", "asmc", "computed_torque", "pd_gravity"]
 
 
-def update_cost(platform: str, uav: str, arm: str, n: int = 3000) -> tuple[float, float]:
-    """Median microseconds per update of the UAV part and of the arm part, on a helix run's states."""
+def update_cost(platform: str, uav: str, arm: str, n: int = 3000, compiled: bool | None = None) -> tuple[float, float]:
+    """Median microseconds per update of the UAV part and of the arm part, on a helix run's states
+    (``compiled``: the controllers' kernels on, off, or as ``AEROARM_JIT`` says)."""
     b = load_and_build({"platform": platform, "sim": {"duration": n / 1000.0, "log_rate": 1000, "plant": "decoupled"},
                         "initial": {"velocity": [0.4, 0.9424777960769379, 0.0]},
                         "reference": {"type": "helix", "arm_amplitude": [10, 10, 10], "arm_period": [12, 10, 8]},
@@ -42,6 +46,10 @@ def update_cost(platform: str, uav: str, arm: str, n: int = 3000) -> tuple[float
                                 np.array([res[f"app_f_{a}"][k] for a in "xyz"]), np.array([res[f"app_M_{a}"][k] for a in "xyz"]),
                                 np.array([res[f"app_tau_{i}"][k] for i in (1, 2, 3)]), np.zeros(6, bool), np.zeros(3, bool)))
     refs = [ref(m.t) for m in meas]
+    for part in (c.uav, c.arm):
+        if hasattr(part, "compiled"):
+            part.compiled = compiled
+    c.reset()
     tu, ta = [], []
     for m, r in zip(meas, refs):
         t0 = time.perf_counter()
@@ -78,11 +86,13 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    print("median update cost [us] (helix states, 3000 updates each)")
+    print("median update cost [us] (helix states, 3000 updates each): compiled kernels, Python laws, ratio")
     for platform in ("octo", "hexa"):
         for uav, arm in zip(UAV, ARM):
-            tu, ta = update_cost(platform, uav, arm)
-            print(f"  {platform:4s} uav {uav:10s} {tu:7.1f}   arm {arm:16s} {ta:7.1f}")
+            (tu, ta), (pu, pa) = update_cost(platform, uav, arm, compiled=True), update_cost(platform, uav, arm,
+                                                                                             compiled=False)
+            print(f"  {platform:4s} uav {uav:10s} {tu:6.1f} {pu:6.1f} {tu / pu:5.2f}   "
+                  f"arm {arm:16s} {ta:6.1f} {pa:6.1f} {ta / pa:5.2f}")
     rt = [coupled_rtf(args.seconds) for _ in range(args.repeat)]
     fl = [floor_rtf(args.seconds) for _ in range(args.repeat)]
     m_rt, m_fl = statistics.median(rt), statistics.median(fl)
