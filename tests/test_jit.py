@@ -173,6 +173,11 @@ def test_packing_checks_sizes():
     assert laws_ndob.pack_uav_params(P).size == laws_ndob.UAV_P_SIZE
     with pytest.raises(ValueError, match="UAVParams packs to 66 floats, expected 64"):
         laws_ndob.pack_uav_params(P._replace(c=np.zeros(3)))
+    with pytest.raises(ValueError, match="ArmState packs to 16 floats, expected 19"):
+        S = laws_ndob.arm_initial_state(3)
+        laws_ndob.pack_arm_state(S._replace(y=np.zeros(0)))
+    with pytest.raises(ValueError, match="UAVState packs to 21 floats, expected 22"):
+        laws_asmc.pack_uav_state(laws_asmc.UAVState.initial()._replace(chi=np.zeros(2)))
     with pytest.raises(ValueError, match="kinds 'bq'"):
         _jit.Kernel(lambda a, b: None, "bq")
 

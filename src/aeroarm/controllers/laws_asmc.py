@@ -572,7 +572,10 @@ def pack_uav_params(prm: UAVParams) -> np.ndarray:
 
 def pack_uav_state(st: UAVState) -> np.ndarray:
     """``st`` as the float array :data:`UAV_KERNEL` updates in place."""
-    return np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in st])
+    a = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in st])
+    if a.size != UAV_S_SIZE:
+        raise ValueError(f"UAVState packs to {a.size} floats, expected {UAV_S_SIZE}")
+    return a
 
 
 def unpack_uav_state(a: np.ndarray) -> UAVState:
@@ -624,11 +627,6 @@ def UAV_KERNEL(Pa, Sa, p, v, R, w, axis_sat, has_sat, p_d, v_d, a_d, rpy_ref, ou
 
 
 # -- the compiled path: arm_asmc on packed arrays -------------------------------------------------------
-def arm_params_size(n: int) -> int:
-    """Size of the packed parameters of :data:`ARM_KERNEL` for ``n`` joints."""
-    return 6 * n + 4
-
-
 def pack_arm_params(lam, k_v, k_p, gamma, k_s, eps, bound, dt, adapt_sign) -> np.ndarray:
     """The arm ASMC's parameters as the float array :data:`ARM_KERNEL` reads: ``lam, k_v, k_p, gamma``,
     a presence flag and ``k_s`` (zeros when None), ``eps``, ``bound``, ``dt``, ``adapt_sign``."""

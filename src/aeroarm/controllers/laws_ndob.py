@@ -772,12 +772,18 @@ def arm_sizes(n: int) -> tuple[int, int, int]:
 def pack_arm_params(P: ArmParams) -> np.ndarray:
     """``P`` as the float array :data:`ARM_KERNEL` reads (``gamma, gamma_v, gamma_p, K_o`` row-major,
     ``Dm0``, ``dt``)."""
-    return _flat(P)
+    a = _flat(P)
+    if a.size != arm_sizes(np.size(P.gamma))[0]:
+        raise ValueError(f"ArmParams packs to {a.size} floats, expected {arm_sizes(np.size(P.gamma))[0]}")
+    return a
 
 
 def pack_arm_state(S: ArmState) -> np.ndarray:
     """``S`` as the float array :data:`ARM_KERNEL` updates in place."""
-    return _flat(S)
+    a = _flat(S)
+    if a.size != arm_sizes(np.size(S.prev_Dm))[1]:
+        raise ValueError(f"ArmState packs to {a.size} floats, expected {arm_sizes(np.size(S.prev_Dm))[1]}")
+    return a
 
 
 def unpack_arm_state(a: np.ndarray, n: int) -> ArmState:
