@@ -11,8 +11,17 @@ from aeroarm.plants.coupled import CoupledPlant
 from aeroarm.plants.decoupled import DecoupledPlant
 
 
+#: The physics ladder runs on both engines (the compiled one wherever Numba is installed).
+ENGINES = [e for e in _jit.ENGINES if e != "compiled" or _jit.ENABLED]
+
+
+@pytest.fixture(params=ENGINES)
+def engine(request):
+    return request.param
+
+
 def zero_gravity(plant):
-    plant.model.gravity = pin.Motion.Zero()
+    plant.set_gravity(np.zeros(3))
     return plant
 
 
@@ -22,10 +31,10 @@ def start(hexa, rng=None, spin=True):
     return PlantState(np.zeros(3), R, np.array([0.2, -0.1, 0.05]), w, hexa.arm.q_home.copy(), np.array([0.4, -0.3, 0.6]))
 
 
-def test_momentum_conserved_while_arm_is_driven(hexa):
+def test_momentum_conserved_while_arm_is_driven(hexa, engine):
     # Zero gravity, no external force: joint torques are internal, so the total linear momentum
     # and the angular momentum about the system CoM stay constant (RK4, 1 ms, 10 s).
-    plant = zero_gravity(CoupledPlant(hexa))
+    plant = zero_gravity(CoupledPlant(hexa, engine=engine))
     plant.reset(start(hexa))
     L0, K0, c0 = plant.momentum()
     dt = 1e-3
@@ -53,8 +62,8 @@ def test_momentum_conserved_while_arm_is_driven(hexa):
     assert np.allclose(c, c0 + L0 / m * 10.0, atol=1e-8)
 
 
-def test_energy_conserved_without_input(hexa):
-    plant = zero_gravity(CoupledPlant(hexa))
+def test_energy_conserved_without_input(hexa, engine):
+    plant = zero_gravity(CoupledPlant(hexa, engine=engine))
     plant.reset(start(hexa))
     E0 = plant.energy()
     z3 = np.zeros(3)
@@ -65,8 +74,8 @@ def test_energy_conserved_without_input(hexa):
     assert E0 > 0.1
 
 
-def test_energy_with_gravity_conserved_too(hexa):
-    plant = CoupledPlant(hexa)
+def test_energy_with_gravity_conserved_too(hexa, engine):
+    plant = CoupledPlant(hexa, engine=engine)
     plant.reset(start(hexa))
     E0 = plant.energy()
     z3 = np.zeros(3)
@@ -76,9 +85,9 @@ def test_energy_with_gravity_conserved_too(hexa):
     assert abs(plant.energy() - E0) < 1e-8 * abs(plant.data.com[0][2] * 80 + E0 + 1)
 
 
-def free_motion_final_state(hexa, dt, T=1.0):
+def free_motion_final_state(hexa, dt, T=1.0, engine=None):
     """State after T s of torque-free motion in zero gravity (arm and UAV spinning)."""
-    plant = zero_gravity(CoupledPlant(hexa))
+    plant = zero_gravity(CoupledPlant(hexa, engine=engine))
     plant.reset(start(hexa))
     u = PlantInput(np.zeros(3), np.zeros(3), np.zeros(3))
     for _ in range(int(round(T / dt))):
@@ -86,22 +95,22 @@ def free_motion_final_state(hexa, dt, T=1.0):
     return np.concatenate([plant.q, plant.v])
 
 
-def order_ratio(hexa):
+def order_ratio(hexa, engine=None):
     """Error ratio of dt = 10 ms and 5 ms against a 0.1 ms reference."""
-    ref = free_motion_final_state(hexa, 1e-4)
-    e1 = np.abs(free_motion_final_state(hexa, 1e-2) - ref).max()
-    e2 = np.abs(free_motion_final_state(hexa, 5e-3) - ref).max()
+    ref = free_motion_final_state(hexa, 1e-4, engine=engine)
+    e1 = np.abs(free_motion_final_state(hexa, 1e-2, engine=engine) - ref).max()
+    e2 = np.abs(free_motion_final_state(hexa, 5e-3, engine=engine) - ref).max()
     return e1 / e2
 
 
-def test_rk4_is_fourth_order(hexa):
+def test_rk4_is_fourth_order(hexa, engine):
     # Halving dt divides the error (against a fine reference) by about 16. A Lie-group RK4
     # without the dexp^-1 correction would be second order on SE(3) here (ratio about 4).
-    assert 14.0 < order_ratio(hexa) < 18.0
+    assert 14.0 < order_ratio(hexa, engine) < 18.0
 
 
-def test_free_fall_com_accelerates_at_g(hexa):
-    plant = CoupledPlant(hexa)
+def test_free_fall_com_accelerates_at_g(hexa, engine):
+    plant = CoupledPlant(hexa, engine=engine)
     s = start(hexa)
     plant.reset(s)
     _, _, c0 = plant.momentum()
@@ -117,9 +126,9 @@ def test_free_fall_com_accelerates_at_g(hexa):
 
 
 @pytest.mark.parametrize("name", ["hexa", "octo"])
-def test_thrust_through_system_com_holds_still(name, request):
+def test_thrust_through_system_com_holds_still(name, request, engine):
     P = request.getfixturevalue(name)
-    plant = CoupledPlant(P)
+    plant = CoupledPlant(P, engine=engine)
     q = P.arm.q_home
     plant.reset(PlantState(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), q.copy(), np.zeros(3)))
     # Rotor thrusts whose resultant is the total weight and passes through the system CoM.
@@ -142,8 +151,8 @@ def test_thrust_through_system_com_holds_still(name, request):
     assert plant.state().p_W[2] < -0.02
 
 
-def test_decoupled_plant_closed_forms(hexa):
-    plant = DecoupledPlant(hexa)
+def test_decoupled_plant_closed_forms(hexa, engine):
+    plant = DecoupledPlant(hexa, engine=engine)
     q = hexa.arm.q_home
     plant.reset(PlantState(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), q.copy(), np.zeros(3)))
     # UAV weight alone holds the decoupled UAV; G(q) holds the fixed-base arm.
@@ -167,9 +176,9 @@ def test_decoupled_plant_closed_forms(hexa):
     assert np.allclose(plant.state().p_W, [0.5, 0, 0], atol=1e-10)
 
 
-def test_torque_free_spin_of_the_rigid_uav_conserves_body_angular_momentum_norm(hexa):
-    plant = DecoupledPlant(hexa)
-    plant.model.gravity = pin.Motion.Zero()  # (the arm, a separate subtree, has none either)
+def test_torque_free_spin_of_the_rigid_uav_conserves_body_angular_momentum_norm(hexa, engine):
+    plant = DecoupledPlant(hexa, engine=engine)
+    plant.set_gravity(np.zeros(3))  # (the arm, a separate subtree, has none either)
     w0 = np.array([1.0, 0.2, 0.5])
     plant.reset(PlantState(np.zeros(3), np.eye(3), np.zeros(3), w0, hexa.arm.q_home.copy(), np.zeros(3)))
     J = hexa.uav.J
@@ -182,9 +191,9 @@ def test_torque_free_spin_of_the_rigid_uav_conserves_body_angular_momentum_norm(
     assert abs(s.w_B @ J @ s.w_B - w0 @ J @ w0) < 1e-10
 
 
-def test_ee_force_enters_as_J_transpose(hexa):
+def test_ee_force_enters_as_J_transpose(hexa, engine):
     # A force at the EE changes the accelerations exactly as the same generalised force J^T F.
-    plant = CoupledPlant(hexa)
+    plant = CoupledPlant(hexa, engine=engine)
     plant.reset(start(hexa))
     F = np.array([1.0, -2.0, 0.5])
     z3 = np.zeros(3)
@@ -213,10 +222,10 @@ def test_scalar_dexpinv_matches_pinocchio_motion_algebra(rng):
         assert np.allclose(_dexpinv_ff(th, v), dexpinv_reference(th, v), atol=1e-14)
 
 
-def test_semi_implicit_euler_option_is_first_order(hexa):
+def test_semi_implicit_euler_option_is_first_order(hexa, engine):
     # sim.integrator: euler is the cheap option; its free-fall error shrinks linearly with dt.
     def com_error(dt, T=0.5):
-        plant = CoupledPlant(hexa, integrator="euler")
+        plant = CoupledPlant(hexa, integrator="euler", engine=engine)
         plant.reset(start(hexa, spin=False))
         L0, _, c0 = plant.momentum()
         z3 = np.zeros(3)
@@ -231,13 +240,13 @@ def test_semi_implicit_euler_option_is_first_order(hexa):
 
 
 @pytest.mark.parametrize("arm_gravity", ["attitude", "level"])
-def test_decoupled_plant_equals_the_uav_and_the_arm_integrated_apart(hexa, rng, arm_gravity):
+def test_decoupled_plant_equals_the_uav_and_the_arm_integrated_apart(hexa, rng, arm_gravity, engine):
     # The decoupled plant integrates C.1 and C.2 in one Pinocchio model with two disjoint subtrees.
     # It must equal the UAV alone (a free flyer under world gravity) and the fixed-base arm alone
     # (gravity R^T (-g e3) in its base, held over the step; or level) stepped apart with the same RK4.
     from aeroarm.plants.integrators import rk4_step
 
-    plant = DecoupledPlant(hexa, arm_gravity=arm_gravity)
+    plant = DecoupledPlant(hexa, arm_gravity=arm_gravity, engine=engine)
     uav = pin.Model()
     j = uav.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "uav")
     uav.appendBodyToJoint(j, pin.Inertia(hexa.uav.mass, np.zeros(3), hexa.uav.J), pin.SE3.Identity())

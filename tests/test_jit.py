@@ -229,7 +229,9 @@ def test_switch_off_in_the_environment_gives_the_same_log(tmp_path):
     code = ("import sys, numpy as np; from aeroarm import _jit; from aeroarm.scenarios.build import "
             "load_and_build, run_built; import json; s = json.loads(sys.argv[1]); r = run_built(load_and_build(s)); "
             "np.savez(sys.argv[2], **r.columns); print(_jit.ENABLED)")
-    s = json.dumps(scenario("octo", "coupled", "ndobc", "ndob", duration=0.3))
+    sc = scenario("octo", "coupled", "ndobc", "ndob", duration=0.3)
+    sc["sim"]["engine"] = "python"  # (the compiled engine is compared with it within a tolerance: test_engine.py)
+    s = json.dumps(sc)
     out = {}
     for flag in ("0", "1"):
         env = dict(os.environ, AEROARM_JIT=flag)
@@ -240,26 +242,6 @@ def test_switch_off_in_the_environment_gives_the_same_log(tmp_path):
     assert out["1"] == str(importlib.util.find_spec("numba") is not None)  # on wherever Numba is installed
     a, b = np.load(tmp_path / "0.npz"), np.load(tmp_path / "1.npz")
     assert a.files == b.files and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a.files)
-
-
-@pytest.mark.parametrize("plant", ["decoupled", "coupled"])
-def test_rk4_kernels_give_the_python_steps_bits(plant, monkeypatch):
-    from aeroarm.plants import integrators
-
-    b = load_and_build(scenario("hexa", plant, "ndobc", "ndob", duration=0.05))
-    m, d = b.plant.model, b.plant.data
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        import pinocchio as pin
-
-        q = pin.randomConfiguration(m, -np.ones(m.nq), np.ones(m.nq))
-        v, Q = rng.normal(size=m.nv), rng.normal(scale=10.0, size=m.nv)
-        for ff in (True, False):
-            fast = integrators._rk4_step_compiled(m, d, q, v, Q, 1e-3, ff)
-            with monkeypatch.context() as mp:
-                mp.setattr(_jit, "ENABLED", False)
-                slow = integrators.rk4_step(m, d, q, v, Q, 1e-3, ff)
-            assert all(np.array_equal(x, y) for x, y in zip(fast, slow))
 
 
 @pytest.mark.parametrize("uav,arm", [("ndobc", "ndob"), ("asmc", "asmc")])
@@ -277,7 +259,7 @@ def test_every_kernel_is_registered_and_compile_all_fills_the_cache():
     names = set(_jit.kernels())
     assert {"aeroarm.controllers.laws_ndob.UAV_KERNEL", "aeroarm.controllers.laws_ndob.ARM_KERNEL",
             "aeroarm.controllers.laws_asmc.UAV_KERNEL", "aeroarm.controllers.laws_asmc.ARM_KERNEL",
-            "aeroarm.plants.integrators._RK4_LAST", "aeroarm.simulation.loop._ATTITUDE_ROWS"} <= names
+            "aeroarm.plants.integrators.RK4_FLAT", "aeroarm.dynamics.algorithms.ABA", "aeroarm.simulation.loop._ATTITUDE_ROWS"} <= names
     done = subprocess.run([sys.executable, "-m", "aeroarm._jit"], capture_output=True, text=True, check=True)
     if _jit.ENABLED:
         assert f"{len(names)} kernels in " in done.stdout

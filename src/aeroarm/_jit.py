@@ -62,6 +62,23 @@ if _wanted():
 ENABLED = numba is not None
 
 
+#: The simulation engines (``sim.engine``): the compiled one runs the plant's whole step in one kernel
+#: on the flat model (:mod:`aeroarm.dynamics`); the Python one is the readable reference on Pinocchio.
+ENGINES = ("compiled", "python")
+
+
+def resolve_engine(engine: str | None) -> str:
+    """``engine`` checked, or the default: ``compiled`` when the kernels are on, else ``python``."""
+    if engine is None:
+        return "compiled" if ENABLED else "python"
+    if engine not in ENGINES:
+        raise ValueError(f"engine: got {engine!r}, expected one of {', '.join(ENGINES)}")
+    if engine == "compiled" and not ENABLED:
+        raise ValueError(f"engine: got 'compiled', but the compiled kernels are off ({ENV_SWITCH}=0 or "
+                         "Numba missing); 'python' runs without them")
+    return engine
+
+
 def resolve(compiled: bool | None) -> bool:
     """Whether a controller runs its kernel: ``compiled`` if given, else :data:`ENABLED` (read now, so
     that a test can turn the kernels off for the controllers it resets)."""
@@ -107,7 +124,7 @@ def jitable(fn):
 #: Argument kinds of a kernel signature -> (the Numba type, the conversion of a refused argument): a
 #: float; an input float array of any layout, writable or not (1-D, 2-D); an input bool array (1-D);
 #: a contiguous float buffer (parameters, state and outputs, written in place); a writable 2-D float
-#: array of any layout.
+#: array of any layout; input int64 arrays (1-D, 2-D: the tables of a flat model).
 _KINDS = {
     "f": (lambda t: t.float64, float),
     "v": (lambda t: t.Array(t.float64, 1, "A", readonly=True), lambda x: np.asarray(x, dtype=float)),
@@ -115,6 +132,8 @@ _KINDS = {
     "s": (lambda t: t.Array(t.boolean, 1, "A", readonly=True), lambda x: np.asarray(x, dtype=bool)),
     "b": (lambda t: t.float64[::1], lambda x: x),
     "w": (lambda t: t.Array(t.float64, 2, "A"), lambda x: x),
+    "i": (lambda t: t.Array(t.int64, 1, "A", readonly=True), lambda x: np.asarray(x, dtype=np.int64)),
+    "I": (lambda t: t.Array(t.int64, 2, "A", readonly=True), lambda x: np.asarray(x, dtype=np.int64)),
 }
 
 
@@ -177,7 +196,8 @@ class Kernel:
 _REGISTRY: dict[str, Kernel] = {}
 #: The modules that define kernels (imported by :func:`compile_all`).
 KERNEL_MODULES = ("aeroarm.controllers.laws_ndob", "aeroarm.controllers.laws_asmc", "aeroarm.plants.integrators",
-                  "aeroarm.simulation.loop", "aeroarm.disturbances.models", "aeroarm.references.library")
+                  "aeroarm.simulation.loop", "aeroarm.disturbances.models", "aeroarm.references.library",
+                  "aeroarm.dynamics.algorithms")
 
 
 def kernels() -> dict[str, Kernel]:

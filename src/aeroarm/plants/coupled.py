@@ -9,10 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .. import _jit
 from ..geometry import quat_to_R, R_to_quat
 from ..models.platform import Platform
 from .base import PlantInput, PlantState
-from .integrators import INTEGRATORS
+from .integrators import INTEGRATORS, FlatStepper
 
 
 class CoupledPlant:
@@ -20,10 +21,14 @@ class CoupledPlant:
 
     name = "coupled"
 
-    def __init__(self, platform: Platform, *, integrator: str = "rk4"):
+    def __init__(self, platform: Platform, *, integrator: str = "rk4", engine: str | None = None):
         self.platform = platform
         self.model, self.info = platform.coupled_model()
         self.data = self.model.createData()
+        #: ``compiled``: each step is one kernel on the flat model; ``python``: RK4 around Pinocchio's ABA.
+        self.engine = _jit.resolve_engine(engine)
+        self._flat = FlatStepper(self.model, integrator, what="platform") if self.engine == "compiled" else None
+        self._gravity = None if self._flat is None else self._flat.flat.gravity_rows()
         self.n_joints = self.model.nv - 6
         self.ee_frame = None if self.info is None else self.info.ee_frame
         self._step = INTEGRATORS[integrator]
@@ -63,9 +68,19 @@ class CoupledPlant:
                 Q = Q + J.T @ np.concatenate([F, T])
         return Q.copy()
 
+    def set_gravity(self, g_W) -> None:
+        """The gravity vector [m/s^2], inertial (both engines; default ``(0, 0, -g)``)."""
+        g_W = np.asarray(g_W, dtype=float).reshape(3)
+        self.model.gravity = pin.Motion(g_W, np.zeros(3))
+        if self._flat is not None:
+            self._gravity = self._flat.flat.gravity_rows(g_W)
+
     def step(self, dt: float, u: PlantInput) -> None:
         Q = self.generalized_force(u)
-        self.q, self.v = self._step(self.model, self.data, self.q, self.v, Q, dt, True)
+        if self._flat is not None:
+            self.q, self.v = self._flat.step(self.q, self.v, Q, dt, self._gravity)
+        else:
+            self.q, self.v = self._step(self.model, self.data, self.q, self.v, Q, dt, True)
         self._R = quat_to_R(self.q[3:7])
 
     def acceleration(self, u: PlantInput) -> np.ndarray:

@@ -17,10 +17,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .. import _jit
 from ..geometry import R_to_quat, quat_to_R
 from ..models.platform import Platform
 from .base import PlantInput, PlantState
-from .integrators import INTEGRATORS
+from .integrators import INTEGRATORS, FlatStepper
 
 
 class DecoupledPlant:
@@ -37,7 +38,7 @@ class DecoupledPlant:
     name = "decoupled"
 
     def __init__(self, platform: Platform, *, integrator: str = "rk4", reaction: bool = False,
-                 arm_gravity: str = "attitude"):
+                 arm_gravity: str = "attitude", engine: str | None = None):
         if arm_gravity not in ("attitude", "level"):
             raise ValueError(f"arm_gravity: got {arm_gravity!r}, expected 'attitude' or 'level'")
         self.platform = platform
@@ -62,6 +63,13 @@ class DecoupledPlant:
         self.model = m
         self.data = m.createData()
         self._step = INTEGRATORS[integrator]
+        #: ``compiled``: each step is one kernel on the flat model, the arm's gravity given per subtree
+        #: (nothing written into the model); ``python``: RK4 around Pinocchio's ABA, the arm's root
+        #: placement turned by ``R_WB`` (the Pinocchio model has one gravity).
+        self.engine = _jit.resolve_engine(engine)
+        self._flat = FlatStepper(m, integrator, what="platform") if self.engine == "compiled" else None
+        self._gravity = None if self._flat is None else self._flat.flat.gravity_rows()
+        self._g_W = np.array([0.0, 0.0, -platform.g])
         self._Z3 = np.zeros(3)
         self.q = pin.neutral(m)
         self._R = quat_to_R(self.q[3:7])  # R_WB of q, updated with it (read several times a step)
@@ -113,7 +121,23 @@ class DecoupledPlant:
         Q[3:6] = M_B
         return Q
 
+    def set_gravity(self, g_W) -> None:
+        """The gravity vector [m/s^2], inertial (both engines; default ``(0, 0, -g)``)."""
+        self._g_W = np.asarray(g_W, dtype=float).reshape(3).copy()
+        self.model.gravity = pin.Motion(self._g_W, np.zeros(3))
+        if self._flat is not None:
+            self._gravity = self._flat.flat.gravity_rows(self._g_W)
+
     def step(self, dt: float, u: PlantInput) -> None:
+        if self._flat is not None:
+            G = self._gravity
+            if self._arm_roots and self.arm_gravity == "attitude":
+                g_B = self._R.T @ self._g_W  # the arm base turned by R_WB (held over the step)
+                for j, _ in self._arm_roots:
+                    G[j - 1] = g_B
+            self.q, self.v = self._flat.step(self.q, self.v, self._forces(u), dt, G)
+            self._R = quat_to_R(self.q[3:7])
+            return
         if self._arm_roots and self.arm_gravity == "attitude":
             # The arm base turned by R_WB (held over the step): gravity in the base is R^T (-g e3).
             turn = pin.SE3(self._R, self._Z3)

@@ -10,11 +10,16 @@ Joints other than the root are Euclidean and need no correction.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
-from .. import _jit
 from .._jit import jitable, kernel
+from ..dynamics.algorithms import aba, aba_work
+from ..dynamics.flat import FREE_FLYER, JOINT_INT, flatten
+
+_TYPE, _IQ, _IV, _FF = JOINT_INT.type, JOINT_INT.iq, JOINT_INT.iv, FREE_FLYER
 
 
 @jitable
@@ -70,15 +75,6 @@ def dexpinv_reference(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
     return out
 
 
-# -- the compiled path: the arithmetic between Pinocchio's calls, in three kernels ---------------------
-@kernel("vvfbb")
-def _RK4_FIRST(v, a1, hh, v2, th):
-    """``v2 = v + hh a1``, ``th = hh v``."""
-    for i in range(v.shape[0]):
-        v2[i] = v[i] + hh * a1[i]
-        th[i] = hh * v[i]
-
-
 @jitable
 def _increment_into(th, vs, ff, k):
     """``k = dexp^-1_th vs`` with a free flyer (``ff`` nonzero), else ``k = vs``."""
@@ -89,59 +85,15 @@ def _increment_into(th, vs, ff, k):
             k[i] = vs[i]
 
 
-@kernel("vvvvfffbbb")
-def _RK4_NEXT(th, vs, v, a, c, cn, ff, k, vn, thn):
-    """``k = dexp^-1_th vs`` (``vs`` when ``ff`` is 0), ``vn = v + c a``, ``thn = cn k``."""
-    _increment_into(th, vs, ff, k)
-    for i in range(v.shape[0]):
-        vn[i] = v[i] + c * a[i]
-        thn[i] = cn * k[i]
-
-
-@kernel("vvvvvvvvvffbb")
-def _RK4_LAST(th, v4, v, k2, k3, a1, a2, a3, a4, h6, ff, dq, v_new):
-    """``k4 = dexp^-1_th v4``, ``dq = h6 (v + 2 k2 + 2 k3 + k4)``, ``v_new = v + h6 (a1 + 2 a2 + 2 a3 + a4)``,
-    each sum left to right as NumPy evaluates it."""
-    k4 = np.empty(v4.shape[0])
-    _increment_into(th, v4, ff, k4)
-    for i in range(v.shape[0]):
-        dq[i] = h6 * (((v[i] + 2.0 * k2[i]) + 2.0 * k3[i]) + k4[i])
-        v_new[i] = v[i] + h6 * (((a1[i] + 2.0 * a2[i]) + 2.0 * a3[i]) + a4[i])
-
-
-def _rk4_step_compiled(model, data, q, v, Q, h, free_flyer):
-    """:func:`rk4_step` with its vector arithmetic in kernels: the same operations, the same bits."""
-    aba, integrate = pin.aba, pin.integrate
-    first, nxt, last = _RK4_FIRST.get(), _RK4_NEXT.get(), _RK4_LAST.get()
-    n = v.shape[0]
-    ff = 1.0 if free_flyer else 0.0
-    hh = 0.5 * h
-    v2, th, k2, v3, th3, k3, v4, th4, dq, v_new = np.empty((10, n))  # rows: contiguous, one allocation
-    a1 = aba(model, data, q, v, Q).copy()  # stage 1 (aba returns Pinocchio's buffer: copied)
-    first(v, a1, hh, v2, th)
-    a2 = aba(model, data, integrate(model, q, th), v2, Q).copy()  # stage 2
-    nxt(th, v2, v, a2, hh, hh, ff, k2, v3, th3)
-    a3 = aba(model, data, integrate(model, q, th3), v3, Q).copy()  # stage 3
-    nxt(th3, v3, v, a3, h, h, ff, k3, v4, th4)
-    a4 = aba(model, data, integrate(model, q, th4), v4, Q)  # stage 4
-    last(th4, v4, v, k2, k3, a1, a2, a3, a4, h / 6.0, ff, dq, v_new)
-    q_new = integrate(model, q, dq)
-    if free_flyer:
-        q_new = pin.normalize(model, q_new)  # the quaternion back on the unit sphere (round-off)
-    return q_new, v_new
-
-
 def rk4_step(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, Q: np.ndarray, h: float,
              free_flyer: bool) -> tuple[np.ndarray, np.ndarray]:
     """One RK4 step of ``M(q) v_dot + h(q, v) = Q`` with ``Q`` held over the step.
 
     Returns the new ``(q, v)``. Accelerations come from Pinocchio's ABA. Stage ``i`` uses the
     configuration ``q * exp(theta_i)`` and the velocity ``v + c_i h a_{i-1}``; the configuration
-    increments ``k_i`` carry the ``dexp^-1`` correction (module docstring). With the compiled
-    kernels on (:data:`aeroarm._jit.ENABLED`) the vector arithmetic runs in them, with the same bits.
+    increments ``k_i`` carry the ``dexp^-1`` correction (module docstring). This is the Python
+    engine's step, the reference of the compiled one (:func:`rk4_flat`).
     """
-    if _jit.ENABLED:
-        return _rk4_step_compiled(model, data, q, v, Q, h, free_flyer)
     aba = pin.aba
     integrate = pin.integrate
     dexpinv = _dexpinv_ff if free_flyer else _identity
@@ -160,7 +112,6 @@ def rk4_step(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, Q: 
     a4 = aba(model, data, integrate(model, q, th), v4, Q)  # stage 4
     k4 = dexpinv(th, v4)
     h6 = h / 6.0
-    # Weighted sums evaluated left to right: ((x1 + 2 x2) + 2 x3) + x4.
     q_new = integrate(model, q, h6 * (v + 2.0 * k2 + 2.0 * k3 + k4))
     v_new = v + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
     if free_flyer:
@@ -183,3 +134,152 @@ def euler_step(model, data, q, v, Q, h, free_flyer):
 
 
 INTEGRATORS = {"rk4": rk4_step, "euler": euler_step}
+
+
+# -- the compiled engine: the whole step in one kernel, on the flat model (aeroarm.dynamics) -------------
+@jitable
+def _integrate_flat(ji, q, dv, out):
+    """``out = q (+) dv`` on the configuration manifold: a free flyer moves by the SE(3) exponential
+    of its body twist, ``(R, p) * exp(dv)`` (docs/models.md, "Integrator"), with its quaternion
+    renormalised; every other joint adds its increment."""
+    for i in range(ji.shape[0]):
+        iq = ji[i, _IQ]
+        iv = ji[i, _IV]
+        if ji[i, _TYPE] == _FF:
+            r0, r1, r2 = dv[iv], dv[iv + 1], dv[iv + 2]
+            w0, w1, w2 = dv[iv + 3], dv[iv + 4], dv[iv + 5]
+            t2 = w0 * w0 + w1 * w1 + w2 * w2
+            t = math.sqrt(t2)
+            if t < 1e-4:  # series of the coefficients below (error below 1e-17)
+                a = 0.5 - t2 / 24.0  # (1 - cos t) / t^2
+                b = 1.0 / 6.0 - t2 / 120.0  # (t - sin t) / t^3
+                sh = 0.5 - t2 / 48.0  # sin(t/2) / t
+                ch = 1.0 - t2 / 8.0 + t2 * t2 / 384.0  # cos(t/2)
+            else:
+                a = (1.0 - math.cos(t)) / t2
+                b = (t - math.sin(t)) / (t2 * t)
+                sh = math.sin(0.5 * t) / t
+                ch = math.cos(0.5 * t)
+            # V rho = rho + a (w x rho) + b (w x (w x rho))
+            c0 = w1 * r2 - w2 * r1
+            c1 = w2 * r0 - w0 * r2
+            c2 = w0 * r1 - w1 * r0
+            d0 = w1 * c2 - w2 * c1
+            d1 = w2 * c0 - w0 * c2
+            d2 = w0 * c1 - w1 * c0
+            u0 = r0 + a * c0 + b * d0
+            u1 = r1 + a * c1 + b * d1
+            u2 = r2 + a * c2 + b * d2
+            x, y, z, w = q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]
+            R = _R_of_quat(x, y, z, w)
+            for r in range(3):
+                out[iq + r] = q[iq + r] + (R[r][0] * u0 + R[r][1] * u1 + R[r][2] * u2)
+            ex, ey, ez, ew = sh * w0, sh * w1, sh * w2, ch  # quat(exp(w)); then q (x) it
+            nx = w * ex + x * ew + y * ez - z * ey
+            ny = w * ey - x * ez + y * ew + z * ex
+            nz = w * ez + x * ey - y * ex + z * ew
+            nw = w * ew - x * ex - y * ey - z * ez
+            n = math.sqrt(nx * nx + ny * ny + nz * nz + nw * nw)
+            out[iq + 3] = nx / n
+            out[iq + 4] = ny / n
+            out[iq + 5] = nz / n
+            out[iq + 6] = nw / n
+        else:
+            out[iq] = q[iq] + dv[iv]
+
+
+@jitable
+def _R_of_quat(x, y, z, w):
+    return ((1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)),
+            (2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)),
+            (2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)))
+
+
+@jitable
+def rk4_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, work, rows, qs):
+    """One RK4 step (Runge-Kutta-Munthe-Kaas, the module docstring) of ``M(q) v_dot + b = Q`` on the
+    flat model, ``Q`` held: :func:`~aeroarm.dynamics.algorithms.aba` at four stages. ``work``:
+    :func:`~aeroarm.dynamics.algorithms.aba_work`; ``rows`` (9, nv) and ``qs`` (nq,) scratch.
+    A free flyer must be joint 0 (its twist is ``v[0:6]``, where ``dexp^-1`` applies)."""
+    n = v.shape[0]
+    ff = 1.0 if ji[0, _TYPE] == _FF else 0.0
+    a1, a2, a3, a4, vs, th, k2, k3, k4 = (rows[0], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6],
+                                          rows[7], rows[8])
+    hh = 0.5 * h
+    aba(ji, jf, q, v, Q, gravity, a1, work)  # stage 1
+    for i in range(n):
+        vs[i] = v[i] + hh * a1[i]
+        th[i] = hh * v[i]
+    _integrate_flat(ji, q, th, qs)
+    aba(ji, jf, qs, vs, Q, gravity, a2, work)  # stage 2: q exp(h/2 v), v + h/2 a1
+    _increment_into(th, vs, ff, k2)
+    for i in range(n):
+        vs[i] = v[i] + hh * a2[i]
+        th[i] = hh * k2[i]
+    _integrate_flat(ji, q, th, qs)
+    aba(ji, jf, qs, vs, Q, gravity, a3, work)  # stage 3
+    _increment_into(th, vs, ff, k3)
+    for i in range(n):
+        vs[i] = v[i] + h * a3[i]
+        th[i] = h * k3[i]
+    _integrate_flat(ji, q, th, qs)
+    aba(ji, jf, qs, vs, Q, gravity, a4, work)  # stage 4
+    _increment_into(th, vs, ff, k4)
+    h6 = h / 6.0
+    for i in range(n):
+        th[i] = h6 * (v[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        v_new[i] = v[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+    _integrate_flat(ji, q, th, q_new)
+
+
+@jitable
+def euler_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, work, rows, qs):
+    """Semi-implicit Euler on the manifold: ``v' = v + h a(q, v)``, ``q' = q (+) h v'`` (the same
+    arguments as :func:`rk4_flat`)."""
+    a = rows[0]
+    aba(ji, jf, q, v, Q, gravity, a, work)
+    th = rows[1]
+    for i in range(v.shape[0]):
+        v_new[i] = v[i] + h * a[i]
+        th[i] = h * v_new[i]
+    _integrate_flat(ji, q, th, q_new)
+
+
+@kernel("Imvvvmfbb")
+def RK4_FLAT(ji, jf, q, v, Q, gravity, h, q_new, v_new):
+    """:func:`rk4_flat` into ``q_new``, ``v_new`` (its scratch allocated here)."""
+    rk4_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, aba_work(ji.shape[0]), np.empty((9, v.shape[0])),
+             np.empty(q.shape[0]))
+
+
+@kernel("Imvvvmfbb")
+def EULER_FLAT(ji, jf, q, v, Q, gravity, h, q_new, v_new):
+    """:func:`euler_flat` into ``q_new``, ``v_new``."""
+    euler_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, aba_work(ji.shape[0]), np.empty((2, v.shape[0])),
+               np.empty(q.shape[0]))
+
+
+#: The compiled steps by integrator name (:class:`FlatStepper`).
+FLAT_INTEGRATORS = {"rk4": RK4_FLAT, "euler": EULER_FLAT}
+
+
+class FlatStepper:
+    """The compiled engine's plant step: one kernel call per step on the flat model of ``model``.
+
+    ``step(q, v, Q, h, gravity)`` returns new ``(q, v)`` arrays; ``gravity`` (nj, 3) is the gravity that
+    each root joint's subtree feels (:meth:`~aeroarm.dynamics.flat.FlatModel.gravity_rows`)."""
+
+    def __init__(self, model: pin.Model, integrator: str = "rk4", *, what: str = "model"):
+        self.flat = flatten(model, what=what)
+        ji = self.flat.joint_int
+        if any(int(t) == FREE_FLYER for t in ji[1:, JOINT_INT.type]):
+            raise ValueError("FlatStepper: a free flyer must be the first joint of the model")
+        self._fn = FLAT_INTEGRATORS[integrator].get()
+        self._ji = ji
+        self._jf = self.flat.joint_float
+
+    def step(self, q, v, Q, h, gravity):
+        q_new = np.empty_like(q)
+        v_new = np.empty_like(v)
+        self._fn(self._ji, self._jf, q, v, Q, gravity, float(h), q_new, v_new)
+        return q_new, v_new

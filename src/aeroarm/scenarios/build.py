@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .. import __version__
+from .. import __version__, _jit
 from ..config import atomic_write_text, read_yaml, validate
 from ..controllers.actuators import Actuators
 from ..controllers.open_loop import OpenLoop, read_script_csv
@@ -191,8 +191,13 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
     n = platform.n_joints
     sim = spec.sim
     truth = scaled_platform(platform, spec.uncertainty)
-    plant = CoupledPlant(truth, integrator=sim.integrator) if sim.plant == "coupled" else \
-        DecoupledPlant(truth, integrator=sim.integrator, reaction=sim.reaction, arm_gravity=sim.arm_gravity)
+    try:
+        engine = _jit.resolve_engine(sim.engine)
+    except ValueError as exc:
+        raise ConfigError("sim.engine", sim.engine, str(exc).split(", ", 1)[-1]) from None
+    plant = CoupledPlant(truth, integrator=sim.integrator, engine=engine) if sim.plant == "coupled" else \
+        DecoupledPlant(truth, integrator=sim.integrator, reaction=sim.reaction, arm_gravity=sim.arm_gravity,
+                       engine=engine)
     ini = spec.initial
     q0 = platform.arm.q_home.copy() if (n and ini.q is None) else (
         _joint_values(platform, ini.q, "initial.q") if n else np.zeros(0))
@@ -284,6 +289,8 @@ def resolved_dict(spec: ScenarioSpec, platform: Platform) -> dict:
         if not up.is_absolute():
             pd["arm"]["urdf"] = str((platform.base_dir / up).resolve())
     d["platform"] = pd
+    if d["sim"].get("engine") is None:  # the engine the run uses, so that the file re-runs it
+        d["sim"]["engine"] = _jit.resolve_engine(None)
     if d["controller"]["open_loop"].get("csv"):
         cp = Path(d["controller"]["open_loop"]["csv"])
         if not cp.is_absolute():
@@ -326,6 +333,7 @@ def summarize(res: SimResult, wall: float, b: Built) -> dict:
         "scenario": b.spec.name,
         "seed": b.spec.seed,
         "plant": b.spec.sim.plant,
+        "engine": b.plant.engine,
         "actuator_model": b.spec.sim.actuator_model,
         "aeroarm_version": __version__,
         "t_end": res.t_end,

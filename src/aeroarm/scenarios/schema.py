@@ -24,6 +24,9 @@ class SimSpec(Strict):
     plant: Literal["decoupled", "coupled"] = "coupled"
     actuator_model: Literal["rotors", "ideal_wrench"] = "rotors"
     integrator: Literal["rk4", "euler"] = "rk4"
+    # compiled: the plant step in one kernel on flat arrays (aeroarm.dynamics); python: the readable
+    # reference on Pinocchio. None: compiled when the kernels are on (Numba, AEROARM_JIT), else python.
+    engine: Optional[Literal["compiled", "python"]] = None
     dt: Annotated[float, Field(gt=0.0, le=0.1, allow_inf_nan=False)] = 0.001  # s
     duration: Annotated[float, Field(gt=0.0, le=3600.0, allow_inf_nan=False)] = 10.0  # s
     ctrl_rate: Positive = 1000.0  # Hz

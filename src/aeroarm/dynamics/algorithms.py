@@ -1,0 +1,838 @@
+"""Recursive rigid-body algorithms on a :class:`~aeroarm.dynamics.flat.FlatModel`, compiled.
+
+Forward kinematics, the recursive Newton-Euler algorithm (RNEA: inverse dynamics), the composite
+rigid-body algorithm (CRBA: the joint-space inertia ``M(q)``), the articulated-body algorithm (ABA:
+forward dynamics), the Christoffel-consistent Coriolis matrix and frame kinematics (point, linear
+velocity, Jacobian), for trees of free-flyer, revolute and prismatic joints. They follow
+Featherstone's *Rigid Body Dynamics Algorithms* (2008), ch. 5-7, in Pinocchio's conventions, so that
+they give Pinocchio's numbers (the tests compare them state by state, to 1e-12):
+
+- spatial vectors are ``[linear; angular]``; a joint's velocity is expressed in its own frame, at its
+  origin (Pinocchio's "local" convention); a free flyer's ``q = [p_W; quat_xyzw]`` and ``v`` is its
+  body twist;
+- ``M_i = (R_i, p_i)`` places joint ``i``'s frame in its parent's: ``x_parent = R_i x + p_i``; a
+  motion goes to the child frame by ``X^-1 m = (R^T (v - p x w), R^T w)`` and a force to the parent
+  frame by ``X f = (R f, R n + p x R f)``;
+- ``v x m = (w x m_v + v x m_w, w x m_w)`` and ``v x* f = (w x f, w x n + v x f)`` are the motion and
+  force cross products, for ``v = (v, w)``, ``m = (m_v, m_w)``, ``f = (f, n)`` (docs/models.md,
+  "Spatial algebra");
+- gravity enters as the acceleration ``-g`` of the world (Featherstone's trick), per subtree: the
+  row of ``gravity`` of each root joint is the gravity that its subtree feels, in world coordinates
+  (the decoupled plant gives its arm ``R_WB^T g``; every row is the model's gravity otherwise).
+
+Each function works in arrays it is given or allocates, has no Python objects, and is callable from
+other kernels (:func:`~aeroarm._jit.jitable`); the thin :class:`~aeroarm._jit.Kernel` wrappers at the
+end serve Python callers and the tests.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import jitable, kernel
+from .flat import FRAME_FLOAT, FREE_FLYER, JOINT_FLOAT, JOINT_INT, PRISMATIC, REVOLUTE
+
+# Column offsets (compile-time constants of the kernels), from the layouts of flat.py.
+_PARENT, _TYPE, _IQ, _IV, _NVJ = JOINT_INT.parent, JOINT_INT.type, JOINT_INT.iq, JOINT_INT.iv, JOINT_INT.nv
+_AXIS, _RT, _PT, _INER = JOINT_FLOAT.axis, JOINT_FLOAT.R, JOINT_FLOAT.p, JOINT_FLOAT.inertia
+_FR, _FP = FRAME_FLOAT.R, FRAME_FLOAT.p
+_FF, _REV, _PRI = FREE_FLYER, REVOLUTE, PRISMATIC
+
+
+# -- small spatial algebra on 3- and 6-vectors (arrays) -------------------------------------------
+@jitable
+def quat_to_rot(x, y, z, w, R):
+    """``R`` (3, 3) of the unit quaternion ``(x, y, z, w)`` (normalised here, as Pinocchio does)."""
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - z * w)
+    R[0, 2] = 2.0 * (x * z + y * w)
+    R[1, 0] = 2.0 * (x * y + z * w)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - x * w)
+    R[2, 0] = 2.0 * (x * z - y * w)
+    R[2, 1] = 2.0 * (y * z + x * w)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@jitable
+def axis_angle_rot(a0, a1, a2, angle, R):
+    """``R = exp(angle [a]x)`` for the unit axis ``a`` (Rodrigues)."""
+    c = math.cos(angle)
+    s = math.sin(angle)
+    t = 1.0 - c
+    R[0, 0] = c + t * a0 * a0
+    R[0, 1] = t * a0 * a1 - s * a2
+    R[0, 2] = t * a0 * a2 + s * a1
+    R[1, 0] = t * a0 * a1 + s * a2
+    R[1, 1] = c + t * a1 * a1
+    R[1, 2] = t * a1 * a2 - s * a0
+    R[2, 0] = t * a0 * a2 - s * a1
+    R[2, 1] = t * a1 * a2 + s * a0
+    R[2, 2] = c + t * a2 * a2
+
+
+@jitable
+def motion_to_child(R, p, m, out):
+    """``out = X^-1 m``: the motion ``m`` of the parent frame expressed in the child frame placed at
+    ``(R, p)`` in it: ``w' = R^T w``, ``v' = R^T (v - p x w)``."""
+    w0, w1, w2 = m[3], m[4], m[5]
+    u0 = m[0] - (p[1] * w2 - p[2] * w1)
+    u1 = m[1] - (p[2] * w0 - p[0] * w2)
+    u2 = m[2] - (p[0] * w1 - p[1] * w0)
+    for r in range(3):
+        out[r] = R[0, r] * u0 + R[1, r] * u1 + R[2, r] * u2
+        out[3 + r] = R[0, r] * w0 + R[1, r] * w1 + R[2, r] * w2
+
+
+@jitable
+def force_to_parent(R, p, f, out):
+    """``out += X f``: the force ``f`` of the child frame expressed in the parent frame, *added*
+    to ``out``: ``f' = R f``, ``n' = R n + p x f'``."""
+    g0 = R[0, 0] * f[0] + R[0, 1] * f[1] + R[0, 2] * f[2]
+    g1 = R[1, 0] * f[0] + R[1, 1] * f[1] + R[1, 2] * f[2]
+    g2 = R[2, 0] * f[0] + R[2, 1] * f[1] + R[2, 2] * f[2]
+    out[0] += g0
+    out[1] += g1
+    out[2] += g2
+    out[3] += R[0, 0] * f[3] + R[0, 1] * f[4] + R[0, 2] * f[5] + (p[1] * g2 - p[2] * g1)
+    out[4] += R[1, 0] * f[3] + R[1, 1] * f[4] + R[1, 2] * f[5] + (p[2] * g0 - p[0] * g2)
+    out[5] += R[2, 0] * f[3] + R[2, 1] * f[4] + R[2, 2] * f[5] + (p[0] * g1 - p[1] * g0)
+
+
+@jitable
+def motion_cross(a, b, out):
+    """``out = a x b`` (motion cross product): ``(w_a x v_b + v_a x w_b, w_a x w_b)``."""
+    out[0] = a[4] * b[2] - a[5] * b[1] + a[1] * b[5] - a[2] * b[4]
+    out[1] = a[5] * b[0] - a[3] * b[2] + a[2] * b[3] - a[0] * b[5]
+    out[2] = a[3] * b[1] - a[4] * b[0] + a[0] * b[4] - a[1] * b[3]
+    out[3] = a[4] * b[5] - a[5] * b[4]
+    out[4] = a[5] * b[3] - a[3] * b[5]
+    out[5] = a[3] * b[4] - a[4] * b[3]
+
+
+@jitable
+def force_cross(a, f, out):
+    """``out = a x* f`` (force cross product): ``(w_a x f, w_a x n + v_a x f)``."""
+    out[0] = a[4] * f[2] - a[5] * f[1]
+    out[1] = a[5] * f[0] - a[3] * f[2]
+    out[2] = a[3] * f[1] - a[4] * f[0]
+    out[3] = a[4] * f[5] - a[5] * f[4] + a[1] * f[2] - a[2] * f[1]
+    out[4] = a[5] * f[3] - a[3] * f[5] + a[2] * f[0] - a[0] * f[2]
+    out[5] = a[3] * f[4] - a[4] * f[3] + a[0] * f[1] - a[1] * f[0]
+
+
+@jitable
+def motion_matrix_to_child(R, p, X):
+    """``X`` (6, 6): the matrix of :func:`motion_to_child` (``m_child = X m_parent``)."""
+    for r in range(6):
+        for c in range(6):
+            X[r, c] = 0.0
+    for r in range(3):
+        for c in range(3):
+            X[r, c] = R[c, r]
+            X[3 + r, 3 + c] = R[c, r]
+    # linear row block: -R^T [p]x
+    for r in range(3):  # the columns of [p]x are (0, p2, -p1), (-p2, 0, p0), (p1, -p0, 0)
+        X[r, 3] = -(R[1, r] * p[2] - R[2, r] * p[1])
+        X[r, 4] = -(R[2, r] * p[0] - R[0, r] * p[2])
+        X[r, 5] = -(R[0, r] * p[1] - R[1, r] * p[0])
+
+
+@jitable
+def inertia_to_parent(R, p, I_child, I_parent, tmp):
+    """``I_parent += X^T I_child X`` with ``X`` the motion transform parent -> child: a spatial
+    inertia (rigid or articulated) moved to the parent frame. ``tmp``: two (6, 6) scratch arrays."""
+    X = tmp[0]
+    Y = tmp[1]
+    motion_matrix_to_child(R, p, X)
+    for r in range(6):
+        for c in range(6):
+            s = 0.0
+            for k in range(6):
+                s += I_child[r, k] * X[k, c]
+            Y[r, c] = s
+    for r in range(6):
+        for c in range(6):
+            s = 0.0
+            for k in range(6):
+                s += X[k, r] * Y[k, c]
+            I_parent[r, c] += s
+
+
+@jitable
+def joint_subspace(ji, jf, i, S):
+    """``S`` (6, nv_i): the motion subspace of joint ``i`` in its own frame."""
+    typ = ji[i, _TYPE]
+    if typ == _FF:
+        for r in range(6):
+            for c in range(6):
+                S[r, c] = 1.0 if r == c else 0.0
+    else:
+        for r in range(6):
+            S[r, 0] = 0.0
+        off = 3 if typ == _REV else 0
+        for r in range(3):
+            S[off + r, 0] = jf[i, _AXIS + r]
+
+
+@jitable
+def placements(ji, jf, q, Rl, pl):
+    """``(Rl[i], pl[i])``: joint ``i``'s frame in its parent's at ``q`` (tree placement times the
+    joint's own motion)."""
+    placements_into(ji, jf, q, Rl, pl, np.empty((3, 3)), np.empty(3))
+
+
+@jitable
+def placements_into(ji, jf, q, Rl, pl, RJ, pJ):
+    """:func:`placements` with its scratch ``RJ`` (3, 3) and ``pJ`` (3,) given."""
+    for i in range(ji.shape[0]):
+        typ = ji[i, _TYPE]
+        iq = ji[i, _IQ]
+        if typ == _FF:
+            quat_to_rot(q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6], RJ)
+            pJ[0], pJ[1], pJ[2] = q[iq], q[iq + 1], q[iq + 2]
+        elif typ == _REV:
+            axis_angle_rot(jf[i, _AXIS], jf[i, _AXIS + 1], jf[i, _AXIS + 2], q[iq], RJ)
+            pJ[0] = pJ[1] = pJ[2] = 0.0
+        else:
+            for r in range(3):
+                for c in range(3):
+                    RJ[r, c] = 1.0 if r == c else 0.0
+            for r in range(3):
+                pJ[r] = jf[i, _AXIS + r] * q[iq]
+        for r in range(3):
+            for c in range(3):
+                Rl[i, r, c] = (jf[i, _RT + 3 * r] * RJ[0, c] + jf[i, _RT + 3 * r + 1] * RJ[1, c]
+                               + jf[i, _RT + 3 * r + 2] * RJ[2, c])
+            pl[i, r] = (jf[i, _RT + 3 * r] * pJ[0] + jf[i, _RT + 3 * r + 1] * pJ[1]
+                        + jf[i, _RT + 3 * r + 2] * pJ[2] + jf[i, _PT + r])
+
+
+@jitable
+def world_placements(ji, Rl, pl, oR, op):
+    """``(oR[i], op[i])``: joint ``i``'s frame in the world, from the local placements."""
+    for i in range(ji.shape[0]):
+        par = ji[i, _PARENT]
+        if par < 0:
+            for r in range(3):
+                op[i, r] = pl[i, r]
+                for c in range(3):
+                    oR[i, r, c] = Rl[i, r, c]
+        else:
+            for r in range(3):
+                op[i, r] = (oR[par, r, 0] * pl[i, 0] + oR[par, r, 1] * pl[i, 1] + oR[par, r, 2] * pl[i, 2]
+                            + op[par, r])
+                for c in range(3):
+                    oR[i, r, c] = (oR[par, r, 0] * Rl[i, 0, c] + oR[par, r, 1] * Rl[i, 1, c]
+                                   + oR[par, r, 2] * Rl[i, 2, c])
+
+
+@jitable
+def _add_subspace(ji, jf, i, x, out, scale):
+    """``out += scale * S_i x[iv : iv + nv]`` (a joint's motion from its rates)."""
+    iv = ji[i, _IV]
+    if ji[i, _TYPE] == _FF:
+        for r in range(6):
+            out[r] += scale * x[iv + r]
+    else:
+        off = 3 if ji[i, _TYPE] == _REV else 0
+        for r in range(3):
+            out[off + r] += scale * jf[i, _AXIS + r] * x[iv]
+
+
+@jitable
+def _project(ji, jf, i, f, out):
+    """``out[iv : iv + nv] = S_i^T f``."""
+    iv = ji[i, _IV]
+    if ji[i, _TYPE] == _FF:
+        for r in range(6):
+            out[iv + r] = f[r]
+    else:
+        off = 3 if ji[i, _TYPE] == _REV else 0
+        out[iv] = jf[i, _AXIS] * f[off] + jf[i, _AXIS + 1] * f[off + 1] + jf[i, _AXIS + 2] * f[off + 2]
+
+
+@jitable
+def _root_acceleration(ji, gravity, i, a0):
+    """``a0``: the world's acceleration ``-g`` seen by root joint ``i``'s subtree (spatial)."""
+    for r in range(3):
+        a0[r] = -gravity[i, r]
+        a0[3 + r] = 0.0
+
+
+@jitable
+def _inertia_of(jf, i, out):
+    """``out`` (6, 6): the spatial inertia of joint ``i``'s body (its row of the flat model)."""
+    for r in range(6):
+        for c in range(6):
+            out[r, c] = jf[i, _INER + 6 * r + c]
+
+
+@jitable
+def _mat6_vec(I, x, out):
+    for r in range(6):
+        s = 0.0
+        for k in range(6):
+            s += I[r, k] * x[k]
+        out[r] = s
+
+
+@jitable
+def rnea(ji, jf, q, v, a, gravity, tau):
+    """``tau = M(q) a + b(q, v) + g(q)``: RNEA (Featherstone 5.3), every joint's generalised force."""
+    nj = ji.shape[0]
+    Rl = np.empty((nj, 3, 3))
+    pl = np.empty((nj, 3))
+    placements(ji, jf, q, Rl, pl)
+    vel = np.zeros((nj, 6))
+    acc = np.zeros((nj, 6))
+    f = np.zeros((nj, 6))
+    vJ = np.empty(6)
+    tmp = np.empty(6)
+    tmp2 = np.empty(6)
+    a0 = np.empty(6)
+    Ii = np.empty((6, 6))
+    for i in range(nj):
+        par = ji[i, _PARENT]
+        if par < 0:
+            for r in range(6):
+                vel[i, r] = 0.0
+            _root_acceleration(ji, gravity, i, a0)
+            motion_to_child(Rl[i], pl[i], a0, acc[i])
+        else:
+            motion_to_child(Rl[i], pl[i], vel[par], vel[i])
+            motion_to_child(Rl[i], pl[i], acc[par], acc[i])
+        for r in range(6):
+            vJ[r] = 0.0
+        _add_subspace(ji, jf, i, v, vJ, 1.0)
+        for r in range(6):
+            vel[i, r] += vJ[r]
+        _add_subspace(ji, jf, i, a, acc[i], 1.0)
+        motion_cross(vel[i], vJ, tmp)
+        for r in range(6):
+            acc[i, r] += tmp[r]
+        _inertia_of(jf, i, Ii)
+        _mat6_vec(Ii, acc[i], f[i])
+        _mat6_vec(Ii, vel[i], tmp)
+        force_cross(vel[i], tmp, tmp2)
+        for r in range(6):
+            f[i, r] += tmp2[r]
+    for i in range(nj - 1, -1, -1):
+        _project(ji, jf, i, f[i], tau)
+        par = ji[i, _PARENT]
+        if par >= 0:
+            force_to_parent(Rl[i], pl[i], f[i], f[par])
+
+
+@jitable
+def crba(ji, jf, q, M):
+    """``M`` (nv, nv): the joint-space inertia (CRBA, Featherstone 6.2), both triangles filled."""
+    nj = ji.shape[0]
+    Rl = np.empty((nj, 3, 3))
+    pl = np.empty((nj, 3))
+    placements(ji, jf, q, Rl, pl)
+    Ic = np.empty((nj, 6, 6))
+    for i in range(nj):
+        _inertia_of(jf, i, Ic[i])
+    tmp = np.empty((2, 6, 6))
+    for i in range(nj - 1, -1, -1):
+        par = ji[i, _PARENT]
+        if par >= 0:
+            inertia_to_parent(Rl[i], pl[i], Ic[i], Ic[par], tmp)
+    S = np.empty((6, 6))
+    F = np.empty((6, 6))
+    Fp = np.empty(6)
+    Sj = np.empty((6, 6))
+    for r in range(M.shape[0]):
+        for c in range(M.shape[1]):
+            M[r, c] = 0.0
+    for i in range(nj):
+        ni = ji[i, _NVJ]
+        iv = ji[i, _IV]
+        joint_subspace(ji, jf, i, S)
+        for c in range(ni):
+            for r in range(6):
+                s = 0.0
+                for k in range(6):
+                    s += Ic[i, r, k] * S[k, c]
+                F[r, c] = s
+        for c in range(ni):
+            for c2 in range(ni):
+                s = 0.0
+                for k in range(6):
+                    s += S[k, c2] * F[k, c]
+                M[iv + c2, iv + c] = s
+        j = i
+        while ji[j, _PARENT] >= 0:
+            for c in range(ni):  # F to the parent frame, column by column
+                for r in range(6):
+                    Fp[r] = 0.0
+                force_to_parent(Rl[j], pl[j], F[:, c], Fp)
+                for r in range(6):
+                    F[r, c] = Fp[r]
+            j = ji[j, _PARENT]
+            nj_ = ji[j, _NVJ]
+            jv = ji[j, _IV]
+            joint_subspace(ji, jf, j, Sj)
+            for c in range(ni):
+                for c2 in range(nj_):
+                    s = 0.0
+                    for k in range(6):
+                        s += Sj[k, c2] * F[k, c]
+                    M[jv + c2, iv + c] = s
+                    M[iv + c, jv + c2] = s
+
+
+@jitable
+def aba_work(nj):
+    """The arrays :func:`aba` works in, for ``nj`` joints (allocate once, reuse every call): local
+    placements, velocities, velocity-product accelerations, accelerations, bias forces, articulated
+    inertias, ``U = IA S``, ``D = S^T U``, ``u``, and scratch."""
+    return (np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 6)), np.empty((nj, 6)),
+            np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6, 6)), np.empty((nj, 6)),
+            np.empty(nj), np.empty((nj, 6)), np.empty((3, 3)), np.empty(3), np.empty((4, 6)),
+            np.empty((6, 6)), np.empty((6, 6)))
+
+
+@jitable
+def _m2c(R, p, i, src, si, dst, di):
+    """``dst[di] = X_i^-1 src[si]`` (:func:`motion_to_child` on rows, no views)."""
+    w0, w1, w2 = src[si, 3], src[si, 4], src[si, 5]
+    u0 = src[si, 0] - (p[i, 1] * w2 - p[i, 2] * w1)
+    u1 = src[si, 1] - (p[i, 2] * w0 - p[i, 0] * w2)
+    u2 = src[si, 2] - (p[i, 0] * w1 - p[i, 1] * w0)
+    for r in range(3):
+        dst[di, r] = R[i, 0, r] * u0 + R[i, 1, r] * u1 + R[i, 2, r] * u2
+        dst[di, 3 + r] = R[i, 0, r] * w0 + R[i, 1, r] * w1 + R[i, 2, r] * w2
+
+
+@jitable
+def _f2p_add(R, p, i, src, si, dst, di):
+    """``dst[di] += X_i src[si]`` (:func:`force_to_parent` on rows, no views)."""
+    f0, f1, f2 = src[si, 0], src[si, 1], src[si, 2]
+    n0, n1, n2 = src[si, 3], src[si, 4], src[si, 5]
+    g0 = R[i, 0, 0] * f0 + R[i, 0, 1] * f1 + R[i, 0, 2] * f2
+    g1 = R[i, 1, 0] * f0 + R[i, 1, 1] * f1 + R[i, 1, 2] * f2
+    g2 = R[i, 2, 0] * f0 + R[i, 2, 1] * f1 + R[i, 2, 2] * f2
+    dst[di, 0] += g0
+    dst[di, 1] += g1
+    dst[di, 2] += g2
+    dst[di, 3] += R[i, 0, 0] * n0 + R[i, 0, 1] * n1 + R[i, 0, 2] * n2 + (p[i, 1] * g2 - p[i, 2] * g1)
+    dst[di, 4] += R[i, 1, 0] * n0 + R[i, 1, 1] * n1 + R[i, 1, 2] * n2 + (p[i, 2] * g0 - p[i, 0] * g2)
+    dst[di, 5] += R[i, 2, 0] * n0 + R[i, 2, 1] * n1 + R[i, 2, 2] * n2 + (p[i, 0] * g1 - p[i, 1] * g0)
+
+
+@jitable
+def _inertia_to_parent_rows(R, p, i, Ia, IA, par, T):
+    """``IA[par] += X_i^T Ia X_i``, by blocks: with ``Ia = [[A, B], [B^T, C]]`` and ``A', B', C'``
+    the blocks turned by ``R`` (``R A R^T``, ...), the moved inertia is
+    ``[[A', B' - A' [p]x], [B'^T + [p]x A', C' + [p]x B' - B'^T [p]x - [p]x A' [p]x]]`` (``T``: (6, 6) scratch)."""
+    # T = R Ia R^T blockwise (the same R on every 3 x 3 block; the lower-left block is B'^T)
+    for bi, bj in ((0, 0), (0, 1), (1, 1)):
+        for k in range(3):  # P = X R^T (kept in the lower-left block of T, free until the end)
+            for c in range(3):
+                T[3 + k, c] = (Ia[3 * bi + k, 3 * bj] * R[i, c, 0] + Ia[3 * bi + k, 3 * bj + 1] * R[i, c, 1]
+                               + Ia[3 * bi + k, 3 * bj + 2] * R[i, c, 2])
+        for r in range(3):
+            for c in range(3):
+                T[3 * bi + r, 3 * bj + c] = R[i, r, 0] * T[3, c] + R[i, r, 1] * T[4, c] + R[i, r, 2] * T[5, c]
+    for r in range(3):  # (the (1, 1) block was written over the scratch last; the lower-left is B'^T)
+        for c in range(3):
+            T[3 + r, c] = T[c, 3 + r]
+    px, py, pz = p[i, 0], p[i, 1], p[i, 2]
+    # upper blocks: A' and B' - A' [p]x
+    for r in range(3):
+        a0, a1, a2 = T[r, 0], T[r, 1], T[r, 2]
+        # row r of A' [p]x: (a1 pz - a2 py, a2 px - a0 pz, a0 py - a1 px)
+        ap0 = a1 * pz - a2 * py
+        ap1 = a2 * px - a0 * pz
+        ap2 = a0 * py - a1 * px
+        IA[par, r, 0] += T[r, 0]
+        IA[par, r, 1] += T[r, 1]
+        IA[par, r, 2] += T[r, 2]
+        IA[par, r, 3] += T[r, 3] - ap0
+        IA[par, r, 4] += T[r, 4] - ap1
+        IA[par, r, 5] += T[r, 5] - ap2
+    # lower blocks: L = B'^T + [p]x A' (3 x 3), then the lower-right block
+    for r in range(3):
+        for c in range(3):
+            # ([p]x A')[r, c] = (p x A'[:, c])[r]
+            if r == 0:
+                pa = py * T[2, c] - pz * T[1, c]
+            elif r == 1:
+                pa = pz * T[0, c] - px * T[2, c]
+            else:
+                pa = px * T[1, c] - py * T[0, c]
+            IA[par, 3 + r, c] += T[3 + r, c] + pa
+    # lower right: C' + [p]x B' - [p]x A' [p]x here, and - B'^T [p]x = ([p]x B')^T below
+    for c in range(3):
+        b0, b1, b2 = T[0, 3 + c], T[1, 3 + c], T[2, 3 + c]  # column c of B'
+        pb = (py * b2 - pz * b1, pz * b0 - px * b2, px * b1 - py * b0)  # column c of [p]x B'
+        if c == 0:  # column c of [p]x, then of A' [p]x
+            e0, e1, e2 = 0.0, pz, -py
+        elif c == 1:
+            e0, e1, e2 = -pz, 0.0, px
+        else:
+            e0, e1, e2 = py, -px, 0.0
+        ac0 = T[0, 0] * e0 + T[0, 1] * e1 + T[0, 2] * e2
+        ac1 = T[1, 0] * e0 + T[1, 1] * e1 + T[1, 2] * e2
+        ac2 = T[2, 0] * e0 + T[2, 1] * e1 + T[2, 2] * e2
+        # [p]x (A' [p]x)[:, c]
+        pac = (py * ac2 - pz * ac1, pz * ac0 - px * ac2, px * ac1 - py * ac0)
+        for r in range(3):
+            IA[par, 3 + r, 3 + c] += T[3 + r, 3 + c] + pb[r] - pac[r]
+    for r in range(3):  # - B'^T [p]x = ([p]x B')^T
+        for c in range(3):
+            b0, b1, b2 = T[0, 3 + r], T[1, 3 + r], T[2, 3 + r]
+            if c == 0:
+                v = py * b2 - pz * b1
+            elif c == 1:
+                v = pz * b0 - px * b2
+            else:
+                v = px * b1 - py * b0
+            IA[par, 3 + r, 3 + c] += v
+
+
+@jitable
+def aba(ji, jf, q, v, tau, gravity, qdd, work):
+    """``qdd = M(q)^-1 (tau - b(q, v) - g(q))``: the articulated-body algorithm (Featherstone 7.3)
+    for free-flyer roots and one-axis joints, in the arrays ``work`` (:func:`aba_work`)."""
+    nj = ji.shape[0]
+    Rl, pl, vel, c, acc, pA, IA, U, D, u, RJ, pJ, sc, T, L = work
+    placements_into(ji, jf, q, Rl, pl, RJ, pJ)
+    # pass 1 (root to leaves): velocities, velocity-product accelerations c = v x vJ, bias forces pA
+    for i in range(nj):
+        par = ji[i, _PARENT]
+        typ = ji[i, _TYPE]
+        iv = ji[i, _IV]
+        if par >= 0:
+            _m2c(Rl, pl, i, vel, par, vel, i)
+        else:
+            for r in range(6):
+                vel[i, r] = 0.0
+        for r in range(6):
+            sc[0, r] = 0.0
+        if typ == _FF:
+            for r in range(6):
+                sc[0, r] = v[iv + r]
+        else:
+            off = 3 if typ == _REV else 0
+            for r in range(3):
+                sc[0, off + r] = jf[i, _AXIS + r] * v[iv]
+        for r in range(6):
+            vel[i, r] += sc[0, r]
+        a = vel[i]  # (a view per joint: cheap next to the rest)
+        b = sc[0]
+        c[i, 0] = a[4] * b[2] - a[5] * b[1] + a[1] * b[5] - a[2] * b[4]
+        c[i, 1] = a[5] * b[0] - a[3] * b[2] + a[2] * b[3] - a[0] * b[5]
+        c[i, 2] = a[3] * b[1] - a[4] * b[0] + a[0] * b[4] - a[1] * b[3]
+        c[i, 3] = a[4] * b[5] - a[5] * b[4]
+        c[i, 4] = a[5] * b[3] - a[3] * b[5]
+        c[i, 5] = a[3] * b[4] - a[4] * b[3]
+        for r in range(6):
+            s = 0.0
+            for k in range(6):
+                x = jf[i, _INER + 6 * r + k]
+                IA[i, r, k] = x
+                s += x * a[k]
+            sc[1, r] = s
+        f = sc[1]
+        pA[i, 0] = a[4] * f[2] - a[5] * f[1]
+        pA[i, 1] = a[5] * f[0] - a[3] * f[2]
+        pA[i, 2] = a[3] * f[1] - a[4] * f[0]
+        pA[i, 3] = a[4] * f[5] - a[5] * f[4] + a[1] * f[2] - a[2] * f[1]
+        pA[i, 4] = a[5] * f[3] - a[3] * f[5] + a[2] * f[0] - a[0] * f[2]
+        pA[i, 5] = a[3] * f[4] - a[4] * f[3] + a[0] * f[1] - a[1] * f[0]
+    # pass 2 (leaves to root): articulated inertias and bias forces, moved to the parents
+    for i in range(nj - 1, -1, -1):
+        typ = ji[i, _TYPE]
+        iv = ji[i, _IV]
+        par = ji[i, _PARENT]
+        if typ == _FF:  # the root: D = IA, u = tau - pA (solved in pass 3)
+            for r in range(6):
+                u[i, r] = tau[iv + r] - pA[i, r]
+            continue
+        off = 3 if typ == _REV else 0
+        e0, e1, e2 = jf[i, _AXIS], jf[i, _AXIS + 1], jf[i, _AXIS + 2]
+        for r in range(6):  # U = IA S
+            U[i, r] = IA[i, r, off] * e0 + IA[i, r, off + 1] * e1 + IA[i, r, off + 2] * e2
+        D[i] = e0 * U[i, off] + e1 * U[i, off + 1] + e2 * U[i, off + 2]
+        u[i, 0] = tau[iv] - (e0 * pA[i, off] + e1 * pA[i, off + 1] + e2 * pA[i, off + 2])
+        if par >= 0:
+            inv_d = 1.0 / D[i]
+            ud = u[i, 0] * inv_d
+            for r in range(6):  # Ia = IA - U U^T / D (into T), pa = pA + Ia c + U u / D (into sc[2])
+                ur = U[i, r] * inv_d
+                for k in range(6):
+                    L[r, k] = IA[i, r, k] - ur * U[i, k]
+            for r in range(6):
+                s = pA[i, r] + U[i, r] * ud
+                for k in range(6):
+                    s += L[r, k] * c[i, k]
+                sc[2, r] = s
+            _inertia_to_parent_rows(Rl, pl, i, L, IA, par, T)
+            _f2p_add(Rl, pl, i, sc, 2, pA, par)
+    # pass 3 (root to leaves): accelerations
+    for i in range(nj):
+        typ = ji[i, _TYPE]
+        iv = ji[i, _IV]
+        par = ji[i, _PARENT]
+        if par < 0:
+            for r in range(3):
+                sc[3, r] = -gravity[i, r]
+                sc[3, 3 + r] = 0.0
+            _m2c(Rl, pl, i, sc, 3, acc, i)
+        else:
+            _m2c(Rl, pl, i, acc, par, acc, i)
+        for r in range(6):
+            acc[i, r] += c[i, r]
+        if typ == _FF:  # qdd = IA^-1 (u - IA a): a Cholesky solve of the 6 x 6 articulated inertia
+            for r in range(6):
+                s = u[i, r]
+                for k in range(6):
+                    s -= IA[i, r, k] * acc[i, k]
+                sc[0, r] = s
+            for j in range(6):
+                s = IA[i, j, j]
+                for k in range(j):
+                    s -= T[j, k] * T[j, k]
+                T[j, j] = math.sqrt(s)
+                for r in range(j + 1, 6):
+                    s = IA[i, r, j]
+                    for k in range(j):
+                        s -= T[r, k] * T[j, k]
+                    T[r, j] = s / T[j, j]
+            for r in range(6):
+                s = sc[0, r]
+                for k in range(r):
+                    s -= T[r, k] * sc[1, k]
+                sc[1, r] = s / T[r, r]
+            for r in range(5, -1, -1):
+                s = sc[1, r]
+                for k in range(r + 1, 6):
+                    s -= T[k, r] * qdd[iv + k]
+                qdd[iv + r] = s / T[r, r]
+            for r in range(6):
+                acc[i, r] += qdd[iv + r]
+        else:
+            off = 3 if typ == _REV else 0
+            s = u[i, 0]
+            for k in range(6):
+                s -= U[i, k] * acc[i, k]
+            x = s / D[i]
+            qdd[iv] = x
+            for r in range(3):
+                acc[i, off + r] += jf[i, _AXIS + r] * x
+
+
+@jitable
+def frame_kinematics(ji, jf, fjoint, ff, q, v, frame, p_W, v_W, J):
+    """The frame ``frame``: ``p_W`` its origin in the world, ``v_W`` that point's linear velocity
+    (world axes) and ``J`` (6, nv) its Jacobian in Pinocchio's LOCAL_WORLD_ALIGNED convention
+    (linear velocity of the frame origin and angular velocity, world axes)."""
+    nj = ji.shape[0]
+    Rl = np.empty((nj, 3, 3))
+    pl = np.empty((nj, 3))
+    placements(ji, jf, q, Rl, pl)
+    oR = np.empty((nj, 3, 3))
+    op = np.empty((nj, 3))
+    world_placements(ji, Rl, pl, oR, op)
+    jnt = fjoint[frame]
+    pf = np.empty(3)
+    for r in range(3):
+        pf[r] = ff[frame, _FP + r]
+    for r in range(J.shape[0]):
+        for c in range(J.shape[1]):
+            J[r, c] = 0.0
+    if jnt < 0:
+        for r in range(3):
+            p_W[r] = pf[r]
+            v_W[r] = 0.0
+        return
+    for r in range(3):
+        p_W[r] = oR[jnt, r, 0] * pf[0] + oR[jnt, r, 1] * pf[1] + oR[jnt, r, 2] * pf[2] + op[jnt, r]
+    # the joint's velocity (local), then the frame point's: v + w x pf, turned to the world axes
+    vel = np.zeros((nj, 6))
+    vJ = np.empty(6)
+    for i in range(nj):
+        par = ji[i, _PARENT]
+        if par >= 0:
+            motion_to_child(Rl[i], pl[i], vel[par], vel[i])
+        for r in range(6):
+            vJ[r] = 0.0
+        _add_subspace(ji, jf, i, v, vJ, 1.0)
+        for r in range(6):
+            vel[i, r] += vJ[r]
+    w = vel[jnt, 3:6]
+    lin = np.empty(3)
+    lin[0] = vel[jnt, 0] + w[1] * pf[2] - w[2] * pf[1]
+    lin[1] = vel[jnt, 1] + w[2] * pf[0] - w[0] * pf[2]
+    lin[2] = vel[jnt, 2] + w[0] * pf[1] - w[1] * pf[0]
+    for r in range(3):
+        v_W[r] = oR[jnt, r, 0] * lin[0] + oR[jnt, r, 1] * lin[1] + oR[jnt, r, 2] * lin[2]
+    # columns: for each joint on the path, its subspace in world axes, shifted to the frame point
+    S = np.empty((6, 6))
+    j = jnt
+    while j >= 0:
+        joint_subspace(ji, jf, j, S)
+        iv = ji[j, _IV]
+        for cc in range(ji[j, _NVJ]):
+            sl0 = oR[j, 0, 0] * S[0, cc] + oR[j, 0, 1] * S[1, cc] + oR[j, 0, 2] * S[2, cc]
+            sl1 = oR[j, 1, 0] * S[0, cc] + oR[j, 1, 1] * S[1, cc] + oR[j, 1, 2] * S[2, cc]
+            sl2 = oR[j, 2, 0] * S[0, cc] + oR[j, 2, 1] * S[1, cc] + oR[j, 2, 2] * S[2, cc]
+            w0 = oR[j, 0, 0] * S[3, cc] + oR[j, 0, 1] * S[4, cc] + oR[j, 0, 2] * S[5, cc]
+            w1 = oR[j, 1, 0] * S[3, cc] + oR[j, 1, 1] * S[4, cc] + oR[j, 1, 2] * S[5, cc]
+            w2 = oR[j, 2, 0] * S[3, cc] + oR[j, 2, 1] * S[4, cc] + oR[j, 2, 2] * S[5, cc]
+            d0 = p_W[0] - op[j, 0]
+            d1 = p_W[1] - op[j, 1]
+            d2 = p_W[2] - op[j, 2]
+            J[0, iv + cc] = sl0 + w1 * d2 - w2 * d1
+            J[1, iv + cc] = sl1 + w2 * d0 - w0 * d2
+            J[2, iv + cc] = sl2 + w0 * d1 - w1 * d0
+            J[3, iv + cc] = w0
+            J[4, iv + cc] = w1
+            J[5, iv + cc] = w2
+        j = ji[j, _PARENT]
+
+
+@jitable
+def _world_motion(R, p, m, out):
+    """``out``: the motion ``m`` of a frame placed at ``(R, p)`` in the world, in world axes at the
+    world origin: ``w = R w_m``, ``v = R v_m + p x w``."""
+    w0 = R[0, 0] * m[3] + R[0, 1] * m[4] + R[0, 2] * m[5]
+    w1 = R[1, 0] * m[3] + R[1, 1] * m[4] + R[1, 2] * m[5]
+    w2 = R[2, 0] * m[3] + R[2, 1] * m[4] + R[2, 2] * m[5]
+    out[0] = R[0, 0] * m[0] + R[0, 1] * m[1] + R[0, 2] * m[2] + p[1] * w2 - p[2] * w1
+    out[1] = R[1, 0] * m[0] + R[1, 1] * m[1] + R[1, 2] * m[2] + p[2] * w0 - p[0] * w2
+    out[2] = R[2, 0] * m[0] + R[2, 1] * m[1] + R[2, 2] * m[2] + p[0] * w1 - p[1] * w0
+    out[3] = w0
+    out[4] = w1
+    out[5] = w2
+
+
+@jitable
+def coriolis_matrix(ji, jf, q, v, C):
+    """``C`` (nv, nv): the Christoffel-consistent Coriolis matrix, ``C v = b(q, v)`` and
+    ``dM/dt = C + C^T``. In world coordinates (Echeandia and Wensing, 2021, eq. 21):
+    ``C = sum_i J_i^T (I_i dJ_i/dt + B_i J_i)`` with ``B_i = 1/2 (v_i x* I_i - I_i v_i x + (I_i v_i) xbar)``,
+    where ``(f xbar) m = m x* f``; the columns of ``J_i`` are the subspaces of joint ``i``'s
+    ancestors in world coordinates and those of ``dJ_i/dt`` are ``v_j x S_j`` (docs/models.md)."""
+    nj = ji.shape[0]
+    nv = C.shape[0]
+    Rl = np.empty((nj, 3, 3))
+    pl = np.empty((nj, 3))
+    placements(ji, jf, q, Rl, pl)
+    oR = np.empty((nj, 3, 3))
+    op = np.empty((nj, 3))
+    world_placements(ji, Rl, pl, oR, op)
+    # world-frame subspaces S^W (6, nv), their rates dS^W = v_j x S^W, body velocities v^W, inertias I^W
+    SW = np.zeros((6, nv))
+    dSW = np.zeros((6, nv))
+    vW = np.zeros((nj, 6))
+    IW = np.zeros((nj, 6, 6))
+    S = np.empty((6, 6))
+    col = np.empty(6)
+    tmp = np.empty((2, 6, 6))
+    Iloc = np.empty((6, 6))
+    for i in range(nj):
+        joint_subspace(ji, jf, i, S)
+        iv = ji[i, _IV]
+        par = ji[i, _PARENT]
+        for r in range(6):
+            vW[i, r] = vW[par, r] if par >= 0 else 0.0
+        for cc in range(ji[i, _NVJ]):
+            _world_motion(oR[i], op[i], S[:, cc], col)
+            for r in range(6):
+                SW[r, iv + cc] = col[r]
+                vW[i, r] += col[r] * v[iv + cc]
+        for cc in range(ji[i, _NVJ]):
+            motion_cross(vW[i], SW[:, iv + cc], col)
+            for r in range(6):
+                dSW[r, iv + cc] = col[r]
+        # I^W = X^T I X with X the motion transform world -> joint frame (the inverse placement)
+        _inertia_of(jf, i, Iloc)
+        inertia_to_parent(oR[i], op[i], Iloc, IW[i], tmp)
+    for r in range(nv):
+        for c in range(nv):
+            C[r, c] = 0.0
+    B = np.empty((6, 6))
+    h = np.empty(6)
+    e = np.empty(6)
+    x1 = np.empty(6)
+    x2 = np.empty(6)
+    Mi = np.zeros((6, nv))
+    anc = np.zeros(nv, dtype=np.bool_)
+    for i in range(nj):
+        # B_i column by column: B e_k = 1/2 (v x* (I e_k) - I (v x e_k) + e_k x* (I v))
+        _mat6_vec(IW[i], vW[i], h)
+        for k in range(6):
+            for r in range(6):
+                e[r] = 0.0
+            e[k] = 1.0
+            force_cross(vW[i], IW[i][:, k], x1)
+            motion_cross(vW[i], e, x2)
+            for r in range(6):
+                s = 0.0
+                for m in range(6):
+                    s += IW[i, r, m] * x2[m]
+                B[r, k] = x1[r] - s
+            force_cross(e, h, x1)
+            for r in range(6):
+                B[r, k] = 0.5 * (B[r, k] + x1[r])
+        for c in range(nv):
+            anc[c] = False
+        j = i
+        while j >= 0:
+            for cc in range(ji[j, _NVJ]):
+                anc[ji[j, _IV] + cc] = True
+            j = ji[j, _PARENT]
+        for c in range(nv):  # M_i = I dJ + B J on the ancestor columns
+            if anc[c]:
+                for r in range(6):
+                    s = 0.0
+                    for m in range(6):
+                        s += IW[i, r, m] * dSW[m, c] + B[r, m] * SW[m, c]
+                    Mi[r, c] = s
+        for r in range(nv):
+            if anc[r]:
+                for c in range(nv):
+                    if anc[c]:
+                        s = 0.0
+                        for m in range(6):
+                            s += SW[m, r] * Mi[m, c]
+                        C[r, c] += s
+
+
+# -- kernels for Python callers (the tests, the plants) ---------------------------------------------
+@kernel("Imvvvmb")
+def ABA(ji, jf, q, v, tau, gravity, qdd):
+    """:func:`aba` into ``qdd``."""
+    aba(ji, jf, q, v, tau, gravity, qdd, aba_work(ji.shape[0]))
+
+
+@kernel("Imvvvmb")
+def RNEA(ji, jf, q, v, a, gravity, tau):
+    """:func:`rnea` into ``tau``."""
+    rnea(ji, jf, q, v, a, gravity, tau)
+
+
+@kernel("Imvw")
+def CRBA(ji, jf, q, M):
+    """:func:`crba` into ``M``."""
+    crba(ji, jf, q, M)
+
+
+@kernel("Imvvw")
+def CORIOLIS(ji, jf, q, v, C):
+    """:func:`coriolis_matrix` into ``C``."""
+    coriolis_matrix(ji, jf, q, v, C)
+
+
+@kernel("Imimvvfbbw")
+def FRAME(ji, jf, fjoint, ff, q, v, frame, p_W, v_W, J):
+    """:func:`frame_kinematics` of frame ``int(frame)`` into ``p_W``, ``v_W``, ``J``."""
+    frame_kinematics(ji, jf, fjoint, ff, q, v, int(frame), p_W, v_W, J)
