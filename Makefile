@@ -27,6 +27,7 @@ test-slow: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/bench_plant.py
+	$(PY) bench/bench_engine.py
 	$(PY) bench/bench_controllers.py
 	$(PY) bench/bench_reproduce.py
 

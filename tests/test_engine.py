@@ -93,3 +93,34 @@ def test_compiled_engine_refused_when_the_kernels_are_off(monkeypatch):
 def test_unknown_engine_is_refused():
     with pytest.raises(ConfigError, match=r"sim\.engine"):
         load_and_build("hover_open_loop", ["sim.engine=fast"])
+
+
+@pytest.mark.parametrize("engine", _jit.ENGINES)
+def test_logs_carry_the_end_effector_target_and_the_summary_its_error(engine, tmp_path):
+    # ref_ee_* = P_d + R_z(psi_d) fk(q_d) (E.2), written by the run on both engines; summary.json
+    # gets ee_error_mean_m and ee_error_max_m of |ee - ref_ee|.
+    import json
+
+    from aeroarm.scenarios.build import run_to_dir
+
+    res, summary = run_to_dir("helix_full_ndobc", tmp_path / "run", ["sim.duration=0.5", f"sim.engine={engine}",
+                                                                      "sim.plant=coupled"])
+    c = res.columns
+    b = load_and_build("helix_full_ndobc", ["sim.duration=0.5"])
+    q_d = np.column_stack([c[f"ref_q_{i + 1}"] for i in range(b.platform.n_joints)])
+    psi = c["ref_psi"]
+    for k in range(0, len(c["t"]), 97):  # the closed form, row by row, with the arm's own fk
+        p_B = b.platform.arm.fk(q_d[k])[0]
+        Rz = np.array([[np.cos(psi[k]), -np.sin(psi[k]), 0], [np.sin(psi[k]), np.cos(psi[k]), 0], [0, 0, 1]])
+        want = np.array([c["ref_p_x"][k], c["ref_p_y"][k], c["ref_p_z"][k]]) + Rz @ p_B
+        got = np.array([c["ref_ee_x"][k], c["ref_ee_y"][k], c["ref_ee_z"][k]])
+        assert np.abs(got - want).max() < 1e-12
+    e = np.sqrt(sum((c[f"ee_{a}"] - c[f"ref_ee_{a}"]) ** 2 for a in "xyz"))
+    written = json.loads((tmp_path / "run" / "summary.json").read_text())["metrics"]
+    assert written["ee_error_mean_m"] == pytest.approx(float(np.mean(e)), rel=1e-12)
+    assert written["ee_error_max_m"] == pytest.approx(float(np.max(e)), rel=1e-12)
+    assert 1e-5 < written["ee_error_mean_m"] < 0.05  # (a real error: the disturbed helix, a few mm)
+    from aeroarm.simulation.result import SimResult
+
+    back = SimResult.load_parquet(tmp_path / "run" / "log.parquet")
+    assert np.array_equal(back.columns["ref_ee_x"], c["ref_ee_x"])

@@ -90,12 +90,21 @@ def ee_body_targets(arm, q_d: np.ndarray) -> np.ndarray:
 
 
 def ee_target(result, platform) -> np.ndarray:
-    """Task target ``p_ee,d`` (N, 3) [m], inertial (E.2), from ``ref_p_*``, ``ref_psi``, ``ref_q_i``.
+    """Task target ``p_ee,d`` (N, 3) [m], inertial (E.2): the logged ``ref_ee_*``, or else computed from
+    ``ref_p_*``, ``ref_psi``, ``ref_q_i``.
 
     ``platform`` is a :class:`~aeroarm.models.platform.Platform` or an
     :class:`~aeroarm.models.arm.ArmModel` (use the controller's nominal model, which has the same
     kinematics as the plant's). Without an arm the target is ``P_d``.
     """
+    c = result.columns
+    if "ref_ee_x" in c and "ref_ee_y" in c and "ref_ee_z" in c:  # logged by the run (the same formula)
+        return np.column_stack([c["ref_ee_x"], c["ref_ee_y"], c["ref_ee_z"]]).astype(float)
+    return ee_target_from_references(result, platform)
+
+
+def ee_target_from_references(result, platform) -> np.ndarray:
+    """:func:`ee_target` computed from the references (for a log without ``ref_ee_*``)."""
     c = result.columns
     for k in ("ref_p_x", "ref_p_y", "ref_p_z", "ref_psi"):
         if k not in c:

@@ -21,6 +21,7 @@ from ..controllers.registry import build_controller
 from ..disturbances.schema import build_disturbances
 from ..errors import ConfigError
 from ..geometry import euler_zyx_to_R
+from ..metrics.ee import ee_target_from_references
 from ..models.platform import Platform, resolve_platform_path
 from ..models.schema import PlatformSpec
 from ..plants.base import PlantState
@@ -300,9 +301,22 @@ def resolved_dict(spec: ScenarioSpec, platform: Platform) -> dict:
 
 
 def run_built(b: Built) -> SimResult:
-    return simulate(b.plant, b.controller, b.reference, actuators=b.actuators, initial=b.initial, sim=b.sim,
-                    limits=b.limits, disturbances=b.disturbances, rng=np.random.default_rng(b.spec.seed),
-                    meta={"scenario": b.spec.name, "seed": b.spec.seed, "plant": b.spec.sim.plant})
+    res = simulate(b.plant, b.controller, b.reference, actuators=b.actuators, initial=b.initial, sim=b.sim,
+                   limits=b.limits, disturbances=b.disturbances, rng=np.random.default_rng(b.spec.seed),
+                   meta={"scenario": b.spec.name, "seed": b.spec.seed, "plant": b.spec.sim.plant})
+    add_ee_target(res, b.platform)
+    return res
+
+
+def add_ee_target(res: SimResult, platform: Platform) -> None:
+    """The log's ``ref_ee_x ref_ee_y ref_ee_z``: the end-effector target of spec Part 2 E.2,
+    ``p_ee,d = P_d + R_z(psi_d) fk(q_d)`` (docs/scenarios.md), from the logged references and the
+    nominal platform's forward kinematics (a log without samples gets none)."""
+    if "ref_p_x" not in res.columns:
+        return
+    p_d = ee_target_from_references(res, platform)
+    for i, axis in enumerate("xyz"):
+        res.columns[f"ref_ee_{axis}"] = p_d[:, i].copy()
 
 
 def run_to_dir(source, out: str | Path, overrides: list[str] | None = None) -> tuple[SimResult, dict]:
@@ -327,6 +341,7 @@ def summarize(res: SimResult, wall: float, b: Built) -> dict:
     e_pos = np.sqrt((c["p_x"] - c["ref_p_x"]) ** 2 + (c["p_y"] - c["ref_p_y"]) ** 2 + (c["p_z"] - c["ref_p_z"]) ** 2) \
         if len(c["t"]) else np.zeros(1)
     tilt = np.degrees(np.arccos(np.clip(1 - 2 * (c["quat_x"] ** 2 + c["quat_y"] ** 2), -1, 1))) if len(c["t"]) else [0]
+    e_ee = np.sqrt(sum((c[f"ee_{a}"] - c[f"ref_ee_{a}"]) ** 2 for a in "xyz")) if "ref_ee_x" in c else None
     return {
         "status": res.status,
         "message": res.message,
@@ -344,6 +359,8 @@ def summarize(res: SimResult, wall: float, b: Built) -> dict:
             "position_error_mean_m": float(np.mean(e_pos)),
             "position_error_max_m": float(np.max(e_pos)),
             "tilt_max_deg": float(np.max(tilt)),
+            "ee_error_mean_m": float(np.mean(e_ee)) if e_ee is not None and e_ee.size else None,
+            "ee_error_max_m": float(np.max(e_ee)) if e_ee is not None and e_ee.size else None,
             "saturated_fraction": float(np.mean(c["saturated"])) if len(c["t"]) else 0.0,
             "max_rotor_thrust_N": float(np.nanmax([np.nanmax(c[k]) for k in c if k.startswith("T_")]))
             if b.spec.sim.actuator_model == "rotors" and len(c["t"]) else None,
