@@ -163,20 +163,23 @@ def test_asmc_state_and_diagnostics_read_back():
     assert np.array_equal(c.log_values()["A"], d.A) and np.array_equal(c.dhat_p, st.dhat_p)
     prm = c.params
     a = laws_asmc.pack_uav_params(prm)
-    assert a.size == laws_asmc.UAV_P_SIZE and a[26] == 0.0  # no switching term: its flag is off
+    flag = laws_asmc.UAV_PARAMS.k_s_p
+    assert a.size == laws_asmc.UAV_PARAMS.size() == 66 and a[flag] == 0.0  # no switching term: its flag is off
     a = laws_asmc.pack_uav_params(prm._replace(k_s_p=np.array([1.0, 2.0, 3.0])))
-    assert a[26] == 1.0 and a[27:30].tolist() == [1.0, 2.0, 3.0]
+    assert a[flag] == 1.0 and a[flag + 1:flag + 4].tolist() == [1.0, 2.0, 3.0]
+    assert laws_asmc.UAV_PARAMS.unpack(a).k_s_p.tolist() == [1.0, 2.0, 3.0] and laws_asmc.UAV_PARAMS.unpack(
+        laws_asmc.pack_uav_params(prm)).k_s_p is None
 
 
 def test_packing_checks_sizes():
     P = load_and_build(scenario("octo", "decoupled", "ndobc", "ndob")).controller.uav.P
-    assert laws_ndob.pack_uav_params(P).size == laws_ndob.UAV_P_SIZE
-    with pytest.raises(ValueError, match="UAVParams packs to 66 floats, expected 64"):
+    assert laws_ndob.pack_uav_params(P).size == laws_ndob.UAV_PARAMS.size() == 64
+    with pytest.raises(ValueError, match="UAVParams packs to 66 floats in 24 fields, expected 64 in 24"):
         laws_ndob.pack_uav_params(P._replace(c=np.zeros(3)))
-    with pytest.raises(ValueError, match="ArmState packs to 16 floats, expected 19"):
+    with pytest.raises(ValueError, match="ArmState packs to 16 floats in 5 fields, expected 19 in 5"):
         S = laws_ndob.arm_initial_state(3)
         laws_ndob.pack_arm_state(S._replace(y=np.zeros(0)))
-    with pytest.raises(ValueError, match="UAVState packs to 21 floats, expected 22"):
+    with pytest.raises(ValueError, match="UAVState packs to 21 floats in 8 fields, expected 22 in 8"):
         laws_asmc.pack_uav_state(laws_asmc.UAVState.initial()._replace(chi=np.zeros(2)))
     with pytest.raises(ValueError, match="kinds 'bq'"):
         _jit.Kernel(lambda a, b: None, "bq")

@@ -225,7 +225,7 @@ class ASMC:
         if self._compiled:
             self._kernel = _laws.UAV_KERNEL.get()
             self._Sa = _laws.pack_uav_state(self._st)
-            self._buf = np.zeros(_laws.UAV_OUT_SIZE)
+            self._buf = np.zeros(_laws.UAV_OUT.size())
 
     def update(self, t: float, meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
         """Body force ``f_B`` (3,) [N] and moment ``M_B`` (3,) [N m] for this control period."""
@@ -240,7 +240,7 @@ class ASMC:
                     ref.p, ref.v, ref.a, rpy_ref, self._buf)
             _laws.UAV_KERNEL.call(self._kernel, args)
             o = self._o = self._buf.copy()  # this period's outputs (the buffer is the next period's)
-            return o[0:3], o[3:6]
+            return o[_F_B], o[_M_B]
         f_B, M_B, self._st, self._diag = _laws.uav_asmc_step(
             self._floats(self.params), self._st, meas.p_W, meas.v_W, meas.R_WB, meas.w_B, sat, ref.p, ref.v, ref.a,
             rpy_ref)
@@ -258,8 +258,7 @@ class ASMC:
         ``chi`` [rad]."""
         if self._compiled and self._o is not None:
             o = self._o
-            return {"Delta_p_hat": o[15:18], "Delta_o_hat": o[30:33], "A": o[6:9], "S_p": o[9:12],
-                    "rpy_d": o[18:21], "omega_d": o[21:24], "S_o": o[24:27], "chi": o[27:30]}
+            return {name: o[_laws.UAV_OUT.slice(key)] for name, key in _LOGGED}
         d = self._diag
         if d is None:
             z = np.zeros(3)
@@ -269,9 +268,12 @@ class ASMC:
 
 
 _NO_SAT = np.zeros(6, dtype=bool)
-#: Where the values of ASMC.log_values lie in the compiled step's output buffer, in their order.
-_LOG_INDEX = np.concatenate([np.arange(*_laws.UAV_OUT[k]) for k in
-                             ("dhat_p", "dhat_o", "A", "S_p", "rpy_d", "w_d", "S_o", "chi")])
+#: The logged values of ASMC (log name, output field), in their order; where they lie in the compiled
+#: step's outputs.
+_LOGGED = (("Delta_p_hat", "dhat_p"), ("Delta_o_hat", "dhat_o"), ("A", "A"), ("S_p", "S_p"), ("rpy_d", "rpy_d"),
+           ("omega_d", "w_d"), ("S_o", "S_o"), ("chi", "chi"))
+_LOG_INDEX = _laws.UAV_OUT.indices(*(key for _, key in _LOGGED))
+_F_B, _M_B = _laws.UAV_OUT.slice("f_B"), _laws.UAV_OUT.slice("M_B")
 
 #: Keys of :meth:`ASMC.log_values` (each a 3-vector).
-LOG_KEYS = ("Delta_p_hat", "Delta_o_hat", "A", "S_p", "rpy_d", "omega_d", "S_o", "chi")
+LOG_KEYS = tuple(name for name, _ in _LOGGED)

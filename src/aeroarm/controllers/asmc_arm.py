@@ -159,7 +159,7 @@ class ArmASMC:
         self._packed_of = None
         if self._compiled:
             self._kernel = _laws.ARM_KERNEL.get()
-            self._buf = np.zeros(3 * self.n)
+            self._buf = np.zeros(_laws.ARM_OUT.size(self.n))
 
     def _packed(self) -> np.ndarray:
         """The packed parameters, redone when one of them is replaced (tests flip ``adapt_sign``)."""
@@ -185,7 +185,7 @@ class ArmASMC:
                     _NO_FREEZE if freeze is None else freeze, 0.0 if freeze is None else 1.0, self._buf)
             _laws.ARM_KERNEL.call(self._kernel, args)
             o, n = self._buf.copy(), self.n  # this period's outputs (the buffer is the next period's)
-            tau, S, dhat_next = o[:n], o[n:2 * n], o[2 * n:]
+            tau, S, dhat_next = (o[_laws.ARM_OUT.slice(k, n)] for k in ("tau", "S", "dhat_next"))
         else:
             tau, S, _, dhat_next = _laws.arm_asmc(H, C, G, self.lam, self.k_v, self.k_p, self.gamma, self.k_s,
                                                   self.eps, self.bound, self.dt, q, qd, ref.q, ref.qd, ref.qdd,

@@ -24,6 +24,7 @@ import numpy as np
 from .._jit import get3, get33, jitable, kernel, put3, some
 from ..geometry import as_floats as _v  # arrays in, floats computed on
 from ..geometry import euler_zyx_of
+from ..layout import Layout
 
 E3 = np.array([0.0, 0.0, 1.0])
 TWO_PI = 2.0 * math.pi
@@ -547,107 +548,90 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
 
 
 # -- the compiled path: uav_asmc_step on packed arrays ------------------------------------------------
-#: Sizes of the packed parameters, state and outputs of :data:`UAV_KERNEL`.
-UAV_P_SIZE, UAV_S_SIZE, UAV_OUT_SIZE = 66, 22, 34
-#: Where each output of :data:`UAV_KERNEL` lies in its buffer: name -> (start, stop).
-UAV_OUT = {"f_B": (0, 3), "M_B": (3, 6), "A": (6, 9), "S_p": (9, 12), "e_p": (12, 15), "dhat_p": (15, 18),
-           "rpy_d": (18, 21), "w_d": (21, 24), "S_o": (24, 27), "chi": (27, 30), "dhat_o": (30, 33),
-           "clamped": (33, 34)}
-_OPTIONAL = ("k_s_p", "k_s_o")  # (3,) or None: packed as a flag and three floats
+#: The packed parameters, state and outputs of :data:`UAV_KERNEL` (:mod:`aeroarm.layout`); each optional
+#: switching gain is a presence flag and three floats.
+UAV_PARAMS = Layout(UAVParams, name="asmc_uav_params", m=(), g=(), J=(3, 3), fully_actuated="bool",
+                    thrust_norm="bool", paper_outer="bool", lam_p=3, k_v=3, k_p=3, gamma_p=3, k_s_p="optional3",
+                    eps_p=(), bound_p=3, k_phi=3, lam_o=3, k_po=3, k_i=3, gamma_o=3, k_s_o="optional3", eps_o=(),
+                    bound_o=3, wn=(), zeta=(), dt=(), f_max=(), az_min=(), tan_tilt_max=(), freeze="bool",
+                    adapt_sign_p=(), adapt_sign_o=())
+UAV_STATE = Layout(UAVState, name="asmc_uav_state", dhat_p=3, dhat_o=3, chi=3, f1_x=3, f1_v=3, f2_x=3, f2_v=3,
+                   started="bool")
+#: The outputs: the command, then :class:`UAVDiag`.
+UAV_OUT = Layout(name="asmc_uav_out", f_B=3, M_B=3, A=3, S_p=3, e_p=3, dhat_p=3, rpy_d=3, w_d=3, S_o=3, chi=3,
+                 dhat_o=3, clamped="bool")
+_read_params, _read_state, _write_state = UAV_PARAMS.reader(), UAV_STATE.reader(), UAV_STATE.writer()
+_write_command, _write_diag = UAV_OUT.writer(("f_B", "M_B")), UAV_OUT.writer(UAVDiag._fields)
 
 
 def pack_uav_params(prm: UAVParams) -> np.ndarray:
-    """``prm`` as the float array :data:`UAV_KERNEL` reads (fields in order; ``J`` row-major; each
-    optional gain as a presence flag and three floats)."""
-    vals: list[float] = []
-    for name, v in zip(prm._fields, prm):
-        if name in _OPTIONAL:
-            vals += [0.0, 0.0, 0.0, 0.0] if v is None else [1.0] + np.asarray(v, dtype=float).ravel().tolist()
-        else:
-            vals += np.ravel(np.asarray(v, dtype=float)).tolist()
-    if len(vals) != UAV_P_SIZE:
-        raise ValueError(f"UAVParams packs to {len(vals)} floats, expected {UAV_P_SIZE}")
-    return np.array(vals)
+    """``prm`` as the float array :data:`UAV_KERNEL` reads (:data:`UAV_PARAMS`)."""
+    return UAV_PARAMS.pack(prm)
 
 
 def pack_uav_state(st: UAVState) -> np.ndarray:
-    """``st`` as the float array :data:`UAV_KERNEL` updates in place."""
-    a = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in st])
-    if a.size != UAV_S_SIZE:
-        raise ValueError(f"UAVState packs to {a.size} floats, expected {UAV_S_SIZE}")
-    return a
+    """``st`` as the float array :data:`UAV_KERNEL` updates in place (:data:`UAV_STATE`)."""
+    return UAV_STATE.pack(st)
 
 
 def unpack_uav_state(a: np.ndarray) -> UAVState:
     """The :class:`UAVState` of a packed state (arrays)."""
-    return UAVState(*[a[i:i + 3].copy() for i in range(0, 21, 3)], bool(a[21]))
+    return UAV_STATE.unpack(a)
 
 
 def unpack_uav_diag(o: np.ndarray) -> UAVDiag:
     """The :class:`UAVDiag` of a packed output buffer (copies)."""
-    return UAVDiag(*[o[i:j].copy() for name, (i, j) in UAV_OUT.items() if name not in ("f_B", "M_B", "clamped")],
-                   bool(o[33]))
+    out = UAV_OUT.unpack(o)
+    return UAVDiag(*out[2:])
 
 
 @kernel("bbvvmvsfvvvvb")
 def UAV_KERNEL(Pa, Sa, p, v, R, w, axis_sat, has_sat, p_d, v_d, a_d, rpy_ref, out):
-    """:func:`uav_asmc_step` with its parameters ``Pa`` and state ``Sa`` packed (:func:`pack_uav_params`,
-    :func:`pack_uav_state`); ``axis_sat`` (6,) bool, read when ``has_sat`` is nonzero. ``Sa`` is
-    updated in place and ``out`` receives the command and the diagnostics at :data:`UAV_OUT`."""
-    k_s_p = get3(Pa, 27) if Pa[26] != 0.0 else None
-    k_s_o = get3(Pa, 50) if Pa[49] != 0.0 else None
-    prm = UAVParams(Pa[0], Pa[1], get33(Pa, 2), Pa[11] != 0.0, Pa[12] != 0.0, Pa[13] != 0.0, get3(Pa, 14),
-                    get3(Pa, 17), get3(Pa, 20), get3(Pa, 23), k_s_p, Pa[30], get3(Pa, 31), get3(Pa, 34),
-                    get3(Pa, 37), get3(Pa, 40), get3(Pa, 43), get3(Pa, 46), k_s_o, Pa[53], get3(Pa, 54), Pa[57],
-                    Pa[58], Pa[59], Pa[60], Pa[61], Pa[62], Pa[63] != 0.0, Pa[64], Pa[65])
-    st = UAVState(get3(Sa, 0), get3(Sa, 3), get3(Sa, 6), get3(Sa, 9), get3(Sa, 12), get3(Sa, 15), get3(Sa, 18),
-                  Sa[21] != 0.0)
+    """:func:`uav_asmc_step` with its parameters ``Pa`` and state ``Sa`` packed (:data:`UAV_PARAMS`,
+    :data:`UAV_STATE`); ``axis_sat`` (6,) bool, read when ``has_sat`` is nonzero. ``Sa`` is
+    updated in place and ``out`` receives the command and the diagnostics (:data:`UAV_OUT`)."""
     sat = axis_sat if has_sat != 0.0 else None
-    f_B, M_B, nxt, d = uav_asmc_step(prm, st, p, v, R, w, sat, p_d, v_d, a_d, rpy_ref)
-    put3(Sa, 0, nxt.dhat_p)
-    put3(Sa, 3, nxt.dhat_o)
-    put3(Sa, 6, nxt.chi)
-    put3(Sa, 9, nxt.f1_x)
-    put3(Sa, 12, nxt.f1_v)
-    put3(Sa, 15, nxt.f2_x)
-    put3(Sa, 18, nxt.f2_v)
-    Sa[21] = 1.0 if nxt.started else 0.0
-    put3(out, 0, f_B)
-    put3(out, 3, M_B)
-    put3(out, 6, d.A)
-    put3(out, 9, d.S_p)
-    put3(out, 12, d.e_p)
-    put3(out, 15, d.dhat_p)
-    put3(out, 18, d.rpy_d)
-    put3(out, 21, d.w_d)
-    put3(out, 24, d.S_o)
-    put3(out, 27, d.chi)
-    put3(out, 30, d.dhat_o)
-    out[33] = 1.0 if d.clamped else 0.0
+    f_B, M_B, nxt, d = uav_asmc_step(_read_params(Pa, 0), _read_state(Sa, 0), p, v, R, w, sat, p_d, v_d, a_d,
+                                     rpy_ref)
+    _write_state(Sa, nxt, 0)
+    _write_command(out, (f_B, M_B), 0)
+    _write_diag(out, d, 0)
 
 
 # -- the compiled path: arm_asmc on packed arrays -------------------------------------------------------
+class ArmParams(NamedTuple):
+    """The arm ASMC's parameters, as :func:`arm_asmc` takes them (per joint, (n,), unless noted)."""
+
+    lam: np.ndarray
+    k_v: np.ndarray
+    k_p: np.ndarray
+    gamma: np.ndarray
+    k_s: np.ndarray | None  # None: no boundary layer
+    eps: float
+    bound: np.ndarray
+    dt: float
+    adapt_sign: float
+
+
+ARM_PARAMS = Layout(ArmParams, name="asmc_arm_params", lam="n", k_v="n", k_p="n", gamma="n", k_s="optional_n",
+                    eps=(), bound="n", dt=(), adapt_sign=())
+#: The outputs of :data:`ARM_KERNEL`: ``tau``, the surface ``S`` and the next ``Delta_hat_m``.
+ARM_OUT = Layout(name="asmc_arm_out", tau="n", S="n", dhat_next="n")
+_read_arm_params, _write_arm_out = ARM_PARAMS.reader(), ARM_OUT.writer()
+
+
 def pack_arm_params(lam, k_v, k_p, gamma, k_s, eps, bound, dt, adapt_sign) -> np.ndarray:
-    """The arm ASMC's parameters as the float array :data:`ARM_KERNEL` reads: ``lam, k_v, k_p, gamma``,
-    a presence flag and ``k_s`` (zeros when None), ``eps``, ``bound``, ``dt``, ``adapt_sign``."""
-    n = np.size(lam)
-    ks = np.zeros(n) if k_s is None else np.asarray(k_s, dtype=float)
-    return np.concatenate([np.asarray(x, dtype=float).ravel() for x in (lam, k_v, k_p, gamma)]
-                          + [[0.0 if k_s is None else 1.0], ks, [float(eps)], np.asarray(bound, dtype=float),
-                             [float(dt), float(adapt_sign)]])
+    """The arm ASMC's parameters as the float array :data:`ARM_KERNEL` reads (:data:`ARM_PARAMS`)."""
+    return ARM_PARAMS.pack((lam, k_v, k_p, gamma, k_s, eps, bound, dt, adapt_sign), np.size(lam))
 
 
 @kernel("bvmmvvvvvvsfb")
 def ARM_KERNEL(Pa, dhat, H, C, G, q, qd, q_d, qd_d, qdd_d, freeze, has_freeze, out):
-    """:func:`arm_asmc` with its parameters packed (:func:`pack_arm_params`): ``out`` receives ``tau``,
-    ``S`` and the next ``Delta_hat_m`` (``n`` each); ``freeze`` (n,) bool is read when ``has_freeze`` is
-    nonzero."""
+    """:func:`arm_asmc` with its parameters packed (:data:`ARM_PARAMS`): ``out`` receives :data:`ARM_OUT`;
+    ``freeze`` (n,) bool is read when ``has_freeze`` is nonzero."""
     n = q.shape[0]
-    k_s = Pa[4 * n + 1:5 * n + 1] if Pa[4 * n] != 0.0 else None
+    P = _read_arm_params(Pa, n)
     fr = freeze if has_freeze != 0.0 else None
-    tau, S, _, dhat_next = arm_asmc(H, C, G, Pa[0:n], Pa[n:2 * n], Pa[2 * n:3 * n], Pa[3 * n:4 * n], k_s,
-                                    Pa[5 * n + 1], Pa[5 * n + 2:6 * n + 2], Pa[6 * n + 2], q, qd, q_d, qd_d, qdd_d,
-                                    dhat, fr, Pa[6 * n + 3])
-    out[0:n] = tau
-    out[n:2 * n] = S
-    out[2 * n:3 * n] = dhat_next
+    tau, S, _, dhat_next = arm_asmc(H, C, G, P.lam, P.k_v, P.k_p, P.gamma, P.k_s, P.eps, P.bound, P.dt, q, qd, q_d,
+                                    qd_d, qdd_d, dhat, fr, P.adapt_sign)
+    _write_arm_out(out, (tau, S, dhat_next), n)

@@ -27,6 +27,7 @@ from .. import _jit
 from .._jit import get3, get33, jitable, kernel, put3, put33
 from ..geometry import as_floats as _v  # arrays in, floats computed on
 from ..geometry import euler_zyx_of, quat_of
+from ..layout import Layout
 
 #: ``|A|`` and ``|b3d x b1c|`` below this are degenerate (D.2 guards).
 EPS_DEGENERATE = 1e-6
@@ -573,96 +574,51 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
 
 
 # -- the compiled path: uav_step on packed arrays -----------------------------------------------------
-#: Sizes of the packed parameters, state and outputs of :data:`UAV_KERNEL`.
-UAV_P_SIZE, UAV_S_SIZE, UAV_OUT_SIZE = 64, 58, 49
-#: Where each output of :data:`UAV_KERNEL` lies in its buffer: name -> (start, stop).
-UAV_OUT = {"f_B": (0, 3), "M_B": (3, 6), "Dp_hat": (6, 9), "Do_hat": (9, 12), "A": (12, 15), "R_d": (15, 24),
-           "w_d": (24, 27), "w_d_dot": (27, 30), "e_P": (30, 33), "e_v": (33, 36), "e_R": (36, 39),
-           "e_w": (39, 42), "rpy_d": (42, 45), "quat_d": (45, 49)}
-
-
-def _flat(values) -> np.ndarray:
-    return np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in values])
+#: The packed parameters, state and outputs of :data:`UAV_KERNEL` (:mod:`aeroarm.layout`).
+UAV_PARAMS = Layout(UAVParams, m=(), g=(), J=(3, 3), J_inv=(3, 3), k1=3, k2=3, kx=3, kv=3, K_dp=3, beta_p=3,
+                    K_R=3, K_w=3, K_do=3, beta_o=3, c=(), Dp0=3, Do0=3, dt=(), fully_actuated="bool",
+                    observers="bool", omega_mode="int", tan_tilt=(), Az_min=(), alpha_f=())
+UAV_STATE = Layout(UAVState, started="bool", y_p=3, y_o=3, prev_R=(3, 3), prev_e_v=3, prev_a_d=3, prev_e=3,
+                   prev_Dp=3, prev_n_o=3, prev_Do=3, prev_e_w=3, prev_e_R=3, b1_prev="tuple3", R_d_prev=(3, 3),
+                   w_f=3, wd_f=3)
+#: The outputs: :class:`UAVOut`, then the desired attitude as roll, pitch, yaw and as a quaternion.
+UAV_OUT = Layout(name="ndobc_out", f_B=3, M_B=3, Dp_hat=3, Do_hat=3, A=3, R_d=(3, 3), w_d=3, w_d_dot=3, e_P=3,
+                 e_v=3, e_R=3, e_w=3, rpy_d=3, quat_d=4)
+_read_params, _read_state = UAV_PARAMS.reader(), UAV_STATE.reader()
+_write_state, _write_out = UAV_STATE.writer(), UAV_OUT.writer(UAVOut._fields + ("rpy_d", "quat_d"))
 
 
 def pack_uav_params(P: UAVParams) -> np.ndarray:
-    """``P`` as the float array :data:`UAV_KERNEL` reads (fields in order, matrices row-major)."""
-    a = _flat(P)
-    if a.size != UAV_P_SIZE:
-        raise ValueError(f"UAVParams packs to {a.size} floats, expected {UAV_P_SIZE}")
-    return a
+    """``P`` as the float array :data:`UAV_KERNEL` reads (:data:`UAV_PARAMS`)."""
+    return UAV_PARAMS.pack(P)
 
 
 def pack_uav_state(S: UAVState) -> np.ndarray:
-    """``S`` as the float array :data:`UAV_KERNEL` updates in place."""
-    a = _flat(S)
-    if a.size != UAV_S_SIZE:
-        raise ValueError(f"UAVState packs to {a.size} floats, expected {UAV_S_SIZE}")
-    return a
+    """``S`` as the float array :data:`UAV_KERNEL` updates in place (:data:`UAV_STATE`)."""
+    return UAV_STATE.pack(S)
 
 
 def unpack_uav_state(a: np.ndarray) -> UAVState:
     """The :class:`UAVState` of a packed state (arrays; rows as (3, 3) arrays)."""
-    a = np.asarray(a, dtype=float)
-    v = lambda i: a[i:i + 3].copy()  # noqa: E731
-    m = lambda i: a[i:i + 9].reshape(3, 3).copy()  # noqa: E731
-    return UAVState(bool(a[0]), v(1), v(4), m(7), v(16), v(19), v(22), v(25), v(28), v(31), v(34), v(37),
-                    tuple(a[40:43].tolist()), m(43), v(52), v(55))
+    return UAV_STATE.unpack(a)
 
 
 def unpack_uav_out(o: np.ndarray) -> UAVOut:
     """The :class:`UAVOut` of a packed output buffer (copies)."""
-    return UAVOut(*[o[i:j].reshape(3, 3).copy() if j - i == 9 else o[i:j].copy()
-                    for name, (i, j) in UAV_OUT.items() if name not in ("rpy_d", "quat_d")])
+    return UAVOut(*[UAV_OUT.unpack(o)[i] for i in range(len(UAVOut._fields))])
 
 
 @kernel("bbvvmvvvvvvvvfffvvvb")
 def UAV_KERNEL(Pa, Sa, p, v, R, w, f_app, M_app, r_p, r_v, r_a, r_j, r_s, psi, psi_d, psi_dd, rpy, rpy_d, rpy_dd,
                out):
-    """:func:`uav_step` with its parameters ``Pa`` and state ``Sa`` packed (:func:`pack_uav_params`,
-    :func:`pack_uav_state`): ``Sa`` is updated in place and ``out`` receives the outputs at
-    :data:`UAV_OUT`, the desired attitude's roll, pitch, yaw and quaternion included."""
-    P = UAVParams(Pa[0], Pa[1], get33(Pa, 2), get33(Pa, 11), get3(Pa, 20), get3(Pa, 23), get3(Pa, 26),
-                  get3(Pa, 29), get3(Pa, 32), get3(Pa, 35), get3(Pa, 38), get3(Pa, 41), get3(Pa, 44),
-                  get3(Pa, 47), Pa[50], get3(Pa, 51), get3(Pa, 54), Pa[57], Pa[58] != 0.0, Pa[59] != 0.0,
-                  int(Pa[60]), Pa[61], Pa[62], Pa[63])
-    S = UAVState(Sa[0] != 0.0, get3(Sa, 1), get3(Sa, 4), get33(Sa, 7), get3(Sa, 16), get3(Sa, 19),
-                 get3(Sa, 22), get3(Sa, 25), get3(Sa, 28), get3(Sa, 31), get3(Sa, 34), get3(Sa, 37),
-                 get3(Sa, 40), get33(Sa, 43), get3(Sa, 52), get3(Sa, 55))
-    _, _, N, o = uav_step(P, S, (p, v, R, w), (f_app, M_app),
+    """:func:`uav_step` with its parameters ``Pa`` and state ``Sa`` packed (:data:`UAV_PARAMS`,
+    :data:`UAV_STATE`): ``Sa`` is updated in place and ``out`` receives the outputs (:data:`UAV_OUT`),
+    the desired attitude's roll, pitch, yaw and quaternion included."""
+    _, _, N, o = uav_step(_read_params(Pa, 0), _read_state(Sa, 0), (p, v, R, w), (f_app, M_app),
                           (r_p, r_v, r_a, r_j, r_s, psi, psi_d, psi_dd, rpy, rpy_d, rpy_dd))
-    Sa[0] = 1.0
-    put3(Sa, 1, N.y_p)
-    put3(Sa, 4, N.y_o)
-    put33(Sa, 7, N.prev_R)
-    put3(Sa, 16, N.prev_e_v)
-    put3(Sa, 19, N.prev_a_d)
-    put3(Sa, 22, N.prev_e)
-    put3(Sa, 25, N.prev_Dp)
-    put3(Sa, 28, N.prev_n_o)
-    put3(Sa, 31, N.prev_Do)
-    put3(Sa, 34, N.prev_e_w)
-    put3(Sa, 37, N.prev_e_R)
-    put3(Sa, 40, N.b1_prev)
-    put33(Sa, 43, N.R_d_prev)
-    put3(Sa, 52, N.w_f)
-    put3(Sa, 55, N.wd_f)
-    put3(out, 0, o.f_B)
-    put3(out, 3, o.M_B)
-    put3(out, 6, o.Dp_hat)
-    put3(out, 9, o.Do_hat)
-    put3(out, 12, o.A)
-    put33(out, 15, o.R_d)
-    put3(out, 24, o.w_d)
-    put3(out, 27, o.w_d_dot)
-    put3(out, 30, o.e_P)
-    put3(out, 33, o.e_v)
-    put3(out, 36, o.e_R)
-    put3(out, 39, o.e_w)
-    put3(out, 42, euler_zyx_of(o.R_d))
-    q = quat_of(o.R_d)
-    put3(out, 45, q)
-    out[48] = q[3]
+    _write_state(Sa, N, 0)  # (N.started is True: the step has run)
+    _write_out(out, (o.f_B, o.M_B, o.Dp_hat, o.Do_hat, o.A, o.R_d, o.w_d, o.w_d_dot, o.e_P, o.e_v, o.e_R, o.e_w,
+                     euler_zyx_of(o.R_d), quat_of(o.R_d)), 0)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -764,61 +720,40 @@ def pd_gravity_law(K_p, K_v, G, q, qd, q_d, qd_d):
 
 
 # -- the compiled path: ndob_arm_step on packed arrays --------------------------------------------------
-def arm_sizes(n: int) -> tuple[int, int, int]:
-    """Sizes of the packed parameters, state and outputs of :data:`ARM_KERNEL` for ``n`` joints."""
-    return 4 * n + n * n + 1, 1 + 3 * n + n * n, 5 * n
+#: The packed parameters, state and outputs of :data:`ARM_KERNEL` (``n`` joints: sizes follow ``n``).
+ARM_PARAMS = Layout(ArmParams, gamma="n", gamma_v="n", gamma_p="n", K_o=("n", "n"), Dm0="n", dt=())
+ARM_STATE = Layout(ArmState, started="bool", y="n", prev_H=("n", "n"), prev_n="n", prev_Dm="n")
+ARM_OUT = Layout(ArmOut, tau="n", Dm_hat="n", e_q="n", ed_q="n", s="n")
+_read_arm_params, _read_arm_state = ARM_PARAMS.reader(), ARM_STATE.reader()
+_write_arm_state, _write_arm_out = ARM_STATE.writer(), ARM_OUT.writer()
 
 
 def pack_arm_params(P: ArmParams) -> np.ndarray:
-    """``P`` as the float array :data:`ARM_KERNEL` reads (``gamma, gamma_v, gamma_p, K_o`` row-major,
-    ``Dm0``, ``dt``)."""
-    a = _flat(P)
-    if a.size != arm_sizes(np.size(P.gamma))[0]:
-        raise ValueError(f"ArmParams packs to {a.size} floats, expected {arm_sizes(np.size(P.gamma))[0]}")
-    return a
+    """``P`` as the float array :data:`ARM_KERNEL` reads (:data:`ARM_PARAMS`)."""
+    return ARM_PARAMS.pack(P, np.size(P.gamma))
 
 
 def pack_arm_state(S: ArmState) -> np.ndarray:
-    """``S`` as the float array :data:`ARM_KERNEL` updates in place."""
-    a = _flat(S)
-    if a.size != arm_sizes(np.size(S.prev_Dm))[1]:
-        raise ValueError(f"ArmState packs to {a.size} floats, expected {arm_sizes(np.size(S.prev_Dm))[1]}")
-    return a
+    """``S`` as the float array :data:`ARM_KERNEL` updates in place (:data:`ARM_STATE`)."""
+    return ARM_STATE.pack(S, np.size(S.prev_Dm))
 
 
 def unpack_arm_state(a: np.ndarray, n: int) -> ArmState:
     """The :class:`ArmState` of a packed state (copies)."""
-    a = np.asarray(a, dtype=float)
-    k = 1 + n + n * n
-    return ArmState(bool(a[0]), a[1:1 + n].copy(), a[1 + n:k].reshape(n, n).copy(), a[k:k + n].copy(),
-                    a[k + n:k + 2 * n].copy())
+    return ARM_STATE.unpack(a, n)
 
 
 def unpack_arm_out(o: np.ndarray, n: int) -> ArmOut:
     """The :class:`ArmOut` of a packed output buffer (copies)."""
-    return ArmOut(*[o[i * n:(i + 1) * n].copy() for i in range(5)])
+    return ARM_OUT.unpack(o, n)
 
 
 @kernel("bbmmvvvvvvvb")
 def ARM_KERNEL(Pa, Sa, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app, out):
-    """:func:`ndob_arm_step` with its parameters ``Pa`` and state ``Sa`` packed (:func:`pack_arm_params`,
-    :func:`pack_arm_state`); ``Sa`` is updated in place and ``out`` receives ``tau, Dm_hat, e_q, ed_q,
-    s`` (``n`` each)."""
+    """:func:`ndob_arm_step` with its parameters ``Pa`` and state ``Sa`` packed (:data:`ARM_PARAMS`,
+    :data:`ARM_STATE`); ``Sa`` is updated in place and ``out`` receives :data:`ARM_OUT`."""
     n = q.shape[0]
-    nn = n * n
-    P = ArmParams(Pa[0:n], Pa[n:2 * n], Pa[2 * n:3 * n], Pa[3 * n:3 * n + nn].reshape((n, n)),
-                  Pa[3 * n + nn:4 * n + nn], Pa[4 * n + nn])
-    k = 1 + n + nn
-    S = ArmState(Sa[0] != 0.0, Sa[1:1 + n].copy(), Sa[1 + n:k].copy().reshape((n, n)), Sa[k:k + n].copy(),
-                 Sa[k + n:k + 2 * n].copy())
-    tau, N, o = ndob_arm_step(P, S, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app)
-    Sa[0] = 1.0
-    Sa[1:1 + n] = N.y
-    Sa[1 + n:k] = N.prev_H.ravel()
-    Sa[k:k + n] = N.prev_n
-    Sa[k + n:k + 2 * n] = N.prev_Dm
-    out[0:n] = o.tau
-    out[n:2 * n] = o.Dm_hat
-    out[2 * n:3 * n] = o.e_q
-    out[3 * n:4 * n] = o.ed_q
-    out[4 * n:5 * n] = o.s
+    tau, N, o = ndob_arm_step(_read_arm_params(Pa, n), _read_arm_state(Sa, n), H, C, G, q, qd, q_d, qd_d, qdd_d,
+                              tau_app)
+    _write_arm_state(Sa, N, n)  # (N.started is True: the step has run)
+    _write_arm_out(out, o, n)

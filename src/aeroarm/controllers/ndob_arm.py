@@ -178,7 +178,7 @@ class NDOBArm(_ArmController):
         if self._compiled:
             self._kernel = laws.ARM_KERNEL.get()
             self._Sa = laws.pack_arm_state(self._S)
-            self._buf = np.zeros(laws.arm_sizes(self.n)[2])
+            self._buf = np.zeros(laws.ARM_OUT.size(self.n))
 
     @property
     def S(self) -> laws.ArmState:
@@ -205,7 +205,7 @@ class NDOBArm(_ArmController):
             args = (self._Pa, self._Sa, H, C, G, q, qd, q_d, qd_d, qdd_d, meas.applied_tau, self._buf)
             laws.ARM_KERNEL.call(self._kernel, args)
             o = self._o = self._buf.copy()  # this step's outputs (the buffer is the next step's)
-            return o[:self.n]
+            return o[laws.ARM_OUT.slice("tau", self.n)]
         tau, self._S, self._out = laws.ndob_arm_step(self.P, self._S, H, C, G, q, qd, q_d, qd_d, qdd_d,
                                                      meas.applied_tau)
         return tau
@@ -213,20 +213,22 @@ class NDOBArm(_ArmController):
     def log_vector(self) -> np.ndarray:
         """The values of :meth:`log_values` in one array, in their order (what the log stores)."""
         if self._compiled and self._o is not None:
-            n = self.n
-            return np.concatenate([self._o[n:3 * n], self._o[4 * n:5 * n]])
+            return self._o[laws.ARM_OUT.indices(*(key for _, key in _LOGGED), n=self.n)]
         return np.concatenate(list(self.log_values().values()))
 
     def log_values(self) -> dict[str, np.ndarray]:
         """``Delta_m_hat`` (n) [N m], ``e_q`` (n) [rad], ``s`` (n) [rad/s]."""
         if self._compiled and self._o is not None:
-            o, n = self._o, self.n
-            return {"Delta_m_hat": o[n:2 * n], "e_q": o[2 * n:3 * n], "s": o[4 * n:5 * n]}
+            return {name: self._o[laws.ARM_OUT.slice(key, self.n)] for name, key in _LOGGED}
         o = self._out
         if o is None:
             z = np.zeros(self.n)
             return {"Delta_m_hat": z, "e_q": z, "s": z}
         return {"Delta_m_hat": o.Dm_hat, "e_q": o.e_q, "s": o.s}
+
+
+#: The logged values of the NDOB arm controller (log name, output field), in their order.
+_LOGGED = (("Delta_m_hat", "Dm_hat"), ("e_q", "e_q"), ("s", "s"))
 
 
 class ComputedTorque(_ArmController):

@@ -151,7 +151,7 @@ class _UAVController:
         if self._compiled:
             self._kernel = laws.UAV_KERNEL.get()
             self._Sa = laws.pack_uav_state(self._S)
-            self._buf = np.zeros(laws.UAV_OUT_SIZE)
+            self._buf = np.zeros(laws.UAV_OUT.size())
 
     @property
     def S(self) -> laws.UAVState:
@@ -175,7 +175,7 @@ class _UAVController:
                     self._buf)
             laws.UAV_KERNEL.call(self._kernel, args)
             o = self._o = self._buf.copy()  # this step's outputs (the buffer is the next step's)
-            return o[0:3], o[3:6]
+            return o[_F_B], o[_M_B]
         r = (ref.p, ref.v, ref.a, ref.j, ref.s, ref.psi, ref.psi_d, ref.psi_dd,
              ref.rpy, ref.rpy_d, ref.rpy_dd)
         x = (meas.p_W, meas.v_W, meas.R_WB, meas.w_B)
@@ -193,8 +193,7 @@ class _UAVController:
         """Estimates, desired attitude (ZYX rpy and quaternion xyzw), desired rate and errors."""
         if self._compiled and self._o is not None:
             o = self._o
-            return {"Delta_p_hat": o[6:9], "Delta_o_hat": o[9:12], "rpy_d": o[42:45], "quat_d": o[45:49],
-                    "omega_d": o[24:27], "e_R": o[36:39], "e_omega": o[39:42], "e_p": o[30:33]}
+            return {name: o[laws.UAV_OUT.slice(key)] for name, key in _LOGGED}
         o = self._out
         if o is None:
             z = np.zeros(3)
@@ -204,9 +203,11 @@ class _UAVController:
                 "quat_d": R_to_quat(o.R_d), "omega_d": o.w_d, "e_R": o.e_R, "e_omega": o.e_w, "e_p": o.e_P}
 
 
-#: Where the values of log_values lie in the compiled step's output buffer, in their order.
-_LOG_INDEX = np.concatenate([np.arange(*laws.UAV_OUT[k]) for k in
-                             ("Dp_hat", "Do_hat", "rpy_d", "quat_d", "w_d", "e_R", "e_w", "e_P")])
+#: The logged values (log name, output field), in their order; where they lie in the compiled step's outputs.
+_LOGGED = (("Delta_p_hat", "Dp_hat"), ("Delta_o_hat", "Do_hat"), ("rpy_d", "rpy_d"), ("quat_d", "quat_d"),
+           ("omega_d", "w_d"), ("e_R", "e_R"), ("e_omega", "e_w"), ("e_p", "e_P"))
+_LOG_INDEX = laws.UAV_OUT.indices(*(key for _, key in _LOGGED))
+_F_B, _M_B = laws.UAV_OUT.slice("f_B"), laws.UAV_OUT.slice("M_B")
 
 
 class NDOBC(_UAVController):

@@ -2,6 +2,6 @@
 builder and the reference): :mod:`~aeroarm.dynamics.flat` reads the model, :mod:`~aeroarm.dynamics.algorithms`
 holds RNEA, CRBA, ABA, the Coriolis matrix and frame kinematics."""
 
-from .flat import FlatModel, Layout, flatten
+from .flat import FlatModel, flatten
 
-__all__ = ["FlatModel", "Layout", "flatten"]
+__all__ = ["FlatModel", "flatten"]

@@ -8,8 +8,9 @@ body it carries; for every frame, its joint and placement. Nothing in these arra
 run (the per-step data, such as the gravity that each subtree feels, are arguments of the
 algorithms).
 
-The columns of the two tables are declared once, in :data:`JOINT_INT` and :data:`JOINT_FLOAT`; the
-algorithms read them through the offsets derived here, never through literal numbers.
+The columns of the tables are declared once, as :class:`~aeroarm.layout.Layout` s (:data:`JOINT_INT`,
+:data:`JOINT_FLOAT`, :data:`FRAME_FLOAT`); the algorithms read them through the offsets derived there,
+never through literal numbers.
 """
 
 from __future__ import annotations
@@ -20,36 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError
-
-
-class Layout:
-    """Named fields of a flat row, each a fixed number of entries: offsets and sizes derived once.
-
-    ``Layout(("axis", 3), ("mass", 1))`` gives ``layout.axis == 0``, ``layout.mass == 3``,
-    ``layout.size == 4`` and ``layout.slice("axis") == slice(0, 3)``.
-    """
-
-    def __init__(self, *fields: tuple[str, int]):
-        self.fields = tuple(fields)
-        offset = 0
-        self._slices = {}
-        for name, n in fields:
-            if name in self._slices or name in ("fields", "size", "slice", "names"):
-                raise ValueError(f"Layout: field {name!r} given twice or reserved")
-            self._slices[name] = slice(offset, offset + n)
-            setattr(self, name, offset)
-            offset += n
-        self.size = offset
-
-    def slice(self, name: str) -> slice:
-        return self._slices[name]
-
-    def names(self) -> list[str]:
-        """One name per entry: ``field`` for a scalar field, ``field_1 .. field_n`` otherwise."""
-        out = []
-        for name, n in self.fields:
-            out += [name] if n == 1 else [f"{name}_{i + 1}" for i in range(n)]
-        return out
+from ..layout import Layout
 
 
 #: Joint types of the flat model.
@@ -57,13 +29,13 @@ FREE_FLYER, REVOLUTE, PRISMATIC = 0, 1, 2
 _NV = {FREE_FLYER: 6, REVOLUTE: 1, PRISMATIC: 1}
 
 #: Integer columns of a joint: parent (-1: the world), type, first index in q, first index in v, nv.
-JOINT_INT = Layout(("parent", 1), ("type", 1), ("iq", 1), ("iv", 1), ("nv", 1))
+JOINT_INT = Layout(name="joint_int", parent=(), type=(), iq=(), iv=(), nv=())
 #: Float columns of a joint: unit axis (joint frame; revolute and prismatic), placement in the
 #: parent joint's frame (rotation row-major, translation), spatial inertia of its body (6 x 6,
 #: row-major, Pinocchio's order: linear then angular, about the joint origin).
-JOINT_FLOAT = Layout(("axis", 3), ("R", 9), ("p", 3), ("inertia", 36))
+JOINT_FLOAT = Layout(name="joint_float", axis=3, R=9, p=3, inertia=36)
 #: Float columns of a frame: placement in its joint's frame (rotation row-major, translation).
-FRAME_FLOAT = Layout(("R", 9), ("p", 3))
+FRAME_FLOAT = Layout(name="frame_float", R=9, p=3)
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
@@ -87,9 +59,9 @@ def _joint_kind(jm) -> tuple[int, np.ndarray]:
 
 @dataclass(frozen=True)
 class FlatModel:
-    """The arrays of one model (see the module docstring). ``joint_int`` (nj, JOINT_INT.size) int64,
-    ``joint_float`` (nj, JOINT_FLOAT.size), ``frame_joint`` (nf,) int64 (flat joint index, -1: the
-    world), ``frame_float`` (nf, FRAME_FLOAT.size); ``gravity`` (3,) the model's [m/s^2]."""
+    """The arrays of one model (see the module docstring). ``joint_int`` (nj, JOINT_INT.size()) int64,
+    ``joint_float`` (nj, JOINT_FLOAT.size()), ``frame_joint`` (nf,) int64 (flat joint index, -1: the
+    world), ``frame_float`` (nf, FRAME_FLOAT.size()); ``gravity`` (3,) the model's [m/s^2]."""
 
     joint_int: np.ndarray
     joint_float: np.ndarray
@@ -122,8 +94,8 @@ def flatten(model: pin.Model, *, what: str = "model") -> FlatModel:
     """Read ``model`` into a :class:`FlatModel`. Joints other than a free flyer and single-axis
     revolute or prismatic joints are refused, naming the joint."""
     nj = model.njoints - 1
-    ji = np.zeros((nj, JOINT_INT.size), dtype=np.int64)
-    jf = np.zeros((nj, JOINT_FLOAT.size))
+    ji = np.zeros((nj, JOINT_INT.size()), dtype=np.int64)
+    jf = np.zeros((nj, JOINT_FLOAT.size()))
     for k in range(1, model.njoints):
         jm = model.joints[k]
         try:
@@ -150,7 +122,7 @@ def flatten(model: pin.Model, *, what: str = "model") -> FlatModel:
         jf[i, JOINT_FLOAT.slice("inertia")] = np.asarray(model.inertias[k].matrix()).reshape(36)
     nf = model.nframes
     fjoint = np.zeros(nf, dtype=np.int64)
-    ff = np.zeros((nf, FRAME_FLOAT.size))
+    ff = np.zeros((nf, FRAME_FLOAT.size()))
     for f in range(nf):
         fr = model.frames[f]
         fjoint[f] = fr.parentJoint - 1
