@@ -71,7 +71,9 @@ def test_feasible_demands_are_met_exactly(name, request, rng):
         w = P.uav.B @ T0
         sol = al.solve(w)
         assert np.allclose((P.uav.B @ sol.thrusts)[rows], w[rows], atol=1e-9)
-        assert not sol.saturated and np.all(sol.unallocated == 0)
+        # The interior branch logs its residual w - B T: rounding here, and not flagged.
+        assert not sol.saturated and not sol.unallocatable and not sol.axis_saturated.any()
+        assert np.max(np.abs(sol.unallocated) / al.w_ref) < 1e-13
         assert np.all(sol.thrusts >= P.uav.T_min - 1e-9) and np.all(sol.thrusts <= P.uav.T_max + 1e-9)
     if name == "hexa":
         w = P.uav.B @ (0.5 * P.uav.T_max)

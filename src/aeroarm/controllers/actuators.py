@@ -1,7 +1,8 @@
 """Actuator models between a command and the plant (spec Part 2 C).
 
 ``ideal_wrench`` (the paper's mode): the body wrench is applied as commanded; only the total
-thrust is bounded by the rotors' limits. ``rotors``: the wrench is allocated to rotor thrusts
+thrust is bounded by the rotors' limits, and an under-actuated UAV produces no lateral body force
+(a commanded one is dropped and logged as unallocated). ``rotors``: the wrench is allocated to rotor thrusts
 within their limits (:mod:`~aeroarm.controllers.allocation`) and the plant receives ``B T``.
 Joint torques are clipped to ``+-tau_max`` in both modes.
 """
@@ -59,12 +60,20 @@ class Actuators:
         if self.mode == "rotors":
             sol = self.allocator.solve(np.concatenate([cmd.f_B, cmd.M_B]))
             w = sol.applied
-            return Applied(w[:3], w[3:], tau, sol.thrusts, sol.unallocated, sol.saturated,
-                           sol.axis_saturated, joint_sat)
+            unalloc, sat, axis_sat = sol.unallocated, sol.saturated, sol.axis_saturated
+            if not self.uav.fully_actuated and (cmd.f_B[0] != 0.0 or cmd.f_B[1] != 0.0):
+                # A lateral force is not among the commanded rows of an under-actuated layout: log it.
+                unalloc, axis_sat = unalloc.copy(), axis_sat.copy()
+                unalloc[:2] = cmd.f_B[:2] - w[:2]
+                axis_sat[:2] = cmd.f_B[:2] != 0.0
+                sat = True
+            return Applied(w[:3], w[3:], tau, sol.thrusts, unalloc, sat, axis_sat, joint_sat)
         f = cmd.f_B.copy()
         unalloc = np.zeros(6)
         axis_sat = self._zero6.copy()
-        if not self.uav.fully_actuated:
+        if not self.uav.fully_actuated and (f[0] != 0.0 or f[1] != 0.0):
+            unalloc[:2] = f[:2]  # no lateral body force without tilted rotors: what is dropped is logged
+            axis_sat[:2] = f[:2] != 0.0
             f[:2] = 0.0
         fz = min(max(f[2], 0.0), self.f_max)
         if fz != f[2]:

@@ -4,11 +4,17 @@ Solves the box-constrained weighted least squares
 
     T* = argmin_{T_min <= T <= T_max} ||W^(1/2) (B_r T - w_d)||^2 + eps ||T - T_hov||^2
 
-with ``B_r`` the commanded rows of the allocation matrix (``[f_z, M]`` for parallel rotors, all
-six for tilted ones). First the eps -> 0 limit is tried: the thrusts nearest ``T_hov`` that meet
-the demand exactly (``B^+ w_d`` for a feasible demand, as spec C.3 asks); if they lie inside the
-box they are the answer. Otherwise SciPy's bounded-variable least squares (BVLS) solves the
-weighted problem above.
+with ``B_r`` the commanded rows of the allocation matrix (``[f_z, M]`` for under-actuated
+layouts, all six for fully actuated ones). First the eps -> 0 limit is tried: the least-squares
+thrusts nearest ``T_hov``, ``T = T_hov + B_r^+ (w_r - B_r T_hov)`` (``B^+ w_d`` for a feasible
+demand, as spec C.3 asks); if they lie inside the box they are the answer. Otherwise the
+box-constrained weighted problem above is solved (active set, SciPy's BVLS as the fallback).
+
+Either way the part of the demand that the thrusts do not produce, ``w_r - B_r T``, is returned as
+the unallocated wrench. Inside the box it is the least-squares residual ``(I - B_r B_r^+) w_r``:
+zero up to rounding when ``B_r`` has full row rank, the part of the demand outside the range of
+``B_r`` otherwise (a layout that cannot produce some axis: a 3-rotor ring, a quadrotor whose rotors
+all spin the same way), which is flagged once it exceeds ``RESIDUAL_TOL`` of the demand.
 """
 
 from __future__ import annotations
@@ -25,6 +31,10 @@ from ..models.multirotor import Multirotor
 EPS_REG = 1e-6
 #: An axis whose unallocated wrench exceeds this fraction of its reference is "saturated".
 SATURATION_FRACTION = 1e-3
+#: A least-squares residual above this fraction of ``max(|w_k|, w_ref_k)`` on an axis means the demand
+#: lies outside the range of ``B_r`` ("unallocatable"); the residual of an exact solve is rounding,
+#: about 1e-15 of that scale, so 1e-9 separates the two by six orders of magnitude either way.
+RESIDUAL_TOL = 1e-9
 #: Priorities (spec C.3): under-actuated (f, Mx, My, Mz); fully actuated (fx, fy, fz, Mx, My, Mz).
 PRIORITY_UNDER = np.array([100.0, 100.0, 100.0, 1.0])
 PRIORITY_FULL = np.array([10.0, 10.0, 100.0, 100.0, 100.0, 1.0])
@@ -104,9 +114,13 @@ class Allocation:
 
     thrusts : (n,) rotor thrusts [N]
     applied : (6,) body wrench ``B T`` actually produced [N, N m]
-    unallocated : (6,) ``w_d - B T`` on the commanded rows (0 on the others)
-    saturated : bool, True when a thrust limit is active and the demand is not met
-    axis_saturated : (6,) bool, per axis ``|unallocated| > 1e-3 w_ref``
+    unallocated : (6,) ``w_d - B T`` on the commanded rows (0 on the others), in both branches
+    saturated : bool, True when the demand is not met on some axis (``axis_saturated``)
+    axis_saturated : (6,) bool, per axis: ``|unallocated| > 1e-3 w_ref`` where a thrust limit is
+        active; where none is, ``|unallocated| > RESIDUAL_TOL max(|w_d|, w_ref)`` (the demand is
+        outside the range of ``B_r``: no thrusts within any limits produce it)
+    unallocatable : bool, True when part of the demand lies outside the range of ``B_r``
+        (least-squares residual above ``RESIDUAL_TOL``), whatever the thrust limits
     """
 
     thrusts: np.ndarray
@@ -114,6 +128,7 @@ class Allocation:
     unallocated: np.ndarray
     saturated: bool
     axis_saturated: np.ndarray
+    unallocatable: bool = False
 
 
 class Allocator:
@@ -141,22 +156,33 @@ class Allocator:
         # T = T_hov + B_r^+ (w - B_r T_hov) = K w + k0; equals B^+ w when T_hov is in B's row space.
         self._K = np.linalg.pinv(self.Br)
         self._k0 = self.T_hov - self._K @ (self.Br @ self.T_hov)
+        # Tolerance of the least-squares residual per commanded axis: RESIDUAL_TOL max(|w_k|, w_ref_k).
+        self._res_floor = (RESIDUAL_TOL * w_ref[self.rows]).tolist()
         self._lo = uav.T_min - 1e-12
         self._hi = uav.T_max + 1e-12
         self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
-        self._zero6 = np.zeros(6)
         self._false6 = np.zeros(6, dtype=bool)
-        for a in (self._zero6, self._false6):
-            a.setflags(write=False)
+        self._false6.setflags(write=False)
 
     def solve(self, w_d: np.ndarray) -> Allocation:
         """Allocate a desired body wrench ``w_d`` (6,) ``[f_x, f_y, f_z, M_x, M_y, M_z]``."""
         uav = self.uav
         wr = w_d[self.rows]
         T = self._K @ wr + self._k0
+        # Least-squares residual w_r - B_r T = (I - B_r B_r^+) w_r: the demand outside the range of B_r.
+        res = wr - self.Br @ T
+        off = [abs(r) > RESIDUAL_TOL * abs(w) and abs(r) > f
+               for r, w, f in zip(res.tolist(), wr.tolist(), self._res_floor)]
+        unallocatable = any(off)
         if all(lo <= x <= hi for x, lo, hi in zip(T.tolist(), self._lo_list, self._hi_list)):
-            # Interior: the demand is met exactly (the unallocated wrench is zero).
-            return Allocation(T, uav.B @ T, self._zero6, False, self._false6)
+            # Interior: the least-squares thrusts; what they leave is logged, flagged beyond rounding.
+            unalloc = np.zeros(6)
+            unalloc[self.rows] = res
+            if not unallocatable:
+                return Allocation(T, uav.B @ T, unalloc, False, self._false6)
+            axis_sat = np.zeros(6, dtype=bool)
+            axis_sat[self.rows] = off
+            return Allocation(T, uav.B @ T, unalloc, True, axis_sat, True)
         b = np.concatenate([self.sqrtW * wr, self._b_reg])
         T = bounded_lsq(self._A, b, uav.T_min, uav.T_max, T)
         if T is None:  # the active set did not settle (degenerate multipliers): SciPy's BVLS
@@ -166,4 +192,4 @@ class Allocator:
         unalloc = np.zeros(6)
         unalloc[self.rows] = wr - applied[self.rows]
         axis_sat = np.abs(unalloc) > SATURATION_FRACTION * self.w_ref
-        return Allocation(T, applied, unalloc, bool(np.any(axis_sat)), axis_sat)
+        return Allocation(T, applied, unalloc, bool(np.any(axis_sat)), axis_sat, unallocatable)
