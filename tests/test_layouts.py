@@ -4,6 +4,7 @@ unallocated in every allocation branch; the layout's rank and controllable axes 
 layout that cannot hover, or cannot control the axes its UAV controller needs, is refused."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -169,3 +170,130 @@ def test_ring_geometry_of_the_test_layouts(tri, quad_same):
     assert np.allclose(tri.positions[:, :2], [[ARM_L * math.cos(a), ARM_L * math.sin(a)]
                                               for a in np.radians([0, 120, 240])], atol=1e-15)
     assert np.allclose(tri.axes, [0, 0, 1]) and np.allclose(quad_same.axes, [0, 0, 1])
+
+
+# -- the layout: rank and controllable axes of the 6 x n allocation matrix ------------------------
+AXES = ("f_x", "f_y", "f_z", "M_x", "M_y", "M_z")
+
+
+def controlled(uav):
+    return [a for a, c in zip(AXES, uav.controllable) if c]
+
+
+def test_closed_forms_of_rank_and_controllable_axes(tri, quad_same, octo, hexa):
+    # Same-spin coplanar quad: the M_z row is c_tau times the f_z row, so rank B = 3 (a 6 x 4
+    # matrix has rank 4 at most): f_z, M_x, M_y; yaw is not controllable.
+    assert np.allclose(quad_same.B[5], C_TAU * quad_same.B[2])
+    assert quad_same.rank == 3 and controlled(quad_same) == ["f_z", "M_x", "M_y"]
+    assert quad_same.missing_axes() == ["M_z"] and not quad_same.fully_actuated
+    # 3-rotor coplanar ring: three columns, rank 3; f_z, M_x, M_y (M_z then follows from them).
+    assert tri.rank == 3 and controlled(tri) == ["f_z", "M_x", "M_y"] and tri.missing_axes() == ["M_z"]
+    # The same quadrotor with alternating spins: rank 4, f_z and the three moments.
+    quad = uav_of(QUAD_SAME_SPIN_YAML.replace("spin: cw", "spin: SPIN").replace("SPIN", "cw", 1)
+                  .replace("SPIN", "ccw", 1).replace("SPIN", "cw", 1).replace("SPIN", "ccw", 1))
+    assert quad.spin.tolist() == [1, -1, 1, -1]
+    assert quad.rank == 4 and controlled(quad) == ["f_z", "M_x", "M_y", "M_z"] and quad.missing_axes() == []
+    assert octo.uav.rank == 4 and controlled(octo.uav) == ["f_z", "M_x", "M_y", "M_z"] and not octo.uav.fully_actuated
+    assert hexa.uav.rank == 6 and controlled(hexa.uav) == list(AXES) and hexa.uav.fully_actuated
+    assert octo.uav.describe_axes() == "rank 4: controls f_z, M_x, M_y, M_z; not f_x, f_y"
+
+
+def test_tilted_quadrotor_is_under_actuated_not_fully():
+    # Four rotors with alternating 30 deg cant: the 3 x 4 force rows have rank 3 (the old test of
+    # full actuation), but B is 6 x 4 and can command four axes only: it is under-actuated.
+    uav = uav_of(TRI_YAML, count=4, cant_deg=30.0)
+    assert np.linalg.matrix_rank(uav.B[:3]) == 3
+    assert uav.rank == 4 and not uav.fully_actuated
+    assert list(uav.wrench_rows) == [2, 3, 4, 5] and controlled(uav) == ["f_z", "M_x", "M_y", "M_z"]
+    assert uav_of(TRI_YAML, count=6, cant_deg=30.0).fully_actuated  # six tilted rotors: rank 6
+
+
+def test_controllable_axes_on_random_layouts(rng):
+    # Any layout: the controllable rows are independent and as many as rank B; each other row is a
+    # combination of the controllable rows before it in the claim order.
+    from aeroarm.models.multirotor import CONTROL_ORDER, allocation_matrix, controllable_axes
+
+    for _ in range(300):
+        n = int(rng.integers(1, 9))
+        pos = rng.normal(size=(n, 3)) * 0.4
+        if rng.random() < 0.5:
+            pos[:, 2] = 0.0
+        ax = np.tile([0.0, 0.0, 1.0], (n, 1)) if rng.random() < 0.5 else rng.normal(size=(n, 3))
+        ax /= np.linalg.norm(ax, axis=1)[:, None]
+        spin = rng.choice([-1.0, 1.0], size=n) if rng.random() < 0.7 else np.ones(n)
+        B = allocation_matrix(pos, ax, spin, np.full(n, rng.choice([0.0, 0.02])))
+        c = controllable_axes(B)
+        assert int(c.sum()) == np.linalg.matrix_rank(B)
+        for j, k in enumerate(CONTROL_ORDER):
+            before = [i for i in CONTROL_ORDER[:j] if c[i]]
+            if c[k]:
+                continue
+            if not before:
+                assert np.allclose(B[k], 0.0, atol=1e-12)
+                continue
+            coef, *_ = np.linalg.lstsq(B[before].T, B[k], rcond=None)
+            assert np.allclose(B[before].T @ coef, B[k], atol=1e-9)
+
+
+# -- the hover check and the refusals -------------------------------------------------------------
+def platform_file(tmp_path, text, name, **ring_edit):
+    d = yaml.safe_load(text)
+    if ring_edit:
+        d["uav"]["rotors"]["ring"].update(ring_edit)
+    f = tmp_path / f"{name}.yaml"
+    f.write_text(yaml.safe_dump(d))
+    return f
+
+
+@pytest.mark.parametrize("text,name,missed", [(TRI_YAML, "tri", "M_z -0.13 N m"),
+                                              (QUAD_SAME_SPIN_YAML, "quad_same_spin", "M_z -0.392 N m")])
+def test_check_refuses_a_layout_that_cannot_hover(text, name, missed, tmp_path, capsys):
+    # Before: both passed `aeroarm check` (exit 0, authority +nan): the pseudo-inverse hover thrusts
+    # were inside the limits though they leave a yaw moment (c_tau W / 3 for the ring, c_tau W here).
+    from aeroarm.cli import main
+
+    f = platform_file(tmp_path, text, name)
+    assert main(["check", str(f)]) == 2
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert cap.out == "" and len(lines) == 1 and "Traceback" not in cap.err
+    line = lines[0]
+    assert line.startswith(f"aeroarm: error: {name}.yaml: uav.rotors: got '")
+    for needle in ("rank 3: controls f_z, M_x, M_y; not M_z, f_x, f_y", "hover the platform's weight 19.62 N",
+                   missed, "unallocated"):
+        assert needle in line, (needle, line)
+
+
+def hover_scenario(platform, uav_controller: str, **extra) -> dict:
+    d = {"name": "layout_hover", "platform": platform,
+         "sim": {"plant": "coupled", "actuator_model": "rotors", "dt": 0.001, "duration": 0.05,
+                 "ctrl_rate": 1000, "log_rate": 1000},
+         "reference": {"type": "hold"}, "controller": {"uav": uav_controller, "arm": "open_loop"}}
+    d.update(extra)
+    return d
+
+
+def test_open_loop_on_a_layout_without_yaw_runs_and_logs_what_it_cannot_produce(tmp_path):
+    # The open-loop controller needs no axis: the run goes ahead, and a scripted yaw moment that the
+    # rotors cannot make is logged as unallocated and saturated from the first sample.
+    from aeroarm.scenarios.build import load_and_build, run_built
+
+    f = platform_file(tmp_path, TRI_YAML, "tri_c0", c_tau=0.0)
+    d = hover_scenario(f.name, "open_loop")
+    d["controller"]["open_loop"] = {"wrench": "hover", "tau": "zero", "script": [[0.0, 0, 0, 0, 0, 0, 0.05]]}
+    s = tmp_path / "scenario.yaml"
+    s.write_text(yaml.safe_dump(d))
+    res = run_built(load_and_build(s))
+    c = res.columns
+    assert res.status == "completed" and len(c["t"]) == 51
+    assert np.all(c["saturated"] == 1.0)
+    assert np.allclose(c["unalloc_6"], 0.05, atol=1e-12) and np.allclose(c["app_M_z"], 0.0, atol=1e-12)
+    assert np.max(np.abs(np.column_stack([c[f"unalloc_{i}"] for i in range(1, 6)]))) < 1e-12
+
+
+@pytest.mark.parametrize("name", ["helix_under_asmc", "helix_full_ndobc"])
+def test_paper_presets_still_load(name):
+    from aeroarm.scenarios.build import load_and_build
+
+    b = load_and_build(name)
+    assert b.platform.uav.missing_axes() == []

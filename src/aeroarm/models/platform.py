@@ -84,20 +84,60 @@ class Platform:
         m_arm = self.arm.moving_mass
         return m_arm * self.arm.data.com[0] / self.total_mass
 
+    def hover_allocation(self):
+        """The allocator's thrusts for :meth:`static_hover_wrench` (least squares within the thrust
+        limits) and what they leave unallocated: an :class:`~aeroarm.controllers.allocation.Allocation`."""
+        return self.allocator().solve(self.static_hover_wrench())
+
     def _check_hover(self) -> None:
+        """Refuse a layout whose best thrusts within limits leave part of the hover wrench unproduced.
+
+        The residual of the bounded least-squares hover solution decides, on every commanded axis
+        (a pseudo-inverse alone can be inside the limits and still miss the demand: a 3-rotor ring,
+        rotors that all spin the same way). Tolerance: the allocator's saturation threshold, so a
+        platform that passes hovers unsaturated.
+        """
+        from ..controllers.allocation import SATURATION_FRACTION
+
+        uav = self.uav
         W = self.total_mass * self.g
-        T = self.hover_thrusts()
-        feasible = bool(np.all(T >= self.uav.T_min - 1e-9) and np.all(T <= self.uav.T_max + 1e-9))
-        if not feasible:
-            sol = self.allocator().solve(self.static_hover_wrench())
-            feasible = not bool(np.any(sol.axis_saturated))
-        if not feasible:
+        al = self.allocator()
+        sol = al.solve(self.static_hover_wrench())
+        left = [k for k in uav.wrench_rows if abs(sol.unallocated[k]) > SATURATION_FRACTION * al.w_ref[k]]
+        if left:
+            from .multirotor import WRENCH_AXES
+
+            missed = ", ".join(f"{WRENCH_AXES[k]} {sol.unallocated[k]:+.3g} {'N' if k < 3 else 'N m'}" for k in left)
             raise ConfigError(
                 "uav.rotors",
-                f"max total thrust {float(np.sum(self.uav.T_max * self.uav.axes[:, 2])):.2f} N",
-                f"a rotor layout that can hover the platform's weight {W:.2f} N "
-                f"({self.total_mass:.3f} kg) with zero moment",
+                f"{uav.n_rotors} rotors, {uav.describe_axes()}, "
+                f"max total thrust {float(np.sum(uav.T_max * uav.axes[:, 2])):.2f} N",
+                f"a rotor layout that can hover the platform's weight {W:.2f} N ({self.total_mass:.3f} kg) "
+                f"with zero moment; the best thrusts within limits leave {missed} unallocated",
             )
+
+    def require_controllable(self, controller: str | None = None) -> None:
+        """Refuse a layout that cannot control the wrench axes the UAV feedback law needs.
+
+        The under-actuated law (``asmc``, ``ndobc``, ``geometric``, ``pid`` on an under-actuated
+        layout) commands ``f_z`` and the three moments; the fully actuated law all six (a fully
+        actuated layout controls them by definition). ``controller``: the name of ``controller.uav``
+        in the message; ``None``: every UAV feedback controller.
+        """
+        from .multirotor import WRENCH_AXES
+
+        uav = self.uav
+        missing = uav.missing_axes()
+        if not missing:
+            return
+        needed = ", ".join(WRENCH_AXES[k] for k in uav.needed_axes)
+        who = (f"the UAV controller {controller!r}" if controller is not None else "every UAV feedback controller")
+        raise ConfigError(
+            "uav.rotors",
+            f"{uav.n_rotors} rotors, {uav.describe_axes()}",
+            f"a rotor layout that controls {needed}, which {who} needs to hold its attitude "
+            f"({', '.join(missing)} not controllable; only controller.uav = open_loop runs without them)",
+        )
 
     # -- Pinocchio models -----------------------------------------------------------------------
     def coupled_model(self) -> tuple[pin.Model, ArmInfo | None]:
