@@ -264,6 +264,58 @@ def test_check_refuses_a_layout_that_cannot_hover(text, name, missed, tmp_path, 
         assert needle in line, (needle, line)
 
 
+def test_check_refuses_a_layout_that_hovers_but_cannot_hold_yaw(tmp_path, capsys):
+    # A 3-rotor ring without drag torque (c_tau = 0) hovers (its hover wrench has no yaw moment),
+    # but no UAV feedback controller can hold its yaw: refused, the missing axis named.
+    from aeroarm.cli import main
+    from aeroarm.models.platform import Platform
+
+    f = platform_file(tmp_path, TRI_YAML, "tri_c0", c_tau=0.0)
+    P = Platform.from_file(f)  # hovers
+    assert P.uav.missing_axes() == ["M_z"]
+    assert main(["check", str(f)]) == 2
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert cap.out == "" and len(lines) == 1
+    for needle in ("tri_c0.yaml: uav.rotors", "rank 3", "controls f_z, M_x, M_y, M_z",
+                   "every UAV feedback controller", "M_z not controllable", "open_loop"):
+        assert needle in lines[0], (needle, lines[0])
+
+
+@pytest.mark.parametrize("name", ["octo", "hexa"])
+def test_check_prints_per_axis_controllability(name, capsys):
+    from aeroarm.cli import main
+
+    assert main(["check", name]) == 0
+    out = capsys.readouterr().out
+    if name == "octo":
+        assert "controllable axes: f_x no, f_y no, f_z yes, M_x yes, M_y yes, M_z yes" in out
+        assert "under-actuated (rank 4" in out
+    else:
+        assert "controllable axes: f_x yes, f_y yes, f_z yes, M_x yes, M_y yes, M_z yes" in out
+        assert "fully actuated (rank 6" in out
+    assert not re.search(r"\bnan\b", out, re.IGNORECASE)
+
+
+def test_check_prints_no_nan_and_thrusts_within_limits_near_the_thrust_limit(tmp_path, capsys):
+    # The octorotor with 10.3 N rotors hovers only with thrusts redistributed off the least-norm
+    # solution. Before: `check` printed that solution (above T_max: margin -0.30 N) and held the
+    # authority axes at a wrench it cannot reach exactly (M_x and M_z: +nan .. +nan).
+    from aeroarm.cli import main
+    from aeroarm.models.platform import PRESET_DIR
+
+    d = yaml.safe_load((PRESET_DIR / "octo_s1000.yaml").read_text())
+    d["uav"]["rotors"]["ring"]["thrust_max"] = 10.3
+    f = tmp_path / "octo_weak.yaml"
+    f.write_text(yaml.safe_dump(d))
+    assert main(["check", str(f)]) == 0
+    out = capsys.readouterr().out
+    assert not re.search(r"\bnan\b", out, re.IGNORECASE)
+    margin = float(out.split("min (T_max - T_hover) = ")[1].split(" N")[0])
+    assert margin >= 0.0
+    assert out.count(" .. ") == 4  # f_z, M_x, M_y, M_z, each a finite range
+
+
 def hover_scenario(platform, uav_controller: str, **extra) -> dict:
     d = {"name": "layout_hover", "platform": platform,
          "sim": {"plant": "coupled", "actuator_model": "rotors", "dt": 0.001, "duration": 0.05,
@@ -271,6 +323,41 @@ def hover_scenario(platform, uav_controller: str, **extra) -> dict:
          "reference": {"type": "hold"}, "controller": {"uav": uav_controller, "arm": "open_loop"}}
     d.update(extra)
     return d
+
+
+@pytest.mark.parametrize("text", [TRI_YAML, QUAD_SAME_SPIN_YAML], ids=["tri", "quad_same_spin"])
+def test_run_refuses_an_inline_platform_that_cannot_hover(text, tmp_path, capsys):
+    # Before: `aeroarm run` completed (5 s of hover with asmc: spinning in yaw, then drifting)
+    # with saturated = 0 and unalloc_* = 0 for the first ~2 s. Now: exit 2 before any step.
+    from aeroarm.cli import main
+
+    f = tmp_path / "scenario.yaml"
+    f.write_text(yaml.safe_dump(hover_scenario(yaml.safe_load(text), "asmc")))
+    out = tmp_path / "out"
+    assert main(["run", str(f), "--out", str(out)]) == 2
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in cap.err and not out.exists()
+    assert lines[0].startswith("aeroarm: error: scenario.yaml: platform.uav.rotors: got '")
+    assert "M_z" in lines[0] and "hover" in lines[0]
+
+
+@pytest.mark.parametrize("uav", ["asmc", "ndobc", "geometric", "pid"])
+def test_run_refuses_a_feedback_controller_on_a_layout_without_yaw(uav, tmp_path, capsys):
+    from aeroarm.cli import main
+
+    f = platform_file(tmp_path, TRI_YAML, "tri_c0", c_tau=0.0)
+    s = tmp_path / "scenario.yaml"
+    s.write_text(yaml.safe_dump(hover_scenario(f.name, uav)))
+    out = tmp_path / "out"
+    assert main(["run", str(s), "--out", str(out)]) == 2
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and not out.exists()
+    line = lines[0]
+    assert line.startswith("aeroarm: error: scenario.yaml: platform (tri_c0.yaml): uav.rotors: got '3 rotors, rank 3")
+    for needle in (f"the UAV controller '{uav}' needs", "controls f_z, M_x, M_y, M_z", "M_z not controllable"):
+        assert needle in line, (needle, line)
 
 
 def test_open_loop_on_a_layout_without_yaw_runs_and_logs_what_it_cannot_produce(tmp_path):
@@ -297,3 +384,15 @@ def test_paper_presets_still_load(name):
 
     b = load_and_build(name)
     assert b.platform.uav.missing_axes() == []
+
+
+def test_check_prints_words_not_nan_when_the_authority_program_fails(octo, monkeypatch):
+    # Should the linear program of an axis find no thrusts, the summary says so instead of "+nan".
+    import aeroarm.models.report as report
+
+    monkeypatch.setattr(report, "wrench_authority", lambda uav, w0: {"f_z": (float("nan"), float("nan")),
+                                                                     "M_x": (-1.0, 2.0)})
+    out = report.platform_summary(octo)
+    assert not re.search(r"\bnan\b", out, re.IGNORECASE)
+    assert "f_z  not computed (the linear program found no thrusts)" in out
+    assert re.search(r"M_x\s+-1\.00 \.\.\s+\+2\.00 N m", out)

@@ -36,7 +36,11 @@ def _cmd_check(args) -> int:
     from .models.platform import Platform
     from .models.report import platform_summary
 
-    p = Platform.from_file(args.file)
+    p = Platform.from_file(args.file)  # refuses a layout that cannot hover
+    try:
+        p.require_controllable()  # and one that no UAV feedback controller can hold
+    except ConfigError as exc:
+        raise ConfigError(f"{Path(p.source).name}: {exc.field}", exc.value, exc.expected) from None
     print(platform_summary(p))
     return 0
 

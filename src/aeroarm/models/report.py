@@ -5,27 +5,35 @@ from __future__ import annotations
 import numpy as np
 
 from .authority import wrench_authority
+from .multirotor import WRENCH_AXES
 from .platform import Platform
 
 
 def platform_summary(p: Platform) -> str:
     uav = p.uav
     lines = [f"platform {p.spec.name}  ({p.source})"]
-    kind = "fully actuated (tilted rotors)" if uav.fully_actuated else "under-actuated (parallel rotors)"
+    kind = (f"fully actuated (rank {uav.rank}: all six axes)" if uav.fully_actuated else
+            f"under-actuated (rank {uav.rank}: lateral force by tilting)")
     lines.append(f"  multirotor: {uav.n_rotors} rotors, {kind}")
+    lines.append("  controllable axes: " + ", ".join(f"{a} {'yes' if c else 'no'}"
+                                                     for a, c in zip(WRENCH_AXES, uav.controllable)))
     arm_mass = 0.0 if p.arm is None else p.arm.moving_mass
     lines.append(f"  mass: UAV {uav.mass:.3f} kg + arm (moving) {arm_mass:.3f} kg = total {p.total_mass:.3f} kg")
-    T = p.hover_thrusts()
+    hover = p.hover_allocation()  # least squares within the thrust limits (what the allocator does)
+    T = hover.thrusts
     W = p.total_mass * p.g
     lines.append(f"  hover thrust per rotor [N]: {np.array2string(T, precision=2, separator=', ')}")
     margin = float(np.min(uav.T_max - T))
     lines.append(f"  thrust margin: min (T_max - T_hover) = {margin:.2f} N; total T_max/weight = "
                  f"{float(np.sum(uav.T_max * np.maximum(uav.axes[:, 2], 0))) / W:.2f}")
-    auth = wrench_authority(uav, p.static_hover_wrench())
+    # Held at the hover wrench the thrusts produce (feasible by construction), so every range exists.
+    auth = wrench_authority(uav, hover.applied)
     lines.append("  wrench authority at hover (other commanded axes held):")
     for k, (lo, hi) in auth.items():
         unit = "N" if k.startswith("f") else "N m"
-        lines.append(f"    {k:4s} {lo:+9.2f} .. {hi:+9.2f} {unit}")
+        rng = f"{lo:+9.2f} .. {hi:+9.2f} {unit}" if np.isfinite(lo) and np.isfinite(hi) else \
+            "not computed (the linear program found no thrusts)"
+        lines.append(f"    {k:4s} {rng}")
     if p.arm is not None:
         a = p.arm
         q = a.q_home

@@ -115,19 +115,28 @@ def load_and_build(source, overrides: list[str] | None = None):
 
 
 def load_platform(spec: ScenarioSpec, base: Path) -> Platform:
+    """The scenario's platform; refused if it cannot hover, or if its rotors cannot control the axes
+    the chosen UAV feedback controller needs (:meth:`Platform.require_controllable`)."""
     if isinstance(spec.platform, str):
         p = resolve_platform_path(spec.platform)
         if not p.is_absolute() and not p.exists():
             p = base / p
         try:
-            return Platform.from_file(p)
+            platform = Platform.from_file(p)
+            if spec.controller.uav != "open_loop":
+                platform.require_controllable(spec.controller.uav)
+            return platform
         except ConfigError as exc:
-            raise ConfigError(f"platform ({p.name}): {exc.field}", exc.value, exc.expected) from None
+            field = exc.field.removeprefix(f"{p.name}: ")  # from_file names the file already
+            raise ConfigError(f"platform ({p.name}): {field}", exc.value, exc.expected) from None
     try:
         pspec = validate(PlatformSpec, spec.platform)
+        platform = Platform(pspec, base_dir=base)
+        if spec.controller.uav != "open_loop":
+            platform.require_controllable(spec.controller.uav)
+        return platform
     except ConfigError as exc:
         raise ConfigError(f"platform.{exc.field}", exc.value, exc.expected) from None
-    return Platform(pspec, base_dir=base)
 
 
 # -- building ---------------------------------------------------------------------------------------
