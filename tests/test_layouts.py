@@ -193,7 +193,8 @@ def test_closed_forms_of_rank_and_controllable_axes(tri, quad_same, octo, hexa):
                   .replace("SPIN", "ccw", 1).replace("SPIN", "cw", 1).replace("SPIN", "ccw", 1))
     assert quad.spin.tolist() == [1, -1, 1, -1]
     assert quad.rank == 4 and controlled(quad) == ["f_z", "M_x", "M_y", "M_z"] and quad.missing_axes() == []
-    assert octo.uav.rank == 4 and controlled(octo.uav) == ["f_z", "M_x", "M_y", "M_z"] and not octo.uav.fully_actuated
+    assert octo.uav.rank == 4 and controlled(octo.uav) == ["f_z", "M_x", "M_y", "M_z"]
+    assert not octo.uav.fully_actuated
     assert hexa.uav.rank == 6 and controlled(hexa.uav) == list(AXES) and hexa.uav.fully_actuated
     assert octo.uav.describe_axes() == "rank 4: controls f_z, M_x, M_y, M_z; not f_x, f_y"
 
@@ -355,8 +356,10 @@ def test_run_refuses_a_feedback_controller_on_a_layout_without_yaw(uav, tmp_path
     lines = cap.err.strip().splitlines()
     assert len(lines) == 1 and not out.exists()
     line = lines[0]
-    assert line.startswith("aeroarm: error: scenario.yaml: platform (tri_c0.yaml): uav.rotors: got '3 rotors, rank 3")
-    for needle in (f"the UAV controller '{uav}' needs", "controls f_z, M_x, M_y, M_z", "M_z not controllable"):
+    assert line.startswith("aeroarm: error: scenario.yaml: platform (tri_c0.yaml): uav.rotors: "
+                           "got '3 rotors, rank 3")
+    for needle in (f"the UAV controller '{uav}' needs", "controls f_z, M_x, M_y, M_z",
+                   "M_z not controllable"):
         assert needle in line, (needle, line)
 
 

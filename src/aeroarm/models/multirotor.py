@@ -83,7 +83,8 @@ class Multirotor:
         """``rank 3: controls f_z, M_x, M_y; not M_z, f_x, f_y`` (axes in CONTROL_ORDER)."""
         yes = [WRENCH_AXES[k] for k in CONTROL_ORDER if self.controllable[k]]
         no = [WRENCH_AXES[k] for k in CONTROL_ORDER if not self.controllable[k]]
-        return f"rank {self.rank}: controls {', '.join(yes) or 'nothing'}" + (f"; not {', '.join(no)}" if no else "")
+        text = f"rank {self.rank}: controls {', '.join(yes) or 'nothing'}"
+        return text + (f"; not {', '.join(no)}" if no else "")
 
     def wrench(self, T: np.ndarray) -> np.ndarray:
         """Body wrench ``[f; M]`` (6,) of rotor thrusts ``T`` (n,)."""

@@ -107,7 +107,8 @@ class Platform:
         if left:
             from .multirotor import WRENCH_AXES
 
-            missed = ", ".join(f"{WRENCH_AXES[k]} {sol.unallocated[k]:+.3g} {'N' if k < 3 else 'N m'}" for k in left)
+            missed = ", ".join(f"{WRENCH_AXES[k]} {sol.unallocated[k]:+.3g} {'N' if k < 3 else 'N m'}"
+                               for k in left)
             raise ConfigError(
                 "uav.rotors",
                 f"{uav.n_rotors} rotors, {uav.describe_axes()}, "
@@ -131,7 +132,7 @@ class Platform:
         if not missing:
             return
         needed = ", ".join(WRENCH_AXES[k] for k in uav.needed_axes)
-        who = (f"the UAV controller {controller!r}" if controller is not None else "every UAV feedback controller")
+        who = "every UAV feedback controller" if controller is None else f"the UAV controller {controller!r}"
         raise ConfigError(
             "uav.rotors",
             f"{uav.n_rotors} rotors, {uav.describe_axes()}",
