@@ -206,6 +206,50 @@ class ArmModel:
         )
         self.tau_max = np.array(spec.tau_max, dtype=float)
         self._mg = self.moving_mass * self.g
+        self.check_in_limits(self.q_home, spec.q_home, "arm.q_home")
+
+    # -- joint units and limits ---------------------------------------------------------------------
+    def joint_unit(self, i: int) -> tuple[str, float]:
+        """The unit joint ``i``'s values are read in (``deg``, ``rad`` or ``m``) and its factor from SI."""
+        if self.joint_types[i] == "prismatic":
+            return "m", 1.0
+        return ("deg", 180.0 / math.pi) if self.spec.angles_in == "deg" else ("rad", 1.0)
+
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper position limits [rad or m] per joint (``arm.joint_limits`` or the URDF's);
+        the largest double where there is none."""
+        iq = [self.model.joints[j].idx_q for j in self.info.joint_ids]
+        return self.model.lowerPositionLimit[iq].copy(), self.model.upperPositionLimit[iq].copy()
+
+    def rate_limits(self) -> np.ndarray:
+        """``|qd|`` limit [rad/s or m/s] per joint (``arm.qd_max`` or the URDF's velocity limit)."""
+        iv = [self.model.joints[j].idx_v for j in self.info.joint_ids]
+        return self.model.velocityLimit[iv].copy()
+
+    def limit_source(self, i: int) -> str:
+        """Where joint ``i``'s position limits come from, in words."""
+        if self.spec.joint_limits is not None:
+            return f"arm.joint_limits[{i}]"
+        return f"the URDF's limits of joint '{self.model.names[self.info.joint_ids[i]]}'"
+
+    def check_in_limits(self, q: np.ndarray, given, field: str) -> None:
+        """Refuse joint values ``q`` [rad or m] outside the position limits: a ConfigError naming
+        ``field[i]``, the value as the user wrote it (``given[i]``) with its unit, and the range."""
+        lo, hi = self.position_limits()
+        for i in range(self.n):
+            if lo[i] <= q[i] <= hi[i]:
+                continue
+            unit, k = self.joint_unit(i)
+            if self.spec.joint_limits is not None:  # the range as written
+                a, b = self.spec.joint_limits[i]
+            else:
+                a, b = lo[i] * k, hi[i] * k
+            rng = f"[{a:.6g}, {b:.6g}] {unit}"
+            if unit == "deg":
+                rng += f" = [{lo[i]:.6g}, {hi[i]:.6g}] rad"
+            note = f" (angles in {unit}, as arm.angles_in says)" if unit != "m" else ""
+            raise ConfigError(f"{field}[{i}]", f"{given[i]:g} {unit}",
+                              f"a value inside {self.limit_source(i)} = {rng}{note}")
 
     @property
     def joint_types(self) -> list[str]:

@@ -281,8 +281,7 @@ class ArmSpec(Strict):
             for i, (lo, hi) in enumerate(self.joint_limits):
                 if lo >= hi:
                     raise ValueError(f"joint_limits[{i}] with lower < upper, got [{lo}, {hi}]")
-                if not lo <= self.q_home[i] <= hi:
-                    raise ValueError(f"q_home[{i}] = {self.q_home[i]} inside joint_limits[{i}] = [{lo}, {hi}]")
+        # q_home inside the limits (these or a URDF's): checked when the arm is built (ArmModel).
         return self
 
     @staticmethod

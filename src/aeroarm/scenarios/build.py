@@ -196,6 +196,8 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
     ini = spec.initial
     q0 = platform.arm.q_home.copy() if (n and ini.q is None) else (
         _joint_values(platform, ini.q, "initial.q") if n else np.zeros(0))
+    if n and ini.q is not None:
+        platform.arm.check_in_limits(q0, ini.q, "initial.q")
     qd0 = np.zeros(n) if ini.qd is None else _joint_values(platform, ini.qd, "initial.qd")
     R0 = euler_zyx_to_R(*[math.radians(a) for a in ini.rpy_deg])
     initial = PlantState(np.array(ini.position, float), R0, np.array(ini.velocity, float),
@@ -206,9 +208,20 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
     simcfg = SimConfig(sim.dt, sim.duration, sim.ctrl_rate, sim.log_rate)
     lim = spec.limits
     limits = Limits(lim.tilt_max_deg, lim.ground_z, lim.position_bound, lim.velocity_bound, lim.rate_bound,
-                    lim.joint_rate_bound)
+                    lim.joint_rate_bound, **_joint_limits(truth, sim.joint_limits))
     return Built(spec, platform, plant, controller, reference, Actuators(truth, sim.actuator_model),
                  disturbances, initial, simcfg, limits, base, truth)
+
+
+def _joint_limits(platform: Platform, mode: str) -> dict:
+    """The run-time joint limits of ``Limits`` (floats, SI) from the arm's model, and ``mode``."""
+    if not platform.n_joints:
+        return {"joint_limits": mode}
+    arm = platform.arm
+    lo, hi = arm.position_limits()
+    units = [arm.joint_unit(i) for i in range(arm.n)]
+    return {"joint_limits": mode, "q_lower": tuple(lo.tolist()), "q_upper": tuple(hi.tolist()),
+            "qd_max": tuple(arm.rate_limits().tolist()), "joint_units": tuple(units)}
 
 
 def _build_reference(spec: ScenarioSpec, platform: Platform, initial: PlantState):
@@ -339,5 +352,9 @@ def summarize(res: SimResult, wall: float, b: Built) -> dict:
             "saturated_fraction": float(np.mean(c["saturated"])) if len(c["t"]) else 0.0,
             "max_rotor_thrust_N": float(np.nanmax([np.nanmax(c[k]) for k in c if k.startswith("T_")]))
             if b.spec.sim.actuator_model == "rotors" and len(c["t"]) else None,
+            # per joint: logged samples with joint_limit_i = 1 (past a position limit or qd_max since the last one)
+            "joint_limit_samples": [int(np.count_nonzero(c.get(f"joint_limit_{i + 1}", ())))
+                                    for i in range(b.platform.n_joints)],
         },
+        "joint_limits": b.spec.sim.joint_limits,
     }

@@ -30,6 +30,9 @@ class SimSpec(Strict):
     log_rate: Positive = 1000.0  # Hz
     reaction: bool = False  # decoupled plant: EE forces also reach the UAV (spec Part 1 F)
     arm_gravity: Literal["attitude", "level"] = "attitude"  # decoupled plant: arm gravity from the UAV attitude
+    # A joint past its position limit or qd_max (arm.joint_limits / arm.qd_max or the URDF's): "log" flags
+    # it in the log (joint_limit_i) and counts it in summary.json; "end" ends the run (status joint_limit).
+    joint_limits: Literal["log", "end"] = "log"
 
     @model_validator(mode="after")
     def _rates(self):

@@ -21,7 +21,7 @@ from ..disturbances.base import DisturbanceContext, DisturbanceWrench
 from .._jit import kernel
 from ..geometry import euler_zyx_of, quat_of
 from ..plants.base import PlantInput, PlantState
-from .result import COMPLETED, DIVERGED, GROUND_STRIKE, STATE_BOUND, TILT_LIMIT, SimResult
+from .result import COMPLETED, DIVERGED, GROUND_STRIKE, JOINT_LIMIT, STATE_BOUND, TILT_LIMIT, SimResult
 
 
 @dataclass(frozen=True)
@@ -47,10 +47,35 @@ class Limits:
     velocity_bound: float = 1.0e2  # |v| [m/s]
     rate_bound: float = 1.0e2  # |w| [rad/s]
     joint_rate_bound: float = 1.0e3  # |qd_i| [rad/s or m/s]
+    # The arm's own limits, per joint (empty: not checked); the largest double where there is none.
+    joint_limits: str = "log"  # a joint past them: "log" (flagged in the log) or "end" (status joint_limit)
+    q_lower: tuple[float, ...] = ()  # position limits [rad or m]
+    q_upper: tuple[float, ...] = ()
+    qd_max: tuple[float, ...] = ()  # |qd_i| limit [rad/s or m/s]
+    joint_units: tuple[tuple[str, float], ...] = ()  # per joint: the unit of its messages, factor from SI
 
 
-def check_state(s: PlantState, limits: Limits) -> tuple[str, str] | None:
-    """The status and message if ``s`` ends the run, else ``None`` (cheap: runs every step, on floats)."""
+#: How far past a position limit [rad or m] or qd_max [rad/s or m/s] a joint may be before it counts as
+#: past it: rounding only (a joint resting on its limit is within it).
+JOINT_LIMIT_TOL = 1e-9
+JOINT_RATE_TOL = 1e-9
+
+
+def _joint_limit_message(i: int, q: float, qd: float, limits: Limits) -> str:
+    unit, k = limits.joint_units[i] if limits.joint_units else ("rad or m", 1.0)
+    if q > limits.q_upper[i] + JOINT_LIMIT_TOL:
+        return f"joint {i + 1} at {q * k:.6g} {unit}, past its upper limit {limits.q_upper[i] * k:.6g} {unit}"
+    if q < limits.q_lower[i] - JOINT_LIMIT_TOL:
+        return f"joint {i + 1} at {q * k:.6g} {unit}, past its lower limit {limits.q_lower[i] * k:.6g} {unit}"
+    return (f"joint {i + 1} rate {qd * k:.6g} {unit}/s, past its qd_max {limits.qd_max[i] * k:.6g} {unit}/s")
+
+
+def check_state(s: PlantState, limits: Limits, joint_flags: list | None = None) -> tuple[str, str] | None:
+    """The status and message if ``s`` ends the run, else ``None`` (cheap: runs every step, on floats).
+
+    A joint past its position limit or ``qd_max`` sets ``joint_flags[i] = 1.0`` (when given) and, with
+    ``limits.joint_limits == "end"``, ends the run with status ``joint_limit``.
+    """
     p0, p1, p2 = s.p_W.tolist()
     v0, v1, v2 = s.v_W.tolist()
     w0, w1, w2 = s.w_B.tolist()
@@ -72,6 +97,18 @@ def check_state(s: PlantState, limits: Limits) -> tuple[str, str] | None:
         top = max(map(abs, qd))
         if top > limits.joint_rate_bound:
             return STATE_BOUND, f"max |qd| = {top:.3g} exceeds joint_rate_bound {limits.joint_rate_bound:g}"
+    if limits.q_upper:
+        lo, hi, vmax = limits.q_lower, limits.q_upper, limits.qd_max
+        first = None
+        for i in range(len(q)):
+            qi, vi = q[i], qd[i]
+            if qi > hi[i] + JOINT_LIMIT_TOL or qi < lo[i] - JOINT_LIMIT_TOL or abs(vi) > vmax[i] + JOINT_RATE_TOL:
+                if joint_flags is not None:
+                    joint_flags[i] = 1.0
+                if first is None:
+                    first = i
+        if first is not None and limits.joint_limits == "end":
+            return JOINT_LIMIT, _joint_limit_message(first, q[first], qd[first], limits)
     return None
 
 
@@ -165,7 +202,7 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
         parts = [(t, ref.psi, float(app.saturated)), s.p_W, s.v_W, _HOLD7, s.w_B,
                  s.q, s.qd, p_ee, v_ee, ref.p, ref.v, ref.a, ref.rpy, ref.q, ref.qd,
                  cmd.f_B, cmd.M_B, cmd.tau, app.f_B, app.M_B, app.tau, app.thrusts, app.unallocated,
-                 dw.force_W, dw.moment_B, dw.joint, dw.F_ee_W, dw.tau_ee_W]
+                 dw.force_W, dw.moment_B, dw.joint, dw.F_ee_W, dw.tau_ee_W, joint_flags]
         vec = log_parts() if (log_parts is not None and names is not None) else None
         if vec is not None:  # the same values, one array per loop (no dictionaries)
             parts += vec
@@ -184,7 +221,7 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
                      + _vec("app_f", 3, "xyz") + _vec("app_M", 3, "xyz") + _vec("app_tau", n)
                      + _vec("T", m) + _vec("unalloc", 6)
                      + _vec("dist_p", 3, "xyz") + _vec("dist_o", 3, "xyz") + _vec("dist_m", n)
-                     + _vec("dist_ee_F", 3, "xyz") + _vec("dist_ee_tau", 3, "xyz"))
+                     + _vec("dist_ee_F", 3, "xyz") + _vec("dist_ee_tau", 3, "xyz") + _vec("joint_limit", n))
             for key, v in est.items():
                 size = np.atleast_1d(v).size
                 names += [key] if size == 1 else [f"{key}_{i + 1}" for i in range(size)]
@@ -194,8 +231,14 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
         np.concatenate(parts, out=buf[0][buf[1]])
         buf[2][buf[1]] = s.R_WB.reshape(9)
         buf[1] += 1
+        for i in range(n):
+            if joint_flags[i]:
+                ever_flagged[i] += 1
+                joint_flags[i] = 0.0
 
     dw = DisturbanceWrench(n)
+    joint_flags = [0.0] * n  # joint_limit_i: 1 if joint i was past a limit at a step since the last row
+    ever_flagged = [0] * n  # rows with each flag set (for the message)
     k = 0
     # The objects alive before the loop (modules, models, configs: hundreds of thousands once NumPy,
     # SciPy, Pinocchio and pydantic are imported) are moved out of the collector's sight for the loop;
@@ -206,7 +249,7 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
         while True:
             t = k * dt
             s = plant.state()
-            bad = check_state(s, limits)
+            bad = check_state(s, limits, joint_flags)
             if k % ctrl_every == 0 or bad is not None:
                 meas = Measurement(t, s.p_W, s.R_WB, s.v_W, s.w_B, s.q, s.qd, applied_f, applied_M, applied_tau,
                                    axis_sat, joint_sat)
@@ -245,5 +288,8 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
         _ATTITUDE_ROWS.get()(buf[2][:buf[1]], data, float(_QUAT_COL))
     else:
         data = np.zeros((0, 1))
+    if any(ever_flagged) and status != JOINT_LIMIT:
+        message += "; joints past their limits (logged as joint_limit_i): " + ", ".join(
+            f"joint {i + 1} in {c} samples" for i, c in enumerate(ever_flagged) if c)
     cols = {name: data[:, i].copy() for i, name in enumerate(names or ["t"])}
     return SimResult(cols, status, message, t, dict(meta or {}))

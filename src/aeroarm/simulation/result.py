@@ -19,7 +19,8 @@ DIVERGED = "diverged"  # NaN or inf in the state
 TILT_LIMIT = "tilt_limit"
 GROUND_STRIKE = "ground_strike"
 STATE_BOUND = "state_bound"
-STATUSES = (COMPLETED, DIVERGED, TILT_LIMIT, GROUND_STRIKE, STATE_BOUND)
+JOINT_LIMIT = "joint_limit"  # a joint past its position limit or qd_max, with sim.joint_limits = end
+STATUSES = (COMPLETED, DIVERGED, TILT_LIMIT, GROUND_STRIKE, STATE_BOUND, JOINT_LIMIT)
 
 
 @dataclass
