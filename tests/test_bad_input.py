@@ -11,6 +11,8 @@ import yaml
 from aeroarm.cli import main
 from aeroarm.models.platform import PRESET_DIR
 
+from ._urdf import joint, link, robot, urdf_platform
+
 OCTO = yaml.safe_load((PRESET_DIR / "octo_s1000.yaml").read_text())
 
 
@@ -61,6 +63,29 @@ PLATFORM_CASES = [
     ("bad_spin", _set(["uav", "rotors", "ring", "first_spin"], "left"), ["first_spin", "left", "cw"]),
     ("string_for_number", _set(["uav", "mass"], "heavy"), ["uav.mass", "heavy", "valid number"]),
     ("both_dh_and_urdf", _set(["arm", "urdf"], "arm.urdf"), ["exactly one of 'dh'", "'urdf'"]),
+    # Massless bodies (issue 12): a load-time error naming the body, never a traceback or a run that diverges.
+    ("massless_link_with_inertia", _set(["arm", "links", 2], {"mass": 0.0, "inertia": 1e-3}),
+     ["arm.links[2]", "positive mass for a body with inertia", "got mass 0 kg"]),
+    ("massless_motor_with_inertia", _set(["arm", "motors", 2], {"link": 2, "mass": 0.0, "inertia": 2.3e-5}),
+     ["arm.motors[2]", "positive mass for a body with inertia"]),
+    ("massless_tool_with_inertia", _set(["arm", "tool", "body"], {"mass": 0.0, "inertia": 1e-4}),
+     ["arm.tool.body", "positive mass for a body with inertia"]),
+    ("massless_last_link", lambda d: (_set(["arm", "links", 2], {"mass": 0.0})(d), d["arm"]["tool"].pop("body"),
+                                      d["arm"]["motors"].pop(2)),
+     ["arm.links[2]", "H(q_home)[2, 2] = 0 kg m^2", "a body that joint 3 moves", "massless"]),
+    ("massless_arm", lambda d: (d["arm"].update(links=[{"mass": 0.0}] * 3, motors=d["arm"]["motors"][:1]),
+                                d["arm"]["tool"].pop("body")),
+     ["arm.links[0]", "a body that joint 1 moves", "every body after it"]),
+    ("coaxial_joints_massless_link_between",
+     lambda d: d["arm"].update(dh=[[0.0, 0.0, 0.0, 0.0], [0.3, 90.0, 0.0, 0.0], [0.3, 0.0, 0.0, 0.0]],
+                               links=[{"mass": 0.0}] + d["arm"]["links"][1:], motors=d["arm"]["motors"][:1] +
+                               [{"link": 2, "mass": 0.08}], q_home=[0.0, 0.0, 0.0]),
+     ["arm.links[0]", "positive definite H(q_home)", "joints 1, 2 move the same bodies alike"]),
+    ("uav_inertia_singular_in_all_but_name", _set(["uav", "inertia"], [0.36, 0.36, 1e-12]),
+     ["uav.inertia", "positive definite", "at least 1e-06 of its largest"]),
+    ("uav_inertia_zero", _set(["uav", "inertia"], 0.0), ["uav.inertia", "positive moment of inertia"]),
+    ("uav_inertia_semidefinite", _set(["uav", "inertia"], [[0.36, 0, 0], [0, 0.36, 0], [0, 0, 0]]),
+     ["uav.inertia", "positive definite"]),
 ]
 
 
@@ -125,6 +150,45 @@ def test_missing_urdf(tmp_path, capsys):
     f.write_text(yaml.safe_dump(d))
     code, _, err = run_cli(["check", str(f)], capsys)
     assert code == 2 and "absent.urdf" in err and "existing URDF" in err
+
+
+URDF_MASS_CASES = [
+    # (case id, the URDF's links after the massless base, substrings of the one-line message)
+    ("massless_link_with_inertia", [link("l1"), link("l2", mass=0.0, inertia=(1e-3, 1e-3, 1e-3))],
+     ["link 'l2'", "mass 0 kg", "positive mass for a link with inertia"]),
+    ("massless_last_link", [link("l1"), link("l2", mass=None)], ["link 'l2'", "a body that joint 2 moves"]),
+    ("zero_mass_last_link", [link("l1"), link("l2", mass=0.0, inertia=(0, 0, 0))],
+     ["link 'l2'", "H(q_home)[1, 1] = 0 kg m^2"]),
+    ("massless_arm", [link("l1", mass=None), link("l2", mass=None)], ["link 'l1'", "a body that joint 1 moves"]),
+    ("inertia_triangle", [link("l1"), link("l2", inertia=(1e-4, 1e-4, 5e-4))], ["link 'l2'", "triangle inequality"]),
+    ("negative_mass", [link("l1"), link("l2", mass=-0.1)], ["link 'l2'", "mass >= 0"]),
+]
+
+
+@pytest.mark.parametrize("case,links,needles", URDF_MASS_CASES, ids=[c[0] for c in URDF_MASS_CASES])
+def test_bad_urdf_masses(case, links, needles, tmp_path, capsys):
+    text = robot([link("base", mass=None), *links, joint("j1", "base", "l1", xyz="0 0 0"),
+                  joint("j2", "l1", "l2", axis="0 1 0")])
+    f = urdf_platform(tmp_path, text, angles_in="rad")
+    code, out, err = run_cli(["check", str(f)], capsys)
+    assert code == 2 and out == "" and "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"aeroarm: error: {f.name}: arm.urdf (arm.urdf) link "), err
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+
+
+def test_run_with_a_massless_last_link_is_refused_before_it_starts(tmp_path, capsys):
+    # Before: the run started and ended "diverged at 0.001 s" with no cause.
+    f = tmp_path / "p.yaml"
+    f.write_text(yaml.safe_dump(platform_with(lambda d: (_set(["arm", "links", 2], {"mass": 0.0})(d),
+                                                         d["arm"]["tool"].pop("body"), d["arm"]["motors"].pop(2)))))
+    s = tmp_path / "s.yaml"
+    s.write_text(yaml.safe_dump({"platform": str(f), "sim": {"duration": 0.05},
+                                 "controller": {"uav": "ndobc", "arm": "pd_gravity"}}))
+    code, _, err = run_cli(["run", str(s), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "arm.links[2]" in err and "a body that joint 3 moves" in err
+    assert not (tmp_path / "o").exists()
 
 
 SCENARIO_CASES = [

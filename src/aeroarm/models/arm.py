@@ -8,6 +8,7 @@ are in B unless a name says ``_W``.
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,9 +18,14 @@ import pinocchio as pin
 from ..errors import ConfigError
 from ..geometry import E3, cross, euler_zyx_to_R
 from .dh import dh_transform
-from .schema import ArmSpec, BodySpec, Pose, inertia_matrix
+from .schema import ArmSpec, BodySpec, Pose, _check_inertia, inertia_matrix
 
 EE_FRAME = "ee"
+
+#: A joint whose joint-space inertia ``H_ii(q_home)`` is at most this fraction of the largest diagonal
+#: entry moves (next to) nothing; so is a direction of ``H(q_home)`` whose eigenvalue is at most this
+#: fraction of the largest. Both are refused when the arm is built.
+H_MIN_RATIO = 1e-12
 
 
 def pose_to_se3(pose: Pose) -> pin.SE3:
@@ -130,7 +136,42 @@ def load_urdf_arm(spec: ArmSpec, base_dir: Path | None = None) -> pin.Model:
     ee_name = spec.urdf_ee_frame or arm.frames[len(arm.frames) - 1].name
     if not arm.existFrame(ee_name):
         raise ConfigError("arm.urdf_ee_frame", ee_name, "the name of a frame of the URDF")
+    _check_urdf_inertials(path)
     return arm
+
+
+def _check_urdf_inertials(path: Path) -> None:
+    """Every ``<inertial>`` of the URDF as a DH body's (:class:`~.schema.BodySpec`): a massless link has
+    no inertia; a link with mass has a valid one (symmetric, positive definite, triangle inequality).
+    Pinocchio takes either as it comes (a massless link's inertia would be kept or dropped silently)."""
+    try:
+        links = ET.parse(path).getroot().findall("link")
+    except ET.ParseError as exc:
+        raise ConfigError("arm.urdf", str(path), f"a URDF file that parses ({exc})") from None
+    for link in links:
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        field = f"arm.urdf ({path.name}) link '{link.get('name')}'"
+        try:
+            m = inertial.find("mass")
+            mass = float(m.get("value", "0")) if m is not None else 0.0
+            el = inertial.find("inertia")
+            c = {k: float(el.get(k, "0")) if el is not None else 0.0
+                 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        except ValueError as exc:
+            raise ConfigError(field, str(exc), "numbers in <mass> and <inertia>") from None
+        I = [[c["ixx"], c["ixy"], c["ixz"]], [c["ixy"], c["iyy"], c["iyz"]], [c["ixz"], c["iyz"], c["izz"]]]
+        shown = f"mass {mass:g} kg, inertia (ixx, iyy, izz, ixy, ixz, iyz) = " \
+                f"({c['ixx']:g}, {c['iyy']:g}, {c['izz']:g}, {c['ixy']:g}, {c['ixz']:g}, {c['iyz']:g}) kg m^2"
+        if not mass >= 0.0:
+            raise ConfigError(field, shown, "a mass >= 0 kg")
+        if mass == 0.0 and any(v != 0.0 for v in c.values()):
+            raise ConfigError(field, shown, "a positive mass for a link with inertia (a massless link has none)")
+        try:
+            _check_inertia(I, allow_zero=True)
+        except ValueError as exc:
+            raise ConfigError(field, shown, str(exc)) from None
 
 
 def joint_type(jm) -> str:
@@ -207,6 +248,45 @@ class ArmModel:
         self.tau_max = np.array(spec.tau_max, dtype=float)
         self._mg = self.moving_mass * self.g
         self.check_in_limits(self.q_home, spec.q_home, "arm.q_home")
+        self._check_moves_mass()
+
+    def body_name(self, i: int) -> str:
+        """The body that joint ``i`` moves, as the user wrote it (``arm.links[i]`` or the URDF link)."""
+        if self.spec.urdf is None:
+            return f"arm.links[{i}]"
+        jid = self.info.joint_ids[i]
+        for f in self.model.frames:
+            if f.type == pin.FrameType.BODY and f.parentJoint == jid:
+                return f"arm.urdf ({Path(self.spec.urdf).name}) link '{f.name}'"
+        return f"arm.urdf joint '{self.model.names[jid]}'"
+
+    def _check_moves_mass(self) -> None:
+        """Refuse an arm whose ``H(q_home)`` is singular: a joint that moves nothing (its link and all that
+        it carries massless, or their mass on its axis), or joints that move the same bodies alike.
+
+        Such an arm has no joint dynamics (``H^-1`` does not exist): a run would end "diverged" at its
+        first step and the hover and authority computations would fail on NaN."""
+        H = self.H(self.q_home)
+        d = np.diag(H)
+        top = float(d.max())
+        for i in range(self.n):
+            if not d[i] > H_MIN_RATIO * top:  # (also when every entry is 0)
+                unit = "kg" if self.joint_types[i] == "prismatic" else "kg m^2"
+                beyond = "and every body after it (links, motors, tool) " if i < self.n - 1 else ""
+                raise ConfigError(
+                    self.body_name(i), f"H(q_home)[{i}, {i}] = {d[i]:.3g} {unit}",
+                    f"a body that joint {i + 1} moves: this link {beyond}is massless, or its mass lies on "
+                    f"the joint axis with no inertia about it; give it a positive mass (and inertia)")
+        ev, vec = np.linalg.eigh(H)
+        if not ev[0] > H_MIN_RATIO * ev[-1]:
+            v = np.abs(vec[:, 0])
+            joints = [i for i in range(self.n) if v[i] > 0.1 * v.max()]
+            massless = [self.body_name(i) for i in joints
+                        if self.model.inertias[self.info.joint_ids[i]].mass == 0.0]
+            raise ConfigError(
+                ", ".join(massless) or "arm", f"H(q_home) with eigenvalues {np.round(ev, 12).tolist()}",
+                f"a positive definite H(q_home): joints {', '.join(str(i + 1) for i in joints)} move the same "
+                f"bodies alike{' (a massless link between them)' if massless else ''}")
 
     # -- joint units and limits ---------------------------------------------------------------------
     def joint_unit(self, i: int) -> tuple[str, float]:

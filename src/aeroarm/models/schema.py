@@ -176,6 +176,11 @@ RotorsSpec = Annotated[
 ]
 
 
+#: The UAV's smallest principal moment of inertia must be at least this fraction of its largest: a
+#: smaller one is positive definite only in name (J^-1 w blows up about that axis).
+UAV_INERTIA_MIN_RATIO = 1e-6
+
+
 class UAVSpec(Strict):
     """The multirotor alone (paper m_q, J_q): mass [kg], inertia about its CoM [kg m^2], rotors."""
 
@@ -187,14 +192,25 @@ class UAVSpec(Strict):
     @field_validator("inertia")
     @classmethod
     def _inertia(cls, v):
-        return _check_inertia(v)
+        _check_inertia(v)
+        ev = np.linalg.eigvalsh(inertia_matrix(v))
+        if ev[0] < UAV_INERTIA_MIN_RATIO * ev[-1]:
+            raise ValueError(
+                f"a positive definite inertia whose smallest principal moment is at least "
+                f"{UAV_INERTIA_MIN_RATIO:g} of its largest, got principal moments {ev.tolist()} kg m^2"
+            )
+        return v
 
     def rotor_list(self) -> list[RotorSpec]:
         return self.rotors.ring.expand() if isinstance(self.rotors, RotorRing) else list(self.rotors)
 
 
 class BodySpec(Strict):
-    """A rigid body on a link: mass [kg], CoM [m] and inertia about the CoM [kg m^2], in the link's frame."""
+    """A rigid body on a link: mass [kg], CoM [m] and inertia about the CoM [kg m^2], in the link's frame.
+
+    A massless body (``mass: 0``) has no inertia either: a rotational inertia without mass is no
+    rigid body (its principal moments come from the mass distribution), and it is refused.
+    """
 
     mass: NonNeg
     com: Vec3 = [0.0, 0.0, 0.0]
@@ -204,6 +220,15 @@ class BodySpec(Strict):
     @classmethod
     def _inertia(cls, v):
         return _check_inertia(v, allow_zero=True)
+
+    @model_validator(mode="after")
+    def _massless(self):
+        if self.mass == 0.0 and np.any(inertia_matrix(self.inertia) != 0.0):
+            raise ValueError(
+                f"a positive mass for a body with inertia (a massless body has none), got mass 0 kg with "
+                f"inertia {self.inertia} kg m^2"
+            )
+        return self
 
 
 class MotorSpec(BodySpec):
