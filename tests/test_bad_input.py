@@ -11,7 +11,7 @@ import yaml
 from aeroarm.cli import main
 from aeroarm.models.platform import PRESET_DIR
 
-from ._urdf import joint, link, robot, urdf_platform
+from ._urdf import joint, link, robot, serial_urdf, urdf_platform
 
 OCTO = yaml.safe_load((PRESET_DIR / "octo_s1000.yaml").read_text())
 
@@ -189,6 +189,62 @@ def test_run_with_a_massless_last_link_is_refused_before_it_starts(tmp_path, cap
     code, _, err = run_cli(["run", str(s), "--out", str(tmp_path / "o")], capsys)
     assert code == 2 and "arm.links[2]" in err and "a body that joint 3 moves" in err
     assert not (tmp_path / "o").exists()
+
+
+BASE = link("base", mass=None)
+BRANCH_CASES = [
+    # (case id, the URDF's parts, the link named, the joints named)
+    ("two_joints_on_one_link", [BASE, link("l1"), link("l2"), link("l3"), joint("j1", "base", "l1", xyz="0 0 0"),
+                                joint("j2", "l1", "l2", axis="0 1 0"), joint("j3", "l1", "l3", axis="1 0 0")],
+     "l1", "('j2', 'j3')"),
+    ("two_joints_on_the_root", [BASE, link("l1"), link("l2"), joint("j1", "base", "l1", xyz="0 0 0"),
+                                joint("j2", "base", "l2", axis="0 1 0")], "base", "('j1', 'j2')"),
+    ("branch_through_a_fixed_link", [BASE, link("l1"), link("l1b", 0.05), link("l2"), link("l3"),
+                                     joint("j1", "base", "l1", xyz="0 0 0"), joint("f", "l1", "l1b", kind="fixed"),
+                                     joint("j2", "l1b", "l2", axis="0 1 0"), joint("j3", "l1", "l3", axis="0 1 0")],
+     "l1", "('j2', 'j3')"),
+]
+
+
+@pytest.mark.parametrize("case,parts,at,joints", BRANCH_CASES, ids=[c[0] for c in BRANCH_CASES])
+def test_branching_urdf_is_refused_naming_the_link(case, parts, at, joints, tmp_path, capsys):
+    f = urdf_platform(tmp_path, robot(parts), angles_in="rad")
+    code, out, err = run_cli(["check", str(f)], capsys)
+    assert code == 2 and out == "" and "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"aeroarm: error: {f.name}: arm.urdf (arm.urdf) link '{at}': got "), lines[0]
+    assert f"moving joints below it {joints}" in lines[0] and "a serial arm" in lines[0]
+
+
+FIXED_BRANCH = [BASE, link("l1"), link("cam", 0.05), link("l2"), link("tip", mass=None),
+                joint("j1", "base", "l1", xyz="0 0 0"), joint("fc", "l1", "cam", kind="fixed"),
+                joint("j2", "l1", "l2", axis="0 1 0"), joint("ft", "l2", "tip", kind="fixed")]
+
+
+def test_fixed_branch_hangs_off_as_part_of_its_link_but_needs_the_ee_named(tmp_path, capsys):
+    f = urdf_platform(tmp_path, robot(FIXED_BRANCH), angles_in="rad")
+    code, _, err = run_cli(["check", str(f)], capsys)
+    assert code == 2 and "arm.urdf_ee_frame: got 'nothing'" in err and "ends in 2 links (cam, tip" in err
+    from aeroarm.models.platform import Platform
+
+    p = Platform.from_file(urdf_platform(tmp_path, robot(FIXED_BRANCH), angles_in="rad", urdf_ee_frame="tip"))
+    assert p.arm.n == 2 and p.arm.moving_mass == pytest.approx(0.25)  # l1 + the camera on it + l2
+    # mount 0.1 m + j2 0.2 m + the fixed tip 0.2 m along x (the camera would be at 0.3 m)
+    assert p.arm.fk(p.arm.q_home)[0] == pytest.approx([0.5, 0.0, -0.2])
+
+
+def test_check_states_the_unit_q_home_is_read_in(tmp_path, capsys):
+    f = urdf_platform(tmp_path, serial_urdf(2), q_home=[0.0, 30.0])
+    code, out, _ = run_cli(["check", str(f)], capsys)
+    assert code == 0
+    assert "q_home = [0.0, 30.0] deg as written (arm.angles_in: deg, the default) = [0.    , 0.5236] rad" in out
+    assert "arm.angles_in is not set, so q_home, joint_limits and qd_max are read in deg; the URDF's own " \
+           "values are in rad" in out
+    f = urdf_platform(tmp_path, serial_urdf(2), q_home=[0.0, 0.5], angles_in="rad")
+    code, out, _ = run_cli(["check", str(f)], capsys)
+    assert code == 0 and "q_home = [0.0, 0.5] rad as written (arm.angles_in: rad) = [0. , 0.5] rad" in out
+    assert "is not set" not in out
 
 
 SCENARIO_CASES = [

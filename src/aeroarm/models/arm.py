@@ -133,11 +133,48 @@ def load_urdf_arm(spec: ArmSpec, base_dir: Path | None = None) -> pin.Model:
     for key, seq in (("joint_limits", spec.joint_limits), ("qd_max", spec.qd_max)):
         if seq is not None and len(seq) != n:
             raise ConfigError(f"arm.{key}", seq, f"{n} entries (the URDF has {n} joints)")
+    _check_serial(arm, spec, path)
     ee_name = spec.urdf_ee_frame or arm.frames[len(arm.frames) - 1].name
     if not arm.existFrame(ee_name):
         raise ConfigError("arm.urdf_ee_frame", ee_name, "the name of a frame of the URDF")
     _check_urdf_inertials(path)
     return arm
+
+
+def _frame_ancestors(model: pin.Model, fid: int) -> list[int]:
+    """The frames above frame ``fid`` up to the root, nearest first."""
+    out = []
+    while fid != 0:
+        fid = model.frames[fid].parentFrame
+        out.append(fid)
+    return out
+
+
+def _check_serial(arm: pin.Model, spec: ArmSpec, path: Path) -> None:
+    """Refuse a URDF tree that is not a serial arm: a link (or the root) from which two moving joints
+    branch, at once or through fixed joints. A branch of fixed joints only (a camera, a bracket) is
+    allowed: Pinocchio merges its bodies into the link it hangs from, so the arm's dynamics are those
+    of a serial arm. The end-effector is then ambiguous: such a tree needs ``urdf_ee_frame``."""
+    children: dict[int, list[int]] = {}
+    for j in range(1, arm.njoints):
+        children.setdefault(arm.parents[j], []).append(j)
+    for kids in children.values():
+        if len(kids) < 2:
+            continue
+        a, b = (arm.getFrameId(arm.names[k], pin.FrameType.JOINT) for k in kids[:2])
+        above_b = set(_frame_ancestors(arm, b))
+        fork = next(f for f in _frame_ancestors(arm, a)
+                    if f in above_b and arm.frames[f].type == pin.FrameType.BODY)
+        raise ConfigError(
+            f"arm.urdf ({path.name}) link '{arm.frames[fork].name}'",
+            f"{len(kids)} moving joints below it ({', '.join(repr(arm.names[k]) for k in kids)})",
+            "a serial arm: one chain of moving joints (only branches of fixed joints may hang off a link)")
+    parents = {f.parentFrame for i, f in enumerate(arm.frames) if i > 0}
+    leaves = [f.name for i, f in enumerate(arm.frames) if f.type == pin.FrameType.BODY and i not in parents]
+    if len(leaves) > 1 and spec.urdf_ee_frame is None:
+        raise ConfigError("arm.urdf_ee_frame", "nothing",
+                          f"the end-effector's frame: the URDF ends in {len(leaves)} links ({', '.join(leaves)}; "
+                          "a branch of fixed joints hangs off the arm)")
 
 
 def _check_urdf_inertials(path: Path) -> None:
@@ -327,7 +364,8 @@ class ArmModel:
             rng = f"[{a:.6g}, {b:.6g}] {unit}"
             if unit == "deg":
                 rng += f" = [{lo[i]:.6g}, {hi[i]:.6g}] rad"
-            note = f" (angles in {unit}, as arm.angles_in says)" if unit != "m" else ""
+            default = "" if "angles_in" in self.spec.model_fields_set else " (not set: the default)"
+            note = f" (angles in {unit}, as arm.angles_in{default} says)" if unit != "m" else ""
             raise ConfigError(f"{field}[{i}]", f"{given[i]:g} {unit}",
                               f"a value inside {self.limit_source(i)} = {rng}{note}")
 

@@ -31,8 +31,15 @@ def platform_summary(p: Platform) -> str:
         q = a.q_home
         p_ee, _ = a.fk(q)
         lines.append(f"  arm: {a.n} joints ({', '.join(a.joint_types)}), reach {a.reach():.3f} m from its base")
-        lines.append(f"    q_home = {np.array2string(q, precision=4, separator=', ')} rad; "
-                     f"p_ee(q_home) in B = {np.array2string(p_ee, precision=4, separator=', ')} m")
+        unit = a.spec.angles_in
+        default = "" if "angles_in" in a.spec.model_fields_set else ", the default"
+        prismatic = " (m for prismatic joints)" if "prismatic" in a.joint_types else ""
+        lines.append(f"    q_home = {list(a.spec.q_home)} {unit}{prismatic} as written (arm.angles_in: {unit}{default}) "
+                     f"= {np.array2string(q, precision=4, separator=', ')} rad")
+        if a.spec.urdf is not None and default:
+            lines.append(f"    note: arm.angles_in is not set, so q_home, joint_limits and qd_max are read in {unit}; "
+                         "the URDF's own values are in rad")
+        lines.append(f"    p_ee(q_home) in B = {np.array2string(p_ee, precision=4, separator=', ')} m")
         H = a.H(q)
         lines.append("    H(q_home) [kg m^2] =")
         for row in H:

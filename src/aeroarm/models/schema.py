@@ -258,7 +258,10 @@ class ArmSpec(Strict):
     ``dh`` rows are ``[a (m), alpha, d (m), theta]``; ``theta`` (revolute) or ``d`` (prismatic) is
     the offset added to the joint variable. Every angle of the arm (``alpha``, ``theta``,
     ``q_home``, ``joint_limits``, ``qd_max`` per second) is in the unit ``angles_in`` (default
-    degrees); prismatic joint values are in m.
+    degrees, also for a URDF arm, whose own values are in rad); prismatic joint values are in m.
+
+    A URDF arm is one chain of moving joints; a branch of fixed joints only may hang off a link (its
+    bodies count as part of that link), and ``urdf_ee_frame`` must then name the end effector.
     """
 
     mount: Pose = Pose()
