@@ -163,8 +163,8 @@ def _check_serial(arm: pin.Model, spec: ArmSpec, path: Path) -> None:
             continue
         a, b = (arm.getFrameId(arm.names[k], pin.FrameType.JOINT) for k in kids[:2])
         above_b = set(_frame_ancestors(arm, b))
-        fork = next(f for f in _frame_ancestors(arm, a)
-                    if f in above_b and arm.frames[f].type == pin.FrameType.BODY)
+        fork = next((f for f in _frame_ancestors(arm, a)
+                     if f in above_b and arm.frames[f].type == pin.FrameType.BODY), 0)
         raise ConfigError(
             f"arm.urdf ({path.name}) link '{arm.frames[fork].name}'",
             f"{len(kids)} moving joints below it ({', '.join(repr(arm.names[k]) for k in kids)})",

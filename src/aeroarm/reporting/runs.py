@@ -35,7 +35,7 @@ _STANDARD = re.compile(
     r"^(t|p_[xyz]|v_[xyz]|quat_[xyzw]|roll|pitch|yaw|w_[xyz]|q_\d+|qd_\d+|ee_[xyz]|ee_v_[xyz]"
     r"|ref_(p|v|a)_[xyz]|ref_psi|ref_roll|ref_pitch|ref_yaw|ref_q_\d+|ref_qd_\d+"
     r"|(cmd|app)_(f|M)_[xyz]|(cmd|app)_tau_\d+|T_\d+|unalloc_\d+|saturated"
-    r"|dist_(p|o)_[xyz]|dist_m_\d+|dist_ee_(F|tau)_[xyz])$"
+    r"|dist_(p|o)_[xyz]|dist_m_\d+|dist_ee_(F|tau)_[xyz]|joint_limit_\d+)$"
 )
 
 
