@@ -260,7 +260,8 @@ class ArmSpec(Strict):
     ``q_home``, ``joint_limits``, ``qd_max`` per second) is in the unit ``angles_in`` (default
     degrees, also for a URDF arm, whose own values are in rad); prismatic joint values are in m.
 
-    A URDF arm is one chain of moving joints; a branch of fixed joints only may hang off a link (its
+    For a URDF arm, ``joint_limits`` and ``qd_max`` (when given) replace the URDF's own limits; either
+    way ``q_home`` must lie inside the limits in force. A URDF arm is one chain of moving joints; a branch of fixed joints only may hang off a link (its
     bodies count as part of that link), and ``urdf_ee_frame`` must then name the end effector.
     """
 
