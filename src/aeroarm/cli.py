@@ -25,9 +25,12 @@ def _cmd_run(args) -> int:
     print(f"{summary['scenario']}: {res.status} ({res.message})")
     print(f"  plant {summary['plant']}, {summary['samples']} samples, wall {summary['wall_time_s']:.2f} s, "
           f"real-time factor {summary['real_time_factor']}")
-    m = summary["metrics"]
-    print(f"  position error mean {m['position_error_mean_m']:.4f} m, max {m['position_error_max_m']:.4f} m; "
-          f"max tilt {m['tilt_max_deg']:.2f} deg")
+    m, why = summary["metrics"], summary.get("metrics_null_reasons", {})
+    if m["position_error_mean_m"] is None or m["tilt_max_deg"] is None:
+        print(f"  metrics not computed: {why.get('position_error_mean_m') or why.get('tilt_max_deg')}")
+    else:
+        print(f"  position error mean {m['position_error_mean_m']:.4f} m, max {m['position_error_max_m']:.4f} m; "
+              f"max tilt {m['tilt_max_deg']:.2f} deg")
     print(f"  wrote {out / 'log.parquet'}, {out / 'scenario.yaml'}, {out / 'summary.json'}")
     return 0 if res.status == "completed" else 1
 

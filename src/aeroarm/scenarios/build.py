@@ -315,12 +315,51 @@ def run_to_dir(source, out: str | Path, overrides: list[str] | None = None) -> t
     return res, summary
 
 
+#: Fewest log samples a metric over the run is computed from: a run that ends at t = 0 (0 or 1
+#: samples) has nothing to measure, and its metrics are null with this reason, not 0.
+MIN_SAMPLES_FOR_METRICS = 2
+
+
 def summarize(res: SimResult, wall: float, b: Built) -> dict:
+    """The ``summary.json`` of a run: status, message, timing and basic metrics.
+
+    Strict JSON: a metric that cannot be computed (too few samples, a non-finite value in the log,
+    no rotor thrusts with ``ideal_wrench``) is ``null``, and ``metrics_null_reasons`` says why.
+    """
     c = res.columns
-    e_pos = np.sqrt((c["p_x"] - c["ref_p_x"]) ** 2 + (c["p_y"] - c["ref_p_y"]) ** 2 + (c["p_z"] - c["ref_p_z"]) ** 2) \
-        if len(c["t"]) else np.zeros(1)
-    tilt = np.degrees(np.arccos(np.clip(1 - 2 * (c["quat_x"] ** 2 + c["quat_y"] ** 2), -1, 1))) if len(c["t"]) else [0]
-    return {
+    n = int(len(c["t"]))
+    metrics: dict = {}
+    reasons: dict = {}
+
+    def put(name: str, compute, unavailable: str | None = None) -> None:
+        if unavailable is None and n < MIN_SAMPLES_FOR_METRICS:
+            unavailable = (f"the log has {n} sample(s) (the run ended at t = {res.t_end:g} s); a metric over "
+                           f"the run needs at least {MIN_SAMPLES_FOR_METRICS}")
+        if unavailable is None:
+            with np.errstate(invalid="ignore"):
+                value = float(compute())
+            if math.isfinite(value):
+                metrics[name] = value
+                return
+            unavailable = f"not finite ({value}): the log holds NaN or inf values (status {res.status})"
+        metrics[name] = None
+        reasons[name] = unavailable
+
+    def e_pos():
+        return np.sqrt((c["p_x"] - c["ref_p_x"]) ** 2 + (c["p_y"] - c["ref_p_y"]) ** 2
+                       + (c["p_z"] - c["ref_p_z"]) ** 2)
+
+    def tilt_deg():  # angle between b3 and e3: cos = 1 - 2 (q_x^2 + q_y^2)
+        return np.degrees(np.arccos(np.clip(1 - 2 * (c["quat_x"] ** 2 + c["quat_y"] ** 2), -1, 1)))
+
+    put("position_error_mean_m", lambda: np.mean(e_pos()))
+    put("position_error_max_m", lambda: np.max(e_pos()))
+    put("tilt_max_deg", lambda: np.max(tilt_deg()))
+    put("saturated_fraction", lambda: np.mean(c["saturated"]))
+    rotors = b.spec.sim.actuator_model == "rotors"
+    put("max_rotor_thrust_N", lambda: np.max([np.max(c[k]) for k in c if k.startswith("T_")]),
+        None if rotors else f"actuator_model {b.spec.sim.actuator_model}: no rotor thrusts")
+    summary = {
         "status": res.status,
         "message": res.message,
         "scenario": b.spec.name,
@@ -329,15 +368,12 @@ def summarize(res: SimResult, wall: float, b: Built) -> dict:
         "actuator_model": b.spec.sim.actuator_model,
         "aeroarm_version": __version__,
         "t_end": res.t_end,
-        "samples": int(len(c["t"])),
+        "samples": n,
         "wall_time_s": round(wall, 4),
         "real_time_factor": round(res.t_end / wall, 3) if wall > 0 else None,
-        "metrics": {
-            "position_error_mean_m": float(np.mean(e_pos)),
-            "position_error_max_m": float(np.max(e_pos)),
-            "tilt_max_deg": float(np.max(tilt)),
-            "saturated_fraction": float(np.mean(c["saturated"])) if len(c["t"]) else 0.0,
-            "max_rotor_thrust_N": float(np.nanmax([np.nanmax(c[k]) for k in c if k.startswith("T_")]))
-            if b.spec.sim.actuator_model == "rotors" and len(c["t"]) else None,
-        },
+        "metrics": metrics,
+        "metrics_null_reasons": reasons,
     }
+    if wall <= 0:
+        summary["real_time_factor_null_reason"] = "no measurable wall time"
+    return summary

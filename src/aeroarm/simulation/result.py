@@ -73,4 +73,9 @@ class SimResult:
 
 
 def write_summary(path: str | Path, summary: dict) -> None:
-    atomic_write_text(path, json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    """Write ``summary`` as strict JSON (RFC 8259: no bare NaN or Infinity).
+
+    The summary's producer writes ``null`` and a reason for what it cannot compute; a non-finite
+    float that still reaches this point is a bug, raised here rather than written as invalid JSON.
+    """
+    atomic_write_text(path, json.dumps(summary, indent=2, sort_keys=True, allow_nan=False) + "\n")

@@ -1,0 +1,88 @@
+"""Run folders and summaries that can be trusted: strict JSON, output checked before the run, the
+three files of a run as one unit, logs kept by killed runs, refused absurd runs, distinct exit codes."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from aeroarm.cli import main
+from aeroarm.controllers.base import Command
+from aeroarm.scenarios.build import load_and_build, run_built, summarize
+from aeroarm.simulation.result import write_summary
+
+
+def strict_json(text: str):
+    """Parse JSON as RFC 8259 does: a bare NaN, Infinity or -Infinity is an error."""
+    def refuse(name):
+        raise ValueError(f"bare {name} in JSON")
+    return json.loads(text, parse_constant=refuse)
+
+
+def write(tmp_path, data, name="s.yaml"):
+    f = tmp_path / name
+    f.write_text(yaml.safe_dump(data))
+    return f
+
+
+class NaNController:
+    """Holds the hexa up for 50 ms, then commands a NaN force: the run diverges with NaN in its log."""
+
+    name = "nan"
+
+    def reset(self):
+        pass
+
+    def update(self, t, meas, ref):
+        return Command(np.array([0.0, 0.0, 80.0 if t < 0.05 else np.nan]), np.zeros(3), np.zeros(3))
+
+    def log_values(self):
+        return {}
+
+
+# -- item 1: strict JSON, null metrics with a reason --------------------------------------------------
+def test_diverged_run_summary_is_strict_json_with_null_and_reason(tmp_path):
+    b = load_and_build({"platform": "hexa", "sim": {"duration": 0.5, "log_rate": 100,
+                                                    "actuator_model": "ideal_wrench"}})
+    b.controller = NaNController()
+    res = run_built(b)
+    assert res.status == "diverged" and np.isnan(res["p_x"][-1])  # the NaN row is in the log
+    write_summary(tmp_path / "summary.json", summarize(res, 0.1, b))
+    s = strict_json((tmp_path / "summary.json").read_text())
+    m, why = s["metrics"], s["metrics_null_reasons"]
+    for name in ("position_error_mean_m", "position_error_max_m", "tilt_max_deg"):
+        assert m[name] is None and "not finite" in why[name] and "diverged" in why[name]
+    assert 0.0 <= m["saturated_fraction"] <= 1.0 and "saturated_fraction" not in why
+    assert m["max_rotor_thrust_N"] is None and "ideal_wrench" in why["max_rotor_thrust_N"]
+
+
+def test_write_summary_refuses_a_bare_nan(tmp_path):
+    with pytest.raises(ValueError):
+        write_summary(tmp_path / "summary.json", {"x": float("nan")})
+    assert not (tmp_path / "summary.json").exists()
+
+
+def test_run_that_ends_at_t0_reports_no_metrics(tmp_path, capsys):
+    # Tilted 30 deg at t = 0 with a 10 deg tilt limit: the run ends before its first sample.
+    f = write(tmp_path, {"platform": "hexa", "sim": {"duration": 1.0}, "initial": {"rpy_deg": [30.0, 0, 0]},
+                         "limits": {"tilt_max_deg": 10}})
+    out = tmp_path / "o"
+    assert main(["run", str(f), "--out", str(out)]) == 1
+    printed = capsys.readouterr().out
+    assert "max tilt 0.00" not in printed and "metrics not computed" in printed
+    s = strict_json((out / "summary.json").read_text())
+    assert s["status"] == "tilt_limit" and s["t_end"] == 0.0 and s["samples"] < 2
+    for name in ("position_error_mean_m", "position_error_max_m", "tilt_max_deg", "saturated_fraction"):
+        assert s["metrics"][name] is None, name
+        assert "t = 0 s" in s["metrics_null_reasons"][name]
+
+
+def test_completed_run_summary_has_numbers_and_no_reasons(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", "hover_open_loop", "--out", str(out), "--set", "sim.duration=0.05"]) == 0
+    capsys.readouterr()
+    s = strict_json((out / "summary.json").read_text())
+    assert s["metrics_null_reasons"] == {}
+    assert all(isinstance(v, float) and math.isfinite(v) for v in s["metrics"].values())
