@@ -86,3 +86,68 @@ def test_completed_run_summary_has_numbers_and_no_reasons(tmp_path, capsys):
     s = strict_json((out / "summary.json").read_text())
     assert s["metrics_null_reasons"] == {}
     assert all(isinstance(v, float) and math.isfinite(v) for v in s["metrics"].values())
+
+
+# -- item 2: an output that cannot be written is refused before any simulation step ------------------
+def _unwritable(kind, tmp_path):
+    """An output path of the given kind: an existing file, a path under a file, a read-only folder."""
+    f = tmp_path / "a_file"
+    f.write_text("not a folder\n")
+    if kind == "existing_file":
+        return f, f
+    if kind == "under_a_file":
+        return f / "sub" / "out", f
+    ro = tmp_path / "read_only"
+    ro.mkdir()
+    ro.chmod(0o555)
+    return (ro / "out" if kind == "in_read_only" else ro), ro
+
+
+OUT_COMMANDS = {
+    "run": lambda out: ["run", "hover_open_loop", "--out", str(out)],
+    "reproduce": lambda out: ["reproduce", "--out", str(out), "--processes", "1"],
+    "report": lambda out: ["report", "no_such_run_folder", "--out", str(out)],
+}
+
+
+@pytest.fixture
+def no_simulation(monkeypatch):
+    """Fails the test if any simulation step is taken."""
+    import aeroarm.scenarios.build as build
+
+    def refuse(*a, **k):
+        raise AssertionError("a simulation started although --out cannot be written")
+    monkeypatch.setattr(build, "simulate", refuse)
+
+
+@pytest.mark.parametrize("kind", ["existing_file", "under_a_file", "read_only", "in_read_only"])
+@pytest.mark.parametrize("command", sorted(OUT_COMMANDS))
+def test_unwritable_out_is_refused_before_any_step(command, kind, tmp_path, capsys, no_simulation):
+    out, culprit = _unwritable(kind, tmp_path)
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    try:
+        code = main(OUT_COMMANDS[command](out))
+    finally:
+        (tmp_path / "read_only").exists() and (tmp_path / "read_only").chmod(0o755)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"aeroarm: error: --out: got '{out}', expected "), err
+    assert ("read-only" in lines[0]) == ("read_only" in kind)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing created
+
+
+@pytest.mark.parametrize("kind", ["existing_folder", "under_a_file", "in_read_only"])
+def test_model_export_out_that_cannot_be_written(kind, tmp_path, capsys):
+    if kind == "existing_folder":
+        out = tmp_path / "folder"
+        out.mkdir()
+    else:
+        out, _ = _unwritable(kind, tmp_path)
+    try:
+        code = main(["model", "export", "octo", "--out", str(out)])
+    finally:
+        (tmp_path / "read_only").exists() and (tmp_path / "read_only").chmod(0o755)
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith(f"aeroarm: error: --out: got '{out}', expected ") and "Traceback" not in err

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .config import check_output_dir, check_output_file
 from .errors import AeroarmError, ConfigError
 
 EXIT_BAD_INPUT = 2
@@ -20,6 +21,7 @@ EXIT_BAD_INPUT = 2
 def _cmd_run(args) -> int:
     from .scenarios.build import run_to_dir
 
+    check_output_dir(args.out, "--out")
     res, summary = run_to_dir(args.scenario, args.out, args.set or [])
     out = Path(args.out)
     print(f"{summary['scenario']}: {res.status} ({res.message})")
@@ -50,6 +52,7 @@ def _cmd_export(args) -> int:
 
     if args.format != "urdf":
         raise ConfigError("--format", args.format, "urdf")
+    check_output_file(args.out, "--out")
     p = Platform.from_file(args.file)
     export_urdf(p, args.out)
     print(f"wrote {args.out}")
@@ -79,6 +82,7 @@ def _cmd_scenarios(args) -> int:
 def _cmd_report(args) -> int:
     from .reporting.runs import main_report
 
+    check_output_dir(args.out, "--out")
     path = main_report([Path(p) for p in args.runs], Path(args.out))
     print(f"wrote {path}")
     return 0
@@ -87,6 +91,7 @@ def _cmd_report(args) -> int:
 def _cmd_reproduce(args) -> int:
     from .reproduce import main_reproduce
 
+    check_output_dir(args.out, "--out")
     return int(main_reproduce(args.out, args.plant, processes=args.processes, duration=args.duration))
 
 

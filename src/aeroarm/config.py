@@ -169,6 +169,47 @@ def _clean_loc(model: Any, loc: tuple) -> tuple[tuple, Any]:
     return tuple(out), parent
 
 
+def _writable_dir(d: Path) -> bool:
+    """``d`` accepts new entries: the process may write there, and the folder is not marked read-only
+    (no write bit at all; root may write anyway, but the owner's intent is honoured)."""
+    return os.access(d, os.W_OK | os.X_OK) and bool(d.stat().st_mode & 0o222)
+
+
+def _check_location(p: Path, field: str, shown: str) -> None:
+    """The nearest existing folder above ``p`` is a folder one may write in (so ``p`` can be created)."""
+    up = p.parent
+    while not up.exists() and up != up.parent:
+        up = up.parent
+    if not up.is_dir():
+        raise ConfigError(field, shown, f"a path whose folders can be created ({up} is a file)")
+    if not _writable_dir(up):
+        raise ConfigError(field, shown, f"a path in a writable folder ({up} is read-only)")
+
+
+def check_output_dir(path: str | os.PathLike, field: str = "out") -> Path:
+    """Refuse, before any work, an output folder that cannot be written: an existing file, a path under
+    a file, a read-only folder (or one under a read-only folder). Returns the path; creates nothing."""
+    p = Path(os.path.abspath(path))
+    shown = str(path)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(field, shown, "a folder to write into (an existing file is in the way)")
+    _check_location(p, field, shown)
+    if p.is_dir() and not _writable_dir(p):
+        raise ConfigError(field, shown, "a writable folder (it is read-only)")
+    return p
+
+
+def check_output_file(path: str | os.PathLike, field: str = "out") -> Path:
+    """Refuse, before any work, an output file that cannot be written: an existing folder, a path under
+    a file, or one in a read-only folder. Returns the path; creates nothing."""
+    p = Path(os.path.abspath(path))
+    shown = str(path)
+    if p.is_dir():
+        raise ConfigError(field, shown, "a file name (an existing folder is in the way)")
+    _check_location(p, field, shown)
+    return p
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder, then rename."""
     p = Path(path)

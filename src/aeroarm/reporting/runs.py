@@ -19,6 +19,7 @@ import pyarrow as pa
 import yaml
 
 from .. import __version__
+from ..config import check_output_dir
 from ..errors import ConfigError
 from ..metrics.ee import ee_error
 from ..simulation.result import SimResult
@@ -140,6 +141,7 @@ def report_runs(run_dirs: Sequence[str | Path], out_dir: str | Path, *, title: s
     ``||e_ee||``), figures of states (with references), applied control signals, the
     end-effector error and the controller's own log columns, and the resolved scenario.
     """
+    check_output_dir(out_dir, "out_dir")  # before reading the runs
     paths = [Path(p) for p in run_dirs]
     if not paths:
         raise ConfigError("run folders", [], "at least one run folder")

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
-from ..config import atomic_write_text
+from ..config import atomic_write_text, check_output_dir
 from ..errors import ConfigError
 from ..metrics import UAV_STATES, joint_states, paper_table
 from ..reporting import Claim, render_report, write_table
@@ -361,7 +361,7 @@ def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes:
     """
     t_start = time.perf_counter()
     plants = check_plants(plants)
-    out = Path(out_dir)
+    out = check_output_dir(out_dir, "out_dir")  # before any run
     out.mkdir(parents=True, exist_ok=True)
     progress = default_progress if progress is None else progress
     jobs = paper_jobs(plants, duration=duration, extras=extras)

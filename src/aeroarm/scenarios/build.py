@@ -14,7 +14,7 @@ import numpy as np
 import yaml
 
 from .. import __version__
-from ..config import atomic_write_text, read_yaml, validate
+from ..config import atomic_write_text, check_output_dir, read_yaml, validate
 from ..controllers.actuators import Actuators
 from ..controllers.open_loop import OpenLoop, read_script_csv
 from ..controllers.registry import build_controller
@@ -302,6 +302,7 @@ def run_to_dir(source, out: str | Path, overrides: list[str] | None = None) -> t
     """Load, build, run and write ``log.parquet``, ``scenario.yaml`` and ``summary.json`` into ``out``."""
     b = load_and_build(source, overrides)
     spec = b.spec
+    check_output_dir(out, "out")  # before the run, not after it
     out = Path(out)
     resolved = resolved_dict(spec, b.platform)
     t0 = time.perf_counter()
