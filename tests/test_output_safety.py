@@ -151,3 +151,154 @@ def test_model_export_out_that_cannot_be_written(kind, tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1, err
     assert err.startswith(f"aeroarm: error: --out: got '{out}', expected ") and "Traceback" not in err
+
+
+# -- item 3: a run folder is one unit; killed runs keep their log; a folder in use is refused --------
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import pyarrow.parquet as pq
+
+from aeroarm.simulation.result import SimResult
+
+
+def folder_bytes(d):
+    return {p.name: p.read_bytes() for p in sorted(d.iterdir())}
+
+
+def start_long_run(out, seed):
+    """``aeroarm run`` in a subprocess (2 minutes simulated: it is still going when the test acts)."""
+    return subprocess.Popen([sys.executable, "-m", "aeroarm.cli", "run", "hover_open_loop", "--out", str(out),
+                             "--set", "sim.duration=120", "--set", f"seed={seed}"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for_first_flush(proc, out, timeout=120.0):
+    log = out.with_name(out.name + ".partial") / "log.parquet"
+    t0 = time.monotonic()
+    while not log.is_file():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < timeout, "no log flushed"
+        time.sleep(0.05)
+
+
+@pytest.fixture
+def earlier_run(tmp_path, capsys):
+    """A finished run in tmp_path/out (seed 1) and its files' bytes."""
+    out = tmp_path / "out"
+    assert main(["run", "hover_open_loop", "--out", str(out), "--set", "sim.duration=0.2", "--set", "seed=1"]) == 0
+    capsys.readouterr()
+    return out, folder_bytes(out)
+
+
+def test_sigkill_mid_run_keeps_the_earlier_run_whole_and_the_flushed_log(earlier_run, capsys):
+    out, before = earlier_run
+    proc = start_long_run(out, seed=2)
+    try:
+        wait_for_first_flush(proc, out)
+        # While it runs, a second run into the same folder is refused (exit 2, one line, the holder's pid).
+        assert main(["run", "hover_open_loop", "--out", str(out), "--set", "sim.duration=0.1"]) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and f"in use by process {proc.pid}" in err, err
+        delay = random.uniform(0.0, 3.0)  # a moment mid-run, after the first flush
+        time.sleep(delay)
+        assert proc.poll() is None
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate()
+    assert proc.returncode == -signal.SIGKILL
+    assert folder_bytes(out) == before, f"killed {delay:.2f} s after the first flush"  # not mixed
+    partial = out.with_name("out.partial")
+    log = SimResult.load_parquet(partial / "log.parquet")
+    s = strict_json((partial / "summary.json").read_text())
+    assert log.status == s["status"] == "incomplete" and "killed" in s["message"]
+    assert len(log.t) >= 256 and np.all(np.diff(log.t) > 0) and log.t[0] == 0.0
+    assert 0 < s["samples"] <= len(log.t) and s["seed"] == 2
+    assert yaml.safe_load((partial / "scenario.yaml").read_text())["seed"] == 2
+    # The killed run's lock does not outlive it: the next run goes, and replaces the partial folder too.
+    assert main(["run", "hover_open_loop", "--out", str(out), "--set", "sim.duration=0.1", "--set", "seed=3"]) == 0
+    assert strict_json((out / "summary.json").read_text())["seed"] == 3
+    assert sorted(p.name for p in out.parent.iterdir()) == ["out"]
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_sigterm_or_ctrl_c_ends_the_run_with_its_status_and_log(sig, code, earlier_run):
+    out, _ = earlier_run
+    proc = start_long_run(out, seed=2)
+    try:
+        wait_for_first_flush(proc, out)
+        time.sleep(random.uniform(0.0, 2.0))
+    finally:
+        proc.send_signal(sig)
+        stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == code, stderr
+    assert "Traceback" not in stderr and f"interrupted by {signal.Signals(sig).name}" in stdout
+    # The folder is the new run, whole: the three files agree with each other.
+    assert sorted(p.name for p in out.parent.iterdir()) == ["out"]
+    log = SimResult.load_parquet(out / "log.parquet")
+    s = strict_json((out / "summary.json").read_text())
+    assert log.status == s["status"] == "interrupted" and signal.Signals(sig).name in s["message"]
+    assert s["seed"] == 2 and yaml.safe_load((out / "scenario.yaml").read_text())["seed"] == 2
+    assert s["samples"] == len(log.t) >= 256 and 0 < s["t_end"] < 120.0 and log.t[-1] <= s["t_end"]
+
+
+def test_streamed_rows_are_the_final_log_bit_for_bit(tmp_path, monkeypatch):
+    """Every flush writes the rows of the final log (same values, attitude columns included)."""
+    import aeroarm.simulation.rundir as rundir
+    from aeroarm.scenarios.build import run_to_dir
+
+    monkeypatch.setattr(rundir, "FLUSH_INTERVAL_S", 0.0)
+    monkeypatch.setattr(rundir, "FLUSH_COST_RATIO", 0.0)
+    flushed = []
+    real = rundir.RunFolderWriter.streamer
+
+    def spy(self, summary_of, meta=None):
+        hook = real(self, summary_of, meta)
+
+        def on_rows(names, rows):
+            hook(names, rows)
+            flushed.append(SimResult.load_parquet(self.partial / "log.parquet"))
+        return on_rows
+    monkeypatch.setattr(rundir.RunFolderWriter, "streamer", spy)
+    res, _ = run_to_dir("hover_open_loop", tmp_path / "o", ["sim.duration=6", "sim.log_rate=100"])
+    assert len(flushed) >= 2 and [len(f.t) for f in flushed][:2] == [256, 512]
+    for f in flushed:
+        assert f.status == "incomplete"
+        for name, col in f.columns.items():
+            assert np.array_equal(col, res[name][:len(col)]), name
+
+
+def test_out_holding_other_files_is_refused(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me\n")
+    assert main(["run", "hover_open_loop", "--out", str(out), "--set", "sim.duration=0.05"]) == 2
+    err = capsys.readouterr().err
+    assert "notes.txt" in err and "an earlier run folder" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"] and (out / "notes.txt").read_text() == "keep me\n"
+
+
+def test_a_run_that_fails_between_its_files_keeps_the_earlier_run(earlier_run, monkeypatch):
+    """An error after the new log is written and before the summary is (here: a full disk) leaves the
+    earlier run whole: not the new log beside the old summary."""
+    import aeroarm.scenarios.build as build
+    import aeroarm.simulation.result as result
+
+    out, before = earlier_run
+    real = result.write_summary
+
+    def disk_full_at_the_end(path, summary):
+        if summary["status"] != "incomplete":
+            raise OSError(28, "No space left on device")
+        real(path, summary)
+    for module in (build, result, sys.modules.get("aeroarm.simulation.rundir")):
+        if module is not None and hasattr(module, "write_summary"):
+            monkeypatch.setattr(module, "write_summary", disk_full_at_the_end)
+    with pytest.raises(OSError):
+        build.run_to_dir("hover_open_loop", out, ["sim.duration=0.05", "seed=9"])
+    assert folder_bytes(out) == before
+    assert not out.with_name(".out.lock").exists()  # the lock is released

@@ -6,23 +6,37 @@ Bad input exits with status 2 and one line naming the field, the value and what 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
 from .config import check_output_dir, check_output_file
-from .errors import AeroarmError, ConfigError
+from .errors import AeroarmError, ConfigError, Interrupted
 
+EXIT_ENDED_EARLY = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130, as shells report Ctrl-C; SIGTERM gives 143
+
+_SIGNALS_SEEN: list[int] = []
+
+
+def _stop(signum, frame) -> None:
+    """SIGINT and SIGTERM: raise :class:`~aeroarm.errors.Interrupted`, which a run turns into the status
+    ``interrupted`` (its log and summary are written) and any other command into exit 128 + signal."""
+    _SIGNALS_SEEN.append(signum)
+    raise Interrupted(signum, signal.Signals(signum).name)
 
 
 def _cmd_run(args) -> int:
     from .scenarios.build import run_to_dir
+    from .simulation.result import INTERRUPTED
 
     check_output_dir(args.out, "--out")
-    res, summary = run_to_dir(args.scenario, args.out, args.set or [])
+    res, summary = run_to_dir(args.scenario, args.out, args.set or [], out_field="--out")
     out = Path(args.out)
     print(f"{summary['scenario']}: {res.status} ({res.message})")
     print(f"  plant {summary['plant']}, {summary['samples']} samples, wall {summary['wall_time_s']:.2f} s, "
@@ -34,7 +48,9 @@ def _cmd_run(args) -> int:
         print(f"  position error mean {m['position_error_mean_m']:.4f} m, max {m['position_error_max_m']:.4f} m; "
               f"max tilt {m['tilt_max_deg']:.2f} deg")
     print(f"  wrote {out / 'log.parquet'}, {out / 'scenario.yaml'}, {out / 'summary.json'}")
-    return 0 if res.status == "completed" else 1
+    if res.status == INTERRUPTED:
+        return 128 + _SIGNALS_SEEN[-1] if _SIGNALS_SEEN else EXIT_INTERRUPTED
+    return 0 if res.status == "completed" else EXIT_ENDED_EARLY
 
 
 def _cmd_check(args) -> int:
@@ -144,6 +160,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     np.set_printoptions(precision=4, suppress=True)
+    previous = {}
+    _SIGNALS_SEEN.clear()
+    if threading.current_thread() is threading.main_thread():
+        previous = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _main(args)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _main(args) -> int:
     try:
         return int(args.func(args))
     except ConfigError as exc:
@@ -152,9 +180,9 @@ def main(argv: list[str] | None = None) -> int:
     except AeroarmError as exc:
         print(f"aeroarm: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("aeroarm: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"aeroarm: {str(exc) or 'interrupted'}", file=sys.stderr)
+        return 128 + exc.signum if isinstance(exc, Interrupted) else EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -36,3 +36,12 @@ class ConfigError(AeroarmError, ValueError):
 
 class SimulationError(AeroarmError, RuntimeError):
     """A run could not be carried out (not a divergence: those end with a status)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A stop asked by a signal (the CLI raises it from its SIGINT and SIGTERM handlers); a run that
+    gets it ends with status ``interrupted`` and keeps its log, as on Ctrl-C."""
+
+    def __init__(self, signum: int, name: str):
+        self.signum = signum
+        super().__init__(f"interrupted by {name}")

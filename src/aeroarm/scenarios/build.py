@@ -14,7 +14,7 @@ import numpy as np
 import yaml
 
 from .. import __version__
-from ..config import atomic_write_text, check_output_dir, read_yaml, validate
+from ..config import read_yaml, validate
 from ..controllers.actuators import Actuators
 from ..controllers.open_loop import OpenLoop, read_script_csv
 from ..controllers.registry import build_controller
@@ -28,7 +28,8 @@ from ..plants.coupled import CoupledPlant
 from ..plants.decoupled import DecoupledPlant
 from ..references.library import Helix, Hold, JointHold, JointSine, Quintic
 from ..simulation.loop import Limits, SimConfig, simulate
-from ..simulation.result import SimResult, write_summary
+from ..simulation.result import SimResult
+from ..simulation.rundir import RunFolderWriter, partial_result
 from .schema import ScenarioSpec
 
 LIBRARY_DIR = Path(__file__).resolve().parent / "library"
@@ -292,27 +293,39 @@ def resolved_dict(spec: ScenarioSpec, platform: Platform) -> dict:
     return d
 
 
-def run_built(b: Built) -> SimResult:
+def run_built(b: Built, on_rows=None) -> SimResult:
+    """Run a built scenario; ``on_rows`` is the streaming hook of :func:`~aeroarm.simulation.loop.simulate`."""
     return simulate(b.plant, b.controller, b.reference, actuators=b.actuators, initial=b.initial, sim=b.sim,
                     limits=b.limits, disturbances=b.disturbances, rng=np.random.default_rng(b.spec.seed),
-                    meta={"scenario": b.spec.name, "seed": b.spec.seed, "plant": b.spec.sim.plant})
+                    meta=_meta(b), on_rows=on_rows)
 
 
-def run_to_dir(source, out: str | Path, overrides: list[str] | None = None) -> tuple[SimResult, dict]:
-    """Load, build, run and write ``log.parquet``, ``scenario.yaml`` and ``summary.json`` into ``out``."""
+def _meta(b: Built) -> dict:
+    return {"scenario": b.spec.name, "seed": b.spec.seed, "plant": b.spec.sim.plant}
+
+
+def run_to_dir(source, out: str | Path, overrides: list[str] | None = None, *,
+               out_field: str = "out") -> tuple[SimResult, dict]:
+    """Load, build, run and write ``log.parquet``, ``scenario.yaml`` and ``summary.json`` into ``out``.
+
+    The folder is written as one unit (:class:`~aeroarm.simulation.rundir.RunFolderWriter`):
+    ``out`` is checked and locked before the first step, the run goes into ``out.partial`` (its log
+    streamed there every few seconds, its summary ``incomplete``) and replaces ``out`` at the end.
+    ``out_field`` names ``out`` in errors (the CLI's ``--out``).
+    """
     b = load_and_build(source, overrides)
-    spec = b.spec
-    check_output_dir(out, "out")  # before the run, not after it
-    out = Path(out)
-    resolved = resolved_dict(spec, b.platform)
-    t0 = time.perf_counter()
-    res = run_built(b)
-    wall = time.perf_counter() - t0
-    out.mkdir(parents=True, exist_ok=True)
-    res.save_parquet(out / "log.parquet")
-    atomic_write_text(out / "scenario.yaml", yaml.safe_dump(resolved, sort_keys=False))
-    summary = summarize(res, wall, b)
-    write_summary(out / "summary.json", summary)
+    resolved = resolved_dict(b.spec, b.platform)
+    with RunFolderWriter(out, field=out_field) as folder:
+        t0 = time.perf_counter()
+        folder.start(yaml.safe_dump(resolved, sort_keys=False),
+                     summarize(partial_result([], np.zeros((0, 0)), _meta(b)), 0.0, b))
+
+        def summary_so_far(res: SimResult) -> dict:
+            return summarize(res, time.perf_counter() - t0, b)
+
+        res = run_built(b, on_rows=folder.streamer(summary_so_far, _meta(b)))
+        summary = summarize(res, time.perf_counter() - t0, b)
+        folder.commit(res, summary)
     return res, summary
 
 
@@ -328,7 +341,7 @@ def summarize(res: SimResult, wall: float, b: Built) -> dict:
     no rotor thrusts with ``ideal_wrench``) is ``null``, and ``metrics_null_reasons`` says why.
     """
     c = res.columns
-    n = int(len(c["t"]))
+    n = int(len(c.get("t", ())))
     metrics: dict = {}
     reasons: dict = {}
 

@@ -21,7 +21,7 @@ from ..disturbances.base import DisturbanceContext, DisturbanceWrench
 from .._jit import kernel
 from ..geometry import euler_zyx_of, quat_of
 from ..plants.base import PlantInput, PlantState
-from .result import COMPLETED, DIVERGED, GROUND_STRIKE, STATE_BOUND, TILT_LIMIT, SimResult
+from .result import COMPLETED, DIVERGED, GROUND_STRIKE, INTERRUPTED, STATE_BOUND, TILT_LIMIT, SimResult
 
 
 @dataclass(frozen=True)
@@ -109,12 +109,20 @@ def _vec(prefix: str, n: int, labels: str | None = None) -> list[str]:
 
 def simulate(plant, controller, reference, *, actuators: Actuators, initial: PlantState,
              sim: SimConfig = SimConfig(), limits: Limits = Limits(), disturbances=(),
-             rng: np.random.Generator | None = None, meta: dict | None = None) -> SimResult:
+             rng: np.random.Generator | None = None, meta: dict | None = None,
+             on_rows=None, rows_every: int = 256) -> SimResult:
     """Run one scenario and return its :class:`SimResult`.
 
     ``reference(t)`` gives a :class:`~aeroarm.references.base.Reference`; ``controller.update``
     gives a :class:`~aeroarm.controllers.base.Command`; each disturbance adds to a
     :class:`~aeroarm.disturbances.base.DisturbanceWrench`.
+
+    ``on_rows(names, rows)``, if given, is called after every ``rows_every`` logged rows with the
+    column names and the rows logged so far (attitude columns filled; a view into the log: read it,
+    do not keep it). It is how a caller streams the log to disk while the run goes.
+
+    A :class:`KeyboardInterrupt` (Ctrl-C, or a signal handler that raises one) ends the run with
+    status ``interrupted`` and its message; the rows logged until then are kept.
     """
     rng = np.random.default_rng(0) if rng is None else rng
     n = plant.n_joints
@@ -194,6 +202,16 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
         np.concatenate(parts, out=buf[0][buf[1]])
         buf[2][buf[1]] = s.R_WB.reshape(9)
         buf[1] += 1
+        if on_rows is not None and buf[1] % rows_every == 0:
+            rows_so_far()
+
+    filled = [0]  # rows whose attitude columns are filled
+
+    def rows_so_far():
+        k0, k1 = filled[0], buf[1]
+        _ATTITUDE_ROWS.get()(buf[2][k0:k1], buf[0][k0:k1], float(_QUAT_COL))
+        filled[0] = k1
+        on_rows(names, buf[0][:k1])
 
     dw = DisturbanceWrench(n)
     k = 0
@@ -238,6 +256,8 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
                 u = PlantInput(app.f_B, app.M_B, app.tau)
             plant.step(dt, u)
             k += 1
+    except KeyboardInterrupt as exc:
+        status, message = INTERRUPTED, f"t = {t:.3f} s: {str(exc) or 'interrupted (SIGINT)'}"
     finally:
         gc.unfreeze()
     if buf[0] is not None:

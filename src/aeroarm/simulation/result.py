@@ -19,7 +19,9 @@ DIVERGED = "diverged"  # NaN or inf in the state
 TILT_LIMIT = "tilt_limit"
 GROUND_STRIKE = "ground_strike"
 STATE_BOUND = "state_bound"
-STATUSES = (COMPLETED, DIVERGED, TILT_LIMIT, GROUND_STRIKE, STATE_BOUND)
+INTERRUPTED = "interrupted"  # Ctrl-C or SIGTERM: the run stopped where it was, its log kept
+INCOMPLETE = "incomplete"  # written while the run goes; left so by a run killed outright (SIGKILL)
+STATUSES = (COMPLETED, DIVERGED, TILT_LIMIT, GROUND_STRIKE, STATE_BOUND, INTERRUPTED, INCOMPLETE)
 
 
 @dataclass
