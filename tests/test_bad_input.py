@@ -186,3 +186,97 @@ def test_cli_process_exit_code_and_no_traceback(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip() == "aeroarm: error: neg.yaml: uav.mass: got -1.0, expected greater than 0"
+
+
+def one_clean_line(code, err):
+    lines = err.strip().splitlines()
+    return code == 2 and len(lines) == 1 and lines[0].startswith("aeroarm: error: ") and "Traceback" not in err
+
+
+@pytest.mark.parametrize("item,where", [("name.x.y=1", "name is 'hover_open_loop'"), ("seed.x=1", "seed is 0"),
+                                        ("sim.duration.x=1", "sim.duration is 10.0")])
+def test_set_under_a_scalar(item, where, tmp_path, capsys):
+    code, _, err = run_cli(["run", "hover_open_loop", "--out", str(tmp_path / "o"), "--set", item], capsys)
+    assert one_clean_line(code, err), err
+    assert f"--set: got '{item}'" in err and where in err and "not a mapping" in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("content", [bytes(range(256)) * 4, b"t,f_x\x00\n0,1\n"], ids=["binary", "nul"])
+def test_binary_csv_script(content, tmp_path, capsys):
+    (tmp_path / "script.csv").write_bytes(content)
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"sim": {"duration": 0.01}, "controller": {"open_loop": {"csv": "script.csv"}}}))
+    code, _, err = run_cli(["run", str(f), "--out", str(tmp_path / "o")], capsys)
+    assert one_clean_line(code, err), err
+    assert "script.csv" in err
+
+
+@pytest.fixture
+def run_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "hover_open_loop", "--out", str(out), "--set", "sim.duration=0.05"]) == 0
+    capsys.readouterr()
+    return out
+
+
+@pytest.mark.parametrize("text,needles", [
+    ('{"metrics": 5', ["valid JSON"]),
+    ("[1, 2]", ["got 'list'", "JSON object"]),
+    ('{"t_end": "x"}', ["summary.json: t_end", "got 'x'", "a number"]),
+    ('{"samples": 2.5}', ["summary.json: samples", "whole number"]),
+    ('{"metrics": {"tilt_max_deg": [1]}}', ["metrics.tilt_max_deg", "a number or null"]),
+    ('{"metrics": []}', ["summary.json: metrics", "JSON object"]),
+], ids=["truncated", "list", "t_end_string", "samples_float", "metric_list", "metrics_list"])
+def test_report_with_a_malformed_summary(text, needles, run_folder, tmp_path, capsys):
+    (run_folder / "summary.json").write_text(text)
+    code, _, err = run_cli(["report", str(run_folder), "--out", str(tmp_path / "rep")], capsys)
+    assert one_clean_line(code, err), err
+    for n in needles:
+        assert n in err, (n, err)
+
+
+def test_report_and_export_out_an_existing_file_or_folder(run_folder, tmp_path, capsys):
+    f = tmp_path / "a_file"
+    f.write_text("x\n")
+    code, _, err = run_cli(["report", str(run_folder), "--out", str(f)], capsys)
+    assert one_clean_line(code, err) and "--out" in err and f.read_text() == "x\n", err
+    code, _, err = run_cli(["model", "export", "octo", "--out", str(tmp_path)], capsys)
+    assert one_clean_line(code, err) and "--out" in err and "existing folder" in err, err
+
+
+def test_broken_pipe_is_quiet():
+    """``aeroarm check octo | head -1``: the reader is gone before the summary is printed."""
+    proc = subprocess.Popen([sys.executable, "-m", "aeroarm.cli", "check", "octo"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()  # before the child has imported anything, so its first write meets a closed pipe
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=120)
+    assert err == "" and proc.returncode == 141, (proc.returncode, err)
+
+
+CYCLE_URDF = """<robot name="loop">
+  <link name="a"/><link name="b"/><link name="c"/>
+  <joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+    <limit effort="5" velocity="2" lower="-1" upper="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/>
+    <limit effort="5" velocity="2" lower="-1" upper="1"/></joint>
+  <joint name="j3" type="revolute"><parent link="c"/><child link="{back}"/><axis xyz="0 0 1"/>
+    <limit effort="5" velocity="2" lower="-1" upper="1"/></joint>
+</robot>
+"""
+
+
+@pytest.mark.parametrize("back,loop", [("a", "a -> b -> c -> a"), ("b", "b -> c -> b")])
+def test_urdf_with_a_cycle(back, loop, tmp_path):
+    (tmp_path / "loop.urdf").write_text(CYCLE_URDF.format(back=back))
+    d = copy.deepcopy(OCTO)
+    for k in ("dh", "links", "motors"):
+        d["arm"].pop(k)
+    d["arm"]["urdf"] = "loop.urdf"
+    f = tmp_path / "p.yaml"
+    f.write_text(yaml.safe_dump(d))
+    proc = subprocess.run([sys.executable, "-m", "aeroarm.cli", "check", str(f)], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.strip() == ("aeroarm: error: p.yaml: arm.urdf: got 'loop.urdf', expected a tree of links "
+                                   f"(its joints form a cycle: {loop})"), proc.stderr

@@ -6,6 +6,7 @@ Bad input exits with status 2 and one line naming the field, the value and what 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -19,6 +20,7 @@ from .errors import AeroarmError, ConfigError, Interrupted
 
 EXIT_ENDED_EARLY = 1
 EXIT_BAD_INPUT = 2
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE  # 141, as for a program that SIGPIPE ends
 EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130, as shells report Ctrl-C; SIGTERM gives 143
 
 _SIGNALS_SEEN: list[int] = []
@@ -173,7 +175,13 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(args) -> int:
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return code
+    except BrokenPipeError:  # stdout closed by its reader (``aeroarm check octo | head -1``): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so that the flush at exit does not fail again
+        return EXIT_BROKEN_PIPE
     except ConfigError as exc:
         print(f"aeroarm: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

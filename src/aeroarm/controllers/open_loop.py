@@ -25,8 +25,11 @@ def read_script_csv(path: str | Path, n_joints: int) -> np.ndarray:
     if not p.is_file():
         raise ConfigError("controller.open_loop.csv", str(p), "an existing CSV file")
     expected = ["t", "f_x", "f_y", "f_z", "M_x", "M_y", "M_z"] + [f"tau_{i + 1}" for i in range(n_joints)]
-    with p.open(newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
+    try:
+        with p.open(newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except (UnicodeDecodeError, csv.Error) as exc:  # a binary file, or NUL bytes in a line
+        raise ConfigError(f"{p.name}", type(exc).__name__, "a UTF-8 text CSV file") from None
     if not rows:
         raise ConfigError(f"{p.name}", "an empty file", f"a header row {','.join(expected)}")
     header = [h.strip() for h in rows[0]]

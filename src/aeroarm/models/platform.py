@@ -29,6 +29,8 @@ class Platform:
         self.base_dir = base_dir
         self.g = float(spec.g)
         self.uav = Multirotor(spec.uav)
+        if spec.arm is not None and spec.arm.urdf:
+            check_urdf_tree(spec.arm.urdf, base_dir)
         self.arm = ArmModel(spec.arm, g=self.g, base_dir=base_dir) if spec.arm is not None else None
         self.n_joints = 0 if self.arm is None else self.arm.n
         self._check_hover()
@@ -112,6 +114,44 @@ class Platform:
             model, info = attach_arm(model, self.spec.arm, root, base_dir=self.base_dir)
         model.gravity = pin.Motion(np.array([0.0, 0.0, -self.g]), np.zeros(3))
         return model, info
+
+
+def check_urdf_tree(urdf: str | Path, base_dir: Path | None) -> None:
+    """Refuse a URDF whose joints form a cycle (each naming the links of the cycle), before the URDF
+    parser sees it (which answers only "not a valid tree"). A file that is not XML is left to the parser."""
+    import xml.etree.ElementTree as ET
+
+    path = Path(urdf)
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError):
+        return
+    children: dict[str, list[str]] = {}
+    for joint in root.iter("joint"):
+        p, c = joint.find("parent"), joint.find("child")
+        if p is not None and c is not None and p.get("link") and c.get("link"):
+            children.setdefault(p.get("link"), []).append(c.get("link"))
+    done: set[str] = set()
+    for start in children:  # depth-first walk along parent -> child; a link met again on the path closes a cycle
+        path, stack = [], [(start, iter(children.get(start, ())))]
+        if start in done:
+            continue
+        path.append(start)
+        while stack:
+            link, it = stack[-1]
+            nxt = next(it, None)
+            if nxt is None:
+                stack.pop()
+                path.pop()
+                done.add(link)
+            elif nxt in path:
+                loop = " -> ".join(path[path.index(nxt):] + [nxt])
+                raise ConfigError("arm.urdf", str(urdf), f"a tree of links (its joints form a cycle: {loop})")
+            elif nxt not in done:
+                path.append(nxt)
+                stack.append((nxt, iter(children.get(nxt, ()))))
 
 
 def resolve_platform_path(path: str | Path) -> Path:

@@ -80,10 +80,33 @@ def load_run(path: str | Path, label: str | None = None) -> RunFolder:
             summary = json.loads(sp.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
             raise ConfigError(str(sp), exc.msg, "valid JSON written by `aeroarm run`") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(str(sp), type(exc).__name__, "a readable UTF-8 JSON file") from None
+        _check_summary(sp, summary)
     sc = p / "scenario.yaml"
     missing = "# no scenario.yaml in this run folder\n"
     scenario_text = sc.read_text(encoding="utf-8") if sc.is_file() else missing
     return RunFolder(label or p.name, p, result, summary, scenario_text)
+
+
+#: The keys of ``summary.json`` the page reads: the types they must have when present, in words.
+_SUMMARY_TYPES = {"t_end": ((int, float), "a number"), "samples": (int, "a whole number"),
+                  "metrics": (dict, "a JSON object"), "status": (str, "a string"), "message": (str, "a string"),
+                  "scenario": (str, "a string"), "plant": (str, "a string")}
+
+
+def _check_summary(path: Path, summary) -> None:
+    """A ``summary.json`` the page can read: a mapping whose known keys have their types, its metrics
+    numbers or null."""
+    if not isinstance(summary, dict):
+        raise ConfigError(str(path), type(summary).__name__, "a JSON object written by `aeroarm run`")
+    for key, (types, words) in _SUMMARY_TYPES.items():
+        v = summary.get(key)
+        if v is not None and (not isinstance(v, types) or isinstance(v, bool)):
+            raise ConfigError(f"{path}: {key}", v, f"{words} (as `aeroarm run` writes it)")
+    for key, v in (summary.get("metrics") or {}).items():
+        if v is not None and (not isinstance(v, (int, float)) or isinstance(v, bool)):
+            raise ConfigError(f"{path}: metrics.{key}", v, "a number or null (as `aeroarm run` writes it)")
 
 
 def _platform_of(scenario_text: str):

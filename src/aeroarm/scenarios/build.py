@@ -61,6 +61,8 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
                 idx = _index(part, node, key)
                 node = node[idx]
                 continue
+            if not isinstance(node, dict):
+                _not_a_mapping(item, parts[:i], node)
             if part not in node or node[part] is None:
                 node[part] = [] if nxt.isdigit() else {}
             elif isinstance(node[part], str) and part == "platform":
@@ -72,8 +74,14 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
         elif isinstance(node, dict):
             node[last] = parse_value(raw)
         else:
-            raise ConfigError(key, node, "a mapping to set a key in")
+            _not_a_mapping(item, parts[:-1], node)
     return data
+
+
+def _not_a_mapping(item: str, path: list[str], node: Any) -> None:
+    where = ".".join(path)
+    shown = repr(node) if len(repr(node)) <= 40 else repr(node)[:37] + "..."
+    raise ConfigError("--set", item, f"a key inside a mapping or list ({where} is {shown}, not a mapping)")
 
 
 def _index(part: str, node: list, key: str) -> int:
