@@ -69,3 +69,34 @@ def test_reproduce_command_line_defaults():
     assert a.plant == "both" and a.duration is None and a.func.__name__ == "_cmd_reproduce"
     a = build_parser().parse_args(["reproduce", "--out", "x", "--plant", "coupled", "--duration", "3"])
     assert a.plant == "coupled" and a.duration == 3.0
+
+
+def test_exit_codes_0_done_1_ended_early_2_bad_input(tmp_path, capsys):
+    assert main(["run", "hover_open_loop", "--out", str(tmp_path / "a"), "--set", "sim.duration=0.05"]) == 0
+    # Zero wrench: the UAV falls through the ground at z = -0.01 m.
+    assert main(["run", "hover_open_loop", "--out", str(tmp_path / "b"), "--set", "sim.duration=2",
+                 "--set", "controller.open_loop.wrench=zero", "--set", "limits.ground_z=-0.01"]) == 1
+    assert "ground_strike" in capsys.readouterr().out
+    assert main(["run", "hover_open_loop", "--out", str(tmp_path / "c"), "--set", "sim.plant=rigid"]) == 2
+    assert "sim.plant" in capsys.readouterr().err
+
+
+def test_exit_code_3_internal_error_is_one_line_with_the_traceback_elsewhere(monkeypatch, capsys):
+    import aeroarm.models.report as report
+
+    def broken(platform):
+        return {}["no such key"]  # a bug
+    monkeypatch.setattr(report, "platform_summary", broken)
+    monkeypatch.delenv("AEROARM_DEBUG", raising=False)
+    assert main(["check", "octo"]) == 3
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith("aeroarm: internal error: KeyError in aeroarm/") and "report it" in lines[0]
+    saved = re.search(r"traceback in (\S+\.txt)", lines[0]).group(1)
+    text = open(saved).read()
+    assert "Traceback" in text and "broken" in text and "no such key" in text
+    monkeypatch.setenv("AEROARM_DEBUG", "1")
+    assert main(["check", "octo"]) == 3
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback") and "internal error: KeyError" in err.strip().splitlines()[-1]

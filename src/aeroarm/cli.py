@@ -1,6 +1,11 @@
-"""Command line: ``aeroarm run | check | model export | scenarios``. Thin: parse, call, print.
+"""Command line: ``aeroarm run | check | model export | scenarios | reproduce | report``. Thin: parse,
+call, print.
 
-Bad input exits with status 2 and one line naming the field, the value and what was expected.
+Exit codes (README, "Command line"): 0 done; 1 a run ended early with a status (diverged, tilt limit,
+...); 2 bad input, one line naming the field, the value and what was expected; 3 an internal error
+(a bug: one line naming the exception and where; the traceback in a file, and on stderr with
+``AEROARM_DEBUG=1``); 130 / 143 stopped by Ctrl-C / SIGTERM (a run keeps its log, status
+``interrupted``); 141 stdout closed by its reader.
 """
 
 from __future__ import annotations
@@ -9,7 +14,9 @@ import argparse
 import os
 import signal
 import sys
+import tempfile
 import threading
+import traceback
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +27,8 @@ from .errors import AeroarmError, ConfigError, Interrupted
 
 EXIT_ENDED_EARLY = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 3
+DEBUG_ENV = "AEROARM_DEBUG"
 EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE  # 141, as for a program that SIGPIPE ends
 EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130, as shells report Ctrl-C; SIGTERM gives 143
 
@@ -191,6 +200,39 @@ def _main(args) -> int:
     except KeyboardInterrupt as exc:
         print(f"aeroarm: {str(exc) or 'interrupted'}", file=sys.stderr)
         return 128 + exc.signum if isinstance(exc, Interrupted) else EXIT_INTERRUPTED
+    except Exception as exc:  # a bug, not bad input: a short report, the traceback on request
+        print(internal_error_report(exc), file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+def internal_error_report(exc: BaseException) -> str:
+    """One line for an unexpected exception: its type, message and place, where to report it; the
+    traceback goes to a file (and to stderr with ``AEROARM_DEBUG=1``)."""
+    tb = traceback.extract_tb(exc.__traceback__)
+    ours = [f for f in tb if f"{os.sep}aeroarm{os.sep}" in f.filename] or tb
+    where = ""
+    if ours:
+        f = ours[-1]
+        name = f.filename.split(f"{os.sep}aeroarm{os.sep}")[-1]
+        where = f" in aeroarm/{name}:{f.lineno} ({f.name})"
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    msg = str(exc).splitlines()[0] if str(exc) else ""
+    if len(msg) > 200:
+        msg = msg[:197] + "..."
+    saved = ""
+    try:
+        fd, path = tempfile.mkstemp(prefix="aeroarm-traceback-", suffix=".txt")
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(f"aeroarm {__version__}\nargv: {sys.argv!r}\n\n{text}")
+        saved = f"; traceback in {path}"
+    except OSError:
+        pass
+    line = (f"aeroarm: internal error: {type(exc).__name__}{where}: {msg} (a bug in aeroarm, not in your "
+            f"input: please report it to the aeroarm issue tracker with the command{saved}; "
+            f"{DEBUG_ENV}=1 prints the traceback)")
+    if os.environ.get(DEBUG_ENV, "") not in ("", "0"):
+        return text + line
+    return line
 
 
 if __name__ == "__main__":
