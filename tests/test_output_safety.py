@@ -302,3 +302,25 @@ def test_a_run_that_fails_between_its_files_keeps_the_earlier_run(earlier_run, m
         build.run_to_dir("hover_open_loop", out, ["sim.duration=0.05", "seed=9"])
     assert folder_bytes(out) == before
     assert not out.with_name(".out.lock").exists()  # the lock is released
+
+
+# -- item 6: an absurd number of steps is refused unless --force -------------------------------------
+def test_absurd_step_count_is_refused_at_once(tmp_path):
+    out = tmp_path / "o"
+    proc = subprocess.run([sys.executable, "-m", "aeroarm.cli", "run", "hover_open_loop", "--out", str(out),
+                           "--set", "sim.dt=1e-12"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "sim.dt: got 1e-12" in lines[0] and "sim.duration = 10 s" in lines[0], lines
+    assert "1e+13" in lines[0] and "--force" in lines[0]
+    assert not out.exists()
+
+
+def test_force_lifts_the_step_limit(tmp_path, capsys):
+    # 10^13 steps asked, but the run ends at its first step (tilted beyond its limit): --force lets it start.
+    argv = ["run", "hover_open_loop", "--out", str(tmp_path / "o"), "--set", "sim.dt=1e-12",
+            "--set", "initial.rpy_deg=[30, 0, 0]", "--set", "limits.tilt_max_deg=10"]
+    assert main(argv) == 2
+    assert main(argv + ["--force"]) == 1
+    assert "tilt_limit" in capsys.readouterr().out
+    assert strict_json((tmp_path / "o" / "summary.json").read_text())["status"] == "tilt_limit"

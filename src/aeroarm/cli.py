@@ -47,7 +47,7 @@ def _cmd_run(args) -> int:
     from .simulation.result import INTERRUPTED
 
     check_output_dir(args.out, "--out")
-    res, summary = run_to_dir(args.scenario, args.out, args.set or [], out_field="--out")
+    res, summary = run_to_dir(args.scenario, args.out, args.set or [], out_field="--out", force=args.force)
     out = Path(args.out)
     print(f"{summary['scenario']}: {res.status} ({res.message})")
     print(f"  plant {summary['plant']}, {summary['samples']} samples, wall {summary['wall_time_s']:.2f} s, "
@@ -132,6 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set sim.plant=decoupled (repeatable)")
+    r.add_argument("--force", action="store_true",
+                   help="run even when sim.duration / sim.dt exceeds 1e9 plant steps (refused otherwise)")
     r.set_defaults(func=_cmd_run)
 
     c = sub.add_parser("check", help="validate a platform file and print its summary")

@@ -111,11 +111,25 @@ def load_scenario(source: str | Path | dict, overrides: list[str] | None = None)
     return validate(ScenarioSpec, data), base
 
 
-def load_and_build(source, overrides: list[str] | None = None):
-    """Load and build; errors name the scenario file."""
+#: More plant steps than this in one run (``sim.duration / sim.dt``) are refused unless forced: 10^9
+#: steps take days at the loop's rate (about 10^5 steps a second on one core).
+MAX_STEPS = 1e9
+
+
+def check_step_count(sim, force: bool = False) -> None:
+    """Refuse an absurd number of plant steps (``sim.duration / sim.dt`` > :data:`MAX_STEPS`) unless ``force``."""
+    n = sim.duration / sim.dt
+    if n > MAX_STEPS and not force:
+        raise ConfigError("sim.dt", sim.dt, f"a plant step giving at most {MAX_STEPS:.0e} steps over sim.duration = "
+                                            f"{sim.duration:g} s (it gives {n:.3g}; --force runs it anyway)")
+
+
+def load_and_build(source, overrides: list[str] | None = None, *, force: bool = False):
+    """Load and build; errors name the scenario file. ``force`` lifts the limit on the number of steps."""
     name = "scenario" if isinstance(source, dict) else Path(str(source)).name
     try:
         spec, base = load_scenario(source, overrides)
+        check_step_count(spec.sim, force)
         return build(spec, base)
     except ConfigError as exc:
         if exc.field.startswith(name) or exc.field.startswith("--set"):
@@ -313,15 +327,15 @@ def _meta(b: Built) -> dict:
 
 
 def run_to_dir(source, out: str | Path, overrides: list[str] | None = None, *,
-               out_field: str = "out") -> tuple[SimResult, dict]:
+               out_field: str = "out", force: bool = False) -> tuple[SimResult, dict]:
     """Load, build, run and write ``log.parquet``, ``scenario.yaml`` and ``summary.json`` into ``out``.
 
     The folder is written as one unit (:class:`~aeroarm.simulation.rundir.RunFolderWriter`):
     ``out`` is checked and locked before the first step, the run goes into ``out.partial`` (its log
     streamed there every few seconds, its summary ``incomplete``) and replaces ``out`` at the end.
-    ``out_field`` names ``out`` in errors (the CLI's ``--out``).
+    ``out_field`` names ``out`` in errors (the CLI's ``--out``); ``force`` as in :func:`load_and_build`.
     """
-    b = load_and_build(source, overrides)
+    b = load_and_build(source, overrides, force=force)
     resolved = resolved_dict(b.spec, b.platform)
     with RunFolderWriter(out, field=out_field) as folder:
         t0 = time.perf_counter()
