@@ -23,10 +23,10 @@ from ..config import check_output_dir
 from ..errors import ConfigError
 from ..metrics.ee import ee_error
 from ..simulation.result import SimResult
+from ..simulation.rundir import RUN_FILES  # noqa: F401  (the files of a run folder, defined once)
 from .page import Html, render_report
 from .plots import plot_columns, plot_controls, plot_ee_error, plot_states
 
-RUN_FILES = ("log.parquet", "scenario.yaml", "summary.json")
 #: At most this many controller columns are plotted per run (the rest are listed).
 MAX_CONTROLLER_COLUMNS = 12
 

@@ -33,8 +33,9 @@ PARTIAL_SUFFIX = ".partial"
 
 #: The log is rewritten into ``OUT.partial`` at most every this many seconds of wall time ...
 FLUSH_INTERVAL_S = 2.0
-#: ... and no more often than this many times its own last cost (at most ~5 % of the run's time).
-FLUSH_COST_RATIO = 20.0
+#: ... and no sooner than this many times its own last cost after the last one: flushing takes at
+#: most ~2 % of the run's time (each flush rewrites the whole log so far; see :meth:`RunFolderWriter.streamer`).
+FLUSH_COST_RATIO = 50.0
 
 
 class RunFolderWriter:
@@ -127,13 +128,16 @@ class RunFolderWriter:
         write_summary(self.partial / "summary.json", summary)
 
     def streamer(self, summary_of, meta: dict | None = None):
-        """The ``on_rows`` hook of :func:`~aeroarm.simulation.loop.simulate`: at its first call, then every
-        :data:`FLUSH_INTERVAL_S` of wall time (and not more often than :data:`FLUSH_COST_RATIO` times its own cost) it rewrites
-        ``OUT.partial/log.parquet`` with the rows so far, then the summary, both ``incomplete``.
+        """The ``on_rows`` hook of :func:`~aeroarm.simulation.loop.simulate`: at its first call, then
+        every :data:`FLUSH_INTERVAL_S` of wall time or more (:data:`FLUSH_COST_RATIO` times the last
+        flush's cost), it rewrites ``OUT.partial/log.parquet`` with the rows so far, then the summary,
+        both with status ``incomplete``.
 
-        Parquet writes its index (footer) last, so a file still being appended to cannot be read after
-        a kill; each flush therefore writes a whole file (temporary name, then rename): whatever moment
-        the process dies, ``log.parquet`` is the complete log up to the last flush."""
+        Parquet writes its index (the footer) last, so a file still being appended to by row groups
+        cannot be read after a kill; each flush therefore writes a whole file (temporary name, then
+        rename): whatever moment the process dies, ``log.parquet`` is the complete log up to the last
+        flush. The final log is written by :meth:`commit` as before, so its bytes do not depend on the
+        flushes."""
 
         def on_rows(names: list[str], rows: np.ndarray) -> None:
             now = time.monotonic()
