@@ -77,6 +77,8 @@ def test_run_that_ends_at_t0_reports_no_metrics(tmp_path, capsys):
     for name in ("position_error_mean_m", "position_error_max_m", "tilt_max_deg", "saturated_fraction"):
         assert s["metrics"][name] is None, name
         assert "t = 0 s" in s["metrics_null_reasons"][name]
+    assert main(["report", str(out), "--out", str(tmp_path / "rep")]) == 0  # null metrics on the page
+    assert "tilt_limit" in (tmp_path / "rep" / "index.html").read_text()
 
 
 def test_completed_run_summary_has_numbers_and_no_reasons(tmp_path, capsys):
@@ -166,6 +168,11 @@ import pyarrow.parquet as pq
 from aeroarm.simulation.result import SimResult
 
 
+def _remove_tree(d):
+    import shutil
+    shutil.rmtree(d)
+
+
 def folder_bytes(d):
     return {p.name: p.read_bytes() for p in sorted(d.iterdir())}
 
@@ -219,6 +226,9 @@ def test_sigkill_mid_run_keeps_the_earlier_run_whole_and_the_flushed_log(earlier
     assert len(log.t) >= 256 and np.all(np.diff(log.t) > 0) and log.t[0] == 0.0
     assert 0 < s["samples"] <= len(log.t) and s["seed"] == 2
     assert yaml.safe_load((partial / "scenario.yaml").read_text())["seed"] == 2
+    assert main(["report", str(partial), "--out", str(out.parent / "rep")]) == 0  # the partial run reads back
+    capsys.readouterr()
+    _remove_tree(out.parent / "rep")
     # The killed run's lock does not outlive it: the next run goes, and replaces the partial folder too.
     assert main(["run", "hover_open_loop", "--out", str(out), "--set", "sim.duration=0.1", "--set", "seed=3"]) == 0
     assert strict_json((out / "summary.json").read_text())["seed"] == 3
