@@ -1,3 +1,4 @@
+import os
 import re
 
 import numpy as np
@@ -94,9 +95,12 @@ def test_exit_code_3_internal_error_is_one_line_with_the_traceback_elsewhere(mon
     assert len(lines) == 1 and "Traceback" not in err, err
     assert lines[0].startswith("aeroarm: internal error: KeyError in aeroarm/") and "report it" in lines[0]
     saved = re.search(r"traceback in (\S+\.txt)", lines[0]).group(1)
-    text = open(saved).read()
+    with open(saved) as fh:
+        text = fh.read()
+    os.unlink(saved)
     assert "Traceback" in text and "broken" in text and "no such key" in text
     monkeypatch.setenv("AEROARM_DEBUG", "1")
     assert main(["check", "octo"]) == 3
     err = capsys.readouterr().err
     assert err.startswith("Traceback") and "internal error: KeyError" in err.strip().splitlines()[-1]
+    os.unlink(re.search(r"traceback in (\S+\.txt)", err).group(1))
