@@ -1,35 +1,67 @@
-"""Command line: ``aeroarm run | check | model export | scenarios``. Thin: parse, call, print.
+"""Command line: ``aeroarm run | check | model export | scenarios | reproduce | report``. Thin: parse,
+call, print.
 
-Bad input exits with status 2 and one line naming the field, the value and what was expected.
+Exit codes (README, "Command line"): 0 done; 1 a run ended early with a status (diverged, tilt limit,
+...); 2 bad input, one line naming the field, the value and what was expected; 3 an internal error
+(a bug: one line naming the exception and where; the traceback in a file, and on stderr with
+``AEROARM_DEBUG=1``); 130 / 143 stopped by Ctrl-C / SIGTERM (a run keeps its log, status
+``interrupted``); 141 stdout closed by its reader.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import tempfile
+import threading
+import traceback
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .errors import AeroarmError, ConfigError
+from .config import check_output_dir, check_output_file
+from .errors import AeroarmError, ConfigError, Interrupted
 
+EXIT_ENDED_EARLY = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 3
+DEBUG_ENV = "AEROARM_DEBUG"
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE  # 141, as for a program that SIGPIPE ends
+EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130, as shells report Ctrl-C; SIGTERM gives 143
+
+_SIGNALS_SEEN: list[int] = []
+
+
+def _stop(signum, frame) -> None:
+    """SIGINT and SIGTERM: raise :class:`~aeroarm.errors.Interrupted`, which a run turns into the status
+    ``interrupted`` (its log and summary are written) and any other command into exit 128 + signal."""
+    _SIGNALS_SEEN.append(signum)
+    raise Interrupted(signum, signal.Signals(signum).name)
 
 
 def _cmd_run(args) -> int:
     from .scenarios.build import run_to_dir
+    from .simulation.result import INTERRUPTED
 
-    res, summary = run_to_dir(args.scenario, args.out, args.set or [])
+    check_output_dir(args.out, "--out")
+    res, summary = run_to_dir(args.scenario, args.out, args.set or [], out_field="--out", force=args.force)
     out = Path(args.out)
     print(f"{summary['scenario']}: {res.status} ({res.message})")
     print(f"  plant {summary['plant']}, {summary['samples']} samples, wall {summary['wall_time_s']:.2f} s, "
           f"real-time factor {summary['real_time_factor']}")
-    m = summary["metrics"]
-    print(f"  position error mean {m['position_error_mean_m']:.4f} m, max {m['position_error_max_m']:.4f} m; "
-          f"max tilt {m['tilt_max_deg']:.2f} deg")
+    m, why = summary["metrics"], summary.get("metrics_null_reasons", {})
+    if m["position_error_mean_m"] is None or m["tilt_max_deg"] is None:
+        print(f"  metrics not computed: {why.get('position_error_mean_m') or why.get('tilt_max_deg')}")
+    else:
+        print(f"  position error mean {m['position_error_mean_m']:.4f} m, max {m['position_error_max_m']:.4f} m; "
+              f"max tilt {m['tilt_max_deg']:.2f} deg")
     print(f"  wrote {out / 'log.parquet'}, {out / 'scenario.yaml'}, {out / 'summary.json'}")
-    return 0 if res.status == "completed" else 1
+    if res.status == INTERRUPTED:
+        return 128 + _SIGNALS_SEEN[-1] if _SIGNALS_SEEN else EXIT_INTERRUPTED
+    return 0 if res.status == "completed" else EXIT_ENDED_EARLY
 
 
 def _cmd_check(args) -> int:
@@ -51,6 +83,7 @@ def _cmd_export(args) -> int:
 
     if args.format != "urdf":
         raise ConfigError("--format", args.format, "urdf")
+    check_output_file(args.out, "--out")
     p = Platform.from_file(args.file)
     export_urdf(p, args.out)
     print(f"wrote {args.out}")
@@ -80,6 +113,7 @@ def _cmd_scenarios(args) -> int:
 def _cmd_report(args) -> int:
     from .reporting.runs import main_report
 
+    check_output_dir(args.out, "--out")
     path = main_report([Path(p) for p in args.runs], Path(args.out))
     print(f"wrote {path}")
     return 0
@@ -88,6 +122,7 @@ def _cmd_report(args) -> int:
 def _cmd_reproduce(args) -> int:
     from .reproduce import main_reproduce
 
+    check_output_dir(args.out, "--out")
     return int(main_reproduce(args.out, args.plant, processes=args.processes, duration=args.duration))
 
 
@@ -101,6 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set sim.plant=decoupled (repeatable)")
+    r.add_argument("--force", action="store_true",
+                   help="run even when sim.duration / sim.dt exceeds 1e9 plant steps (refused otherwise)")
     r.set_defaults(func=_cmd_run)
 
     c = sub.add_parser("check", help="validate a platform file and print its summary")
@@ -140,17 +177,68 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     np.set_printoptions(precision=4, suppress=True)
+    previous = {}
+    _SIGNALS_SEEN.clear()
+    if threading.current_thread() is threading.main_thread():
+        previous = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        return int(args.func(args))
+        return _main(args)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _main(args) -> int:
+    try:
+        code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return code
+    except BrokenPipeError:  # stdout closed by its reader (``aeroarm check octo | head -1``): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so that the flush at exit does not fail again
+        return EXIT_BROKEN_PIPE
     except ConfigError as exc:
         print(f"aeroarm: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except AeroarmError as exc:
         print(f"aeroarm: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("aeroarm: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"aeroarm: {str(exc) or 'interrupted'}", file=sys.stderr)
+        return 128 + exc.signum if isinstance(exc, Interrupted) else EXIT_INTERRUPTED
+    except Exception as exc:  # a bug, not bad input: a short report, the traceback on request
+        print(internal_error_report(exc), file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+def internal_error_report(exc: BaseException) -> str:
+    """One line for an unexpected exception: its type, message and place, where to report it; the
+    traceback goes to a file (and to stderr with ``AEROARM_DEBUG=1``)."""
+    tb = traceback.extract_tb(exc.__traceback__)
+    ours = [f for f in tb if f"{os.sep}aeroarm{os.sep}" in f.filename] or tb
+    where = ""
+    if ours:
+        f = ours[-1]
+        name = f.filename.split(f"{os.sep}aeroarm{os.sep}")[-1]
+        where = f" in aeroarm/{name}:{f.lineno} ({f.name})"
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    msg = str(exc).splitlines()[0] if str(exc) else ""
+    if len(msg) > 200:
+        msg = msg[:197] + "..."
+    saved = ""
+    try:
+        fd, path = tempfile.mkstemp(prefix="aeroarm-traceback-", suffix=".txt")
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(f"aeroarm {__version__}\nargv: {sys.argv!r}\n\n{text}")
+        saved = f"; traceback in {path}"
+    except OSError:
+        pass
+    line = (f"aeroarm: internal error: {type(exc).__name__}{where}: {msg} (a bug in aeroarm, not in your "
+            f"input: please report it to the aeroarm issue tracker with the command{saved}; "
+            f"{DEBUG_ENV}=1 prints the traceback)")
+    if os.environ.get(DEBUG_ENV, "") not in ("", "0"):
+        return text + line
+    return line
 
 
 if __name__ == "__main__":

@@ -19,13 +19,14 @@ import pyarrow as pa
 import yaml
 
 from .. import __version__
+from ..config import check_output_dir
 from ..errors import ConfigError
 from ..metrics.ee import ee_error
 from ..simulation.result import SimResult
+from ..simulation.rundir import RUN_FILES  # noqa: F401  (the files of a run folder, defined once)
 from .page import Html, render_report
 from .plots import plot_columns, plot_controls, plot_ee_error, plot_states
 
-RUN_FILES = ("log.parquet", "scenario.yaml", "summary.json")
 #: At most this many controller columns are plotted per run (the rest are listed).
 MAX_CONTROLLER_COLUMNS = 12
 
@@ -79,10 +80,37 @@ def load_run(path: str | Path, label: str | None = None) -> RunFolder:
             summary = json.loads(sp.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
             raise ConfigError(str(sp), exc.msg, "valid JSON written by `aeroarm run`") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(str(sp), type(exc).__name__, "a readable UTF-8 JSON file") from None
+        _check_summary(sp, summary)
     sc = p / "scenario.yaml"
     missing = "# no scenario.yaml in this run folder\n"
     scenario_text = sc.read_text(encoding="utf-8") if sc.is_file() else missing
     return RunFolder(label or p.name, p, result, summary, scenario_text)
+
+
+#: The keys of ``summary.json`` the page reads: the types they must have when present, in words.
+_SUMMARY_TYPES = {"t_end": ((int, float), "a number"), "samples": (int, "a whole number"),
+                  "metrics": (dict, "a JSON object"), "status": (str, "a string"), "message": (str, "a string"),
+                  "scenario": (str, "a string"), "plant": (str, "a string")}
+
+
+def _check_summary(path: Path, summary) -> None:
+    """A ``summary.json`` the page can read: a mapping whose known keys have their types, its metrics
+    numbers or null."""
+    if not isinstance(summary, dict):
+        raise ConfigError(str(path), type(summary).__name__, "a JSON object written by `aeroarm run`")
+    for key, (types, words) in _SUMMARY_TYPES.items():
+        v = summary.get(key)
+        if v is not None and (not isinstance(v, types) or isinstance(v, bool)):
+            raise ConfigError(f"{path}: {key}", v, f"{words} (as `aeroarm run` writes it)")
+    def number(x):
+        return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+    for key, v in (summary.get("metrics") or {}).items():  # a number, a list of numbers (per joint), or null
+        if v is not None and not number(v) and not (isinstance(v, list) and all(number(x) for x in v)):
+            raise ConfigError(f"{path}: metrics.{key}", v,
+                              "a number, a list of numbers or null (as `aeroarm run` writes it)")
 
 
 def _platform_of(scenario_text: str):
@@ -140,6 +168,7 @@ def report_runs(run_dirs: Sequence[str | Path], out_dir: str | Path, *, title: s
     ``||e_ee||``), figures of states (with references), applied control signals, the
     end-effector error and the controller's own log columns, and the resolved scenario.
     """
+    check_output_dir(out_dir, "out_dir")  # before reading the runs
     paths = [Path(p) for p in run_dirs]
     if not paths:
         raise ConfigError("run folders", [], "at least one run folder")

@@ -14,7 +14,7 @@ import numpy as np
 import yaml
 
 from .. import __version__, _jit
-from ..config import atomic_write_text, read_yaml, validate
+from ..config import read_yaml, validate
 from ..controllers.actuators import Actuators
 from ..controllers.open_loop import OpenLoop, read_script_csv
 from ..controllers.registry import build_controller
@@ -29,7 +29,8 @@ from ..plants.coupled import CoupledPlant
 from ..plants.decoupled import DecoupledPlant
 from ..references.library import Helix, Hold, JointHold, JointSine, Quintic
 from ..simulation.loop import Limits, SimConfig, simulate
-from ..simulation.result import SimResult, write_summary
+from ..simulation.result import SimResult
+from ..simulation.rundir import RunFolderWriter, partial_result
 from .schema import ScenarioSpec
 
 LIBRARY_DIR = Path(__file__).resolve().parent / "library"
@@ -61,6 +62,8 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
                 idx = _index(part, node, key)
                 node = node[idx]
                 continue
+            if not isinstance(node, dict):
+                _not_a_mapping(item, parts[:i], node)
             if part not in node or node[part] is None:
                 node[part] = [] if nxt.isdigit() else {}
             elif isinstance(node[part], str) and part == "platform":
@@ -72,8 +75,14 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
         elif isinstance(node, dict):
             node[last] = parse_value(raw)
         else:
-            raise ConfigError(key, node, "a mapping to set a key in")
+            _not_a_mapping(item, parts[:-1], node)
     return data
+
+
+def _not_a_mapping(item: str, path: list[str], node: Any) -> None:
+    where = ".".join(path)
+    shown = repr(node) if len(repr(node)) <= 40 else repr(node)[:37] + "..."
+    raise ConfigError("--set", item, f"a key inside a mapping or list ({where} is {shown}, not a mapping)")
 
 
 def _index(part: str, node: list, key: str) -> int:
@@ -103,11 +112,25 @@ def load_scenario(source: str | Path | dict, overrides: list[str] | None = None)
     return validate(ScenarioSpec, data), base
 
 
-def load_and_build(source, overrides: list[str] | None = None):
-    """Load and build; errors name the scenario file."""
+#: More plant steps than this in one run (``sim.duration / sim.dt``) are refused unless forced: 10^9
+#: steps take days at the loop's rate (about 10^5 steps a second on one core).
+MAX_STEPS = 1e9
+
+
+def check_step_count(sim, force: bool = False) -> None:
+    """Refuse an absurd number of plant steps (``sim.duration / sim.dt`` > :data:`MAX_STEPS`) unless ``force``."""
+    n = sim.duration / sim.dt
+    if n > MAX_STEPS and not force:
+        raise ConfigError("sim.dt", sim.dt, f"a plant step giving at most {MAX_STEPS:.0e} steps over sim.duration = "
+                                            f"{sim.duration:g} s (it gives {n:.3g}; --force runs it anyway)")
+
+
+def load_and_build(source, overrides: list[str] | None = None, *, force: bool = False):
+    """Load and build; errors name the scenario file. ``force`` lifts the limit on the number of steps."""
     name = "scenario" if isinstance(source, dict) else Path(str(source)).name
     try:
         spec, base = load_scenario(source, overrides)
+        check_step_count(spec.sim, force)
         return build(spec, base)
     except ConfigError as exc:
         if exc.field.startswith(name) or exc.field.startswith("--set"):
@@ -322,10 +345,11 @@ def resolved_dict(spec: ScenarioSpec, platform: Platform) -> dict:
     return d
 
 
-def run_built(b: Built) -> SimResult:
+def run_built(b: Built, on_rows=None) -> SimResult:
+    """Run a built scenario; ``on_rows`` is the streaming hook of :func:`~aeroarm.simulation.loop.simulate`."""
     res = simulate(b.plant, b.controller, b.reference, actuators=b.actuators, initial=b.initial, sim=b.sim,
                    limits=b.limits, disturbances=b.disturbances, rng=np.random.default_rng(b.spec.seed),
-                   meta={"scenario": b.spec.name, "seed": b.spec.seed, "plant": b.spec.sim.plant})
+                   meta=_meta(b), on_rows=on_rows)
     add_ee_target(res, b.platform)
     return res
 
@@ -341,30 +365,90 @@ def add_ee_target(res: SimResult, platform: Platform) -> None:
         res.columns[f"ref_ee_{axis}"] = p_d[:, i].copy()
 
 
-def run_to_dir(source, out: str | Path, overrides: list[str] | None = None) -> tuple[SimResult, dict]:
-    """Load, build, run and write ``log.parquet``, ``scenario.yaml`` and ``summary.json`` into ``out``."""
-    b = load_and_build(source, overrides)
-    spec = b.spec
-    out = Path(out)
-    resolved = resolved_dict(spec, b.platform)
-    t0 = time.perf_counter()
-    res = run_built(b)
-    wall = time.perf_counter() - t0
-    out.mkdir(parents=True, exist_ok=True)
-    res.save_parquet(out / "log.parquet")
-    atomic_write_text(out / "scenario.yaml", yaml.safe_dump(resolved, sort_keys=False))
-    summary = summarize(res, wall, b)
-    write_summary(out / "summary.json", summary)
+def _meta(b: Built) -> dict:
+    return {"scenario": b.spec.name, "seed": b.spec.seed, "plant": b.spec.sim.plant}
+
+
+def run_to_dir(source, out: str | Path, overrides: list[str] | None = None, *,
+               out_field: str = "out", force: bool = False) -> tuple[SimResult, dict]:
+    """Load, build, run and write ``log.parquet``, ``scenario.yaml`` and ``summary.json`` into ``out``.
+
+    The folder is written as one unit (:class:`~aeroarm.simulation.rundir.RunFolderWriter`):
+    ``out`` is checked and locked before the first step, the run goes into ``out.partial`` (its log
+    streamed there every few seconds, its summary ``incomplete``) and replaces ``out`` at the end.
+    ``out_field`` names ``out`` in errors (the CLI's ``--out``); ``force`` as in :func:`load_and_build`.
+    """
+    b = load_and_build(source, overrides, force=force)
+    resolved = resolved_dict(b.spec, b.platform)
+    with RunFolderWriter(out, field=out_field) as folder:
+        t0 = time.perf_counter()
+        folder.start(yaml.safe_dump(resolved, sort_keys=False),
+                     summarize(partial_result([], np.zeros((0, 0)), _meta(b)), 0.0, b))
+
+        def summary_so_far(res: SimResult) -> dict:
+            return summarize(res, time.perf_counter() - t0, b)
+
+        res = run_built(b, on_rows=folder.streamer(summary_so_far, _meta(b)))
+        summary = summarize(res, time.perf_counter() - t0, b)
+        folder.commit(res, summary)
     return res, summary
 
 
+#: Fewest log samples a metric over the run is computed from: a run that ends at t = 0 (0 or 1
+#: samples) has nothing to measure, and its metrics are null with this reason, not 0.
+MIN_SAMPLES_FOR_METRICS = 2
+
+
 def summarize(res: SimResult, wall: float, b: Built) -> dict:
+    """The ``summary.json`` of a run: status, message, timing and basic metrics.
+
+    Strict JSON: a metric that cannot be computed (too few samples, a non-finite value in the log,
+    no rotor thrusts with ``ideal_wrench``) is ``null``, and ``metrics_null_reasons`` says why.
+    """
     c = res.columns
-    e_pos = np.sqrt((c["p_x"] - c["ref_p_x"]) ** 2 + (c["p_y"] - c["ref_p_y"]) ** 2 + (c["p_z"] - c["ref_p_z"]) ** 2) \
-        if len(c["t"]) else np.zeros(1)
-    tilt = np.degrees(np.arccos(np.clip(1 - 2 * (c["quat_x"] ** 2 + c["quat_y"] ** 2), -1, 1))) if len(c["t"]) else [0]
-    e_ee = np.sqrt(sum((c[f"ee_{a}"] - c[f"ref_ee_{a}"]) ** 2 for a in "xyz")) if "ref_ee_x" in c else None
-    return {
+    n = int(len(c.get("t", ())))
+    metrics: dict = {}
+    reasons: dict = {}
+
+    def put(name: str, compute, unavailable: str | None = None) -> None:
+        if unavailable is None and n < MIN_SAMPLES_FOR_METRICS:
+            unavailable = (f"the log has {n} sample(s) (the run ended at t = {res.t_end:g} s); a metric over "
+                           f"the run needs at least {MIN_SAMPLES_FOR_METRICS}")
+        if unavailable is None:
+            with np.errstate(invalid="ignore"):
+                value = float(compute())
+            if math.isfinite(value):
+                metrics[name] = value
+                return
+            unavailable = f"not finite ({value}): the log holds NaN or inf values (status {res.status})"
+        metrics[name] = None
+        reasons[name] = unavailable
+
+    def e_pos():
+        return np.sqrt((c["p_x"] - c["ref_p_x"]) ** 2 + (c["p_y"] - c["ref_p_y"]) ** 2
+                       + (c["p_z"] - c["ref_p_z"]) ** 2)
+
+    def tilt_deg():  # angle between b3 and e3: cos = 1 - 2 (q_x^2 + q_y^2)
+        return np.degrees(np.arccos(np.clip(1 - 2 * (c["quat_x"] ** 2 + c["quat_y"] ** 2), -1, 1)))
+
+    put("position_error_mean_m", lambda: np.mean(e_pos()))
+    put("position_error_max_m", lambda: np.max(e_pos()))
+    put("tilt_max_deg", lambda: np.max(tilt_deg()))
+    put("saturated_fraction", lambda: np.mean(c["saturated"]))
+    rotors = b.spec.sim.actuator_model == "rotors"
+    put("max_rotor_thrust_N", lambda: np.max([np.max(c[k]) for k in c if k.startswith("T_")]),
+        None if rotors else f"actuator_model {b.spec.sim.actuator_model}: no rotor thrusts")
+
+    def e_ee():  # |ee - ref_ee|, the end-effector error against the E.2 target
+        return np.sqrt(sum((c[f"ee_{a}"] - c[f"ref_ee_{a}"]) ** 2 for a in "xyz"))
+
+    no_target = None if "ref_ee_x" in c else "the log has no ref_ee_* columns (a run without logged samples)"
+    put("ee_error_mean_m", lambda: np.mean(e_ee()), no_target)
+    put("ee_error_max_m", lambda: np.max(e_ee()), no_target)
+    # per joint: logged samples with joint_limit_i = 1 (past a position limit or qd_max since the last one)
+    metrics["joint_limit_samples"] = [int(np.count_nonzero(c.get(f"joint_limit_{i + 1}", ())))
+                                      for i in range(b.platform.n_joints)]
+    summary = {
         "status": res.status,
         "message": res.message,
         "scenario": b.spec.name,
@@ -374,21 +458,13 @@ def summarize(res: SimResult, wall: float, b: Built) -> dict:
         "actuator_model": b.spec.sim.actuator_model,
         "aeroarm_version": __version__,
         "t_end": res.t_end,
-        "samples": int(len(c["t"])),
+        "samples": n,
         "wall_time_s": round(wall, 4),
         "real_time_factor": round(res.t_end / wall, 3) if wall > 0 else None,
-        "metrics": {
-            "position_error_mean_m": float(np.mean(e_pos)),
-            "position_error_max_m": float(np.max(e_pos)),
-            "tilt_max_deg": float(np.max(tilt)),
-            "ee_error_mean_m": float(np.mean(e_ee)) if e_ee is not None and e_ee.size else None,
-            "ee_error_max_m": float(np.max(e_ee)) if e_ee is not None and e_ee.size else None,
-            "saturated_fraction": float(np.mean(c["saturated"])) if len(c["t"]) else 0.0,
-            "max_rotor_thrust_N": float(np.nanmax([np.nanmax(c[k]) for k in c if k.startswith("T_")]))
-            if b.spec.sim.actuator_model == "rotors" and len(c["t"]) else None,
-            # per joint: logged samples with joint_limit_i = 1 (past a position limit or qd_max since the last one)
-            "joint_limit_samples": [int(np.count_nonzero(c.get(f"joint_limit_{i + 1}", ())))
-                                    for i in range(b.platform.n_joints)],
-        },
+        "metrics": metrics,
+        "metrics_null_reasons": reasons,
         "joint_limits": b.spec.sim.joint_limits,
     }
+    if wall <= 0:
+        summary["real_time_factor_null_reason"] = "no measurable wall time"
+    return summary

@@ -20,7 +20,9 @@ TILT_LIMIT = "tilt_limit"
 GROUND_STRIKE = "ground_strike"
 STATE_BOUND = "state_bound"
 JOINT_LIMIT = "joint_limit"  # a joint past its position limit or qd_max, with sim.joint_limits = end
-STATUSES = (COMPLETED, DIVERGED, TILT_LIMIT, GROUND_STRIKE, STATE_BOUND, JOINT_LIMIT)
+INTERRUPTED = "interrupted"  # Ctrl-C or SIGTERM: the run stopped where it was, its log kept
+INCOMPLETE = "incomplete"  # written while the run goes; left so by a run killed outright (SIGKILL)
+STATUSES = (COMPLETED, DIVERGED, TILT_LIMIT, GROUND_STRIKE, STATE_BOUND, JOINT_LIMIT, INTERRUPTED, INCOMPLETE)
 
 
 @dataclass
@@ -74,4 +76,9 @@ class SimResult:
 
 
 def write_summary(path: str | Path, summary: dict) -> None:
-    atomic_write_text(path, json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    """Write ``summary`` as strict JSON (RFC 8259: no bare NaN or Infinity).
+
+    The summary's producer writes ``null`` and a reason for what it cannot compute; a non-finite
+    float that still reaches this point is a bug, raised here rather than written as invalid JSON.
+    """
+    atomic_write_text(path, json.dumps(summary, indent=2, sort_keys=True, allow_nan=False) + "\n")
