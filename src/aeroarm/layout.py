@@ -76,6 +76,8 @@ class Layout:
         self.record = record
         self.name = name or (record.__name__ if record is not None else "layout")
         self.fields = tuple(fields.items())
+        self._shapes = dict(fields)
+        self._slices: dict = {}  # (key, n) -> slice, made once
         self._start: dict[str, tuple[int, int, int]] = {}
         c = a = b = 0
         for key, shape in self.fields:
@@ -102,9 +104,12 @@ class Layout:
         return c + a * n + b * n * n
 
     def slice(self, key: str, n: int = 0) -> slice:
-        start = self.offset(key, n)
-        c, a, b = _terms(dict(self.fields)[key])
-        return slice(start, start + c + a * n + b * n * n)
+        got = self._slices.get((key, n))
+        if got is None:
+            start = self.offset(key, n)
+            c, a, b = _terms(self._shapes[key])
+            got = self._slices[(key, n)] = slice(start, start + c + a * n + b * n * n)
+        return got
 
     def names(self, n: int = 0) -> list[str]:
         """One name per entry: ``key`` for a one-entry field, ``key_1 .. key_k`` otherwise."""
@@ -200,7 +205,7 @@ class Layout:
         the fields ``keys`` in their order) into ``a`` (flags as 1.0 or 0.0)."""
         keys = tuple(k for k, _ in self.fields) if keys is None else tuple(keys)
         if keys not in self._writers:
-            shapes = dict(self.fields)
+            shapes = self._shapes
             fname = f"write_{self.name}_{len(self._writers)}"
             lines = [f"def {fname}(a, value, n):", "    nn = n * n"]
             for i, key in enumerate(keys):
