@@ -253,3 +253,24 @@ def test_parquet_log_float_columns_byte_stream_split_round_trip(tmp_path):
     empty = SimResult({"t": np.zeros(0)}, "diverged", "at once", 0.0, {})
     empty.save_parquet(tmp_path / "empty.parquet")
     assert len(SimResult.load_parquet(tmp_path / "empty.parquet").t) == 0
+
+
+def test_the_log_carries_its_column_groups_and_the_report_reads_them(tmp_path):
+    # One declaration of the columns (simulation.loop.log_columns): the run carries the groups, in
+    # its Parquet file too, and the report takes the controller's columns from them, not from names.
+    from aeroarm.reporting.runs import controller_columns
+    from aeroarm.scenarios.build import run_to_dir
+    from aeroarm.simulation.loop import LOG_GROUPS
+    from aeroarm.simulation.result import SimResult
+
+    res, _ = run_to_dir("helix_full_asmc", tmp_path / "r", ["sim.duration=0.05"])
+    groups = res.meta["log_groups"]
+    assert tuple(groups) == LOG_GROUPS
+    assert sorted(c for g in groups.values() for c in g) == sorted(res.columns)  # each column in one group
+    assert "ref_ee_x" in groups["reference"] and "uav_Delta_p_hat_1" in groups["controller"]
+    back = SimResult.load_parquet(tmp_path / "r" / "log.parquet")
+    assert back.meta["log_groups"] == groups
+    assert controller_columns(back) == groups["controller"]
+    # A controller column named like a loop column is still the controller's (no name matching).
+    back.meta["log_groups"]["controller"] = groups["controller"] + ["q_1"]
+    assert "q_1" in controller_columns(back)

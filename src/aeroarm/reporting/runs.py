@@ -31,7 +31,7 @@ from .plots import plot_columns, plot_controls, plot_ee_error, plot_states
 MAX_CONTROLLER_COLUMNS = 12
 
 #: Log columns written by the simulation loop itself (README, "Log columns"); any other column
-#: belongs to the controller (estimates, surfaces, desired attitude).
+#: belongs to the controller (estimates, surfaces, desired attitude). Only for logs without groups.
 _STANDARD = re.compile(
     r"^(t|p_[xyz]|v_[xyz]|quat_[xyzw]|roll|pitch|yaw|w_[xyz]|q_\d+|qd_\d+|ee_[xyz]|ee_v_[xyz]"
     r"|ref_(p|v|a|ee)_[xyz]|ref_psi|ref_roll|ref_pitch|ref_yaw|ref_q_\d+|ref_qd_\d+"
@@ -41,7 +41,12 @@ _STANDARD = re.compile(
 
 
 def controller_columns(result: SimResult) -> list[str]:
-    """Log columns that the simulation loop does not write itself (the controller's)."""
+    """Log columns that the simulation loop does not write itself (the controller's): the group the
+    run declares (``meta["log_groups"]``), or, for a log written before runs carried their groups,
+    the columns the names of :data:`_STANDARD` do not match."""
+    groups = result.meta.get("log_groups")
+    if isinstance(groups, dict) and isinstance(groups.get("controller"), list):
+        return [c for c in groups["controller"] if c in result.columns]
     return [c for c in result.columns if not _STANDARD.match(c)]
 
 

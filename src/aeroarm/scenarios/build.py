@@ -363,6 +363,8 @@ def add_ee_target(res: SimResult, platform: Platform) -> None:
     p_d = ee_target_from_references(res, platform)
     for i, axis in enumerate("xyz"):
         res.columns[f"ref_ee_{axis}"] = p_d[:, i].copy()
+    if "log_groups" in res.meta:
+        res.meta["log_groups"]["reference"] += ["ref_ee_x", "ref_ee_y", "ref_ee_z"]
 
 
 def _meta(b: Built) -> dict:

@@ -145,6 +145,36 @@ def _vec(prefix: str, n: int, labels: str | None = None) -> list[str]:
     return [f"{prefix}_{i + 1}" for i in range(n)]
 
 
+#: The groups of log columns (README, "Log columns"): what each column is, for the readers.
+LOG_GROUPS = ("time", "state", "reference", "command", "applied", "disturbance", "limits", "controller")
+
+
+def log_columns(n: int, m: int, controller: list[tuple[str, int]]) -> tuple[list[str], dict[str, list[str]]]:
+    """The log's column names in their order, and the columns of each group of :data:`LOG_GROUPS`,
+    for ``n`` joints, ``m`` rotors and the controller's logged values ``(key, size)``. The loop
+    writes the columns in this order; the run carries the groups (``SimResult.meta["log_groups"]``),
+    so that a reader asks which columns are the controller's instead of matching names."""
+    parts = [("time", ["t"]), ("reference", ["ref_psi"]), ("applied", ["saturated"]),
+             ("state", _vec("p", 3, "xyz") + _vec("v", 3, "xyz") + _vec("quat", 4, "xyzw") + ["roll", "pitch", "yaw"]
+              + _vec("w", 3, "xyz") + _vec("q", n) + _vec("qd", n) + _vec("ee", 3, "xyz") + _vec("ee_v", 3, "xyz")),
+             ("reference", _vec("ref_p", 3, "xyz") + _vec("ref_v", 3, "xyz") + _vec("ref_a", 3, "xyz")
+              + ["ref_roll", "ref_pitch", "ref_yaw"] + _vec("ref_q", n) + _vec("ref_qd", n)),
+             ("command", _vec("cmd_f", 3, "xyz") + _vec("cmd_M", 3, "xyz") + _vec("cmd_tau", n)),
+             ("applied", _vec("app_f", 3, "xyz") + _vec("app_M", 3, "xyz") + _vec("app_tau", n) + _vec("T", m)
+              + _vec("unalloc", 6)),
+             ("disturbance", _vec("dist_p", 3, "xyz") + _vec("dist_o", 3, "xyz") + _vec("dist_m", n)
+              + _vec("dist_ee_F", 3, "xyz") + _vec("dist_ee_tau", 3, "xyz")),
+             ("limits", _vec("joint_limit", n)),
+             ("controller", [c for key, size in controller
+                             for c in ([key] if size == 1 else [f"{key}_{i + 1}" for i in range(size)])])]
+    names: list[str] = []
+    groups: dict[str, list[str]] = {g: [] for g in LOG_GROUPS}
+    for group, cols in parts:
+        names += cols
+        groups[group] += cols
+    return names, groups
+
+
 def simulate(plant, controller, reference, *, actuators: Actuators, initial: PlantState,
              sim: SimConfig = SimConfig(), limits: Limits = Limits(), disturbances=(),
              rng: np.random.Generator | None = None, meta: dict | None = None,
@@ -184,6 +214,7 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
     cmd = None
     ref = None
     names: list[str] | None = None
+    log_groups: dict[str, list[str]] = {}
     status, message = COMPLETED, f"completed {sim.duration:g} s"
     t = 0.0
 
@@ -206,7 +237,7 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
     n_rows = n_steps // log_every + 2
 
     def log_row(t, s, dw):
-        nonlocal names
+        nonlocal names, log_groups
         p_ee, v_ee = ee_at(s)
         parts = [(t, ref.psi, float(app.saturated)), s.p_W, s.v_W, _HOLD7, s.w_B,
                  s.q, s.qd, p_ee, v_ee, ref.p, ref.v, ref.a, ref.rpy, ref.q, ref.qd,
@@ -220,20 +251,8 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
             parts += [v if (type(v) is np.ndarray and v.ndim == 1) else np.atleast_1d(np.asarray(v, dtype=float))
                       for v in est.values()]
         if names is None:
-            m = app.thrusts.size
-            names = (["t", "ref_psi", "saturated"] + _vec("p", 3, "xyz") + _vec("v", 3, "xyz")
-                     + _vec("quat", 4, "xyzw") + ["roll", "pitch", "yaw"] + _vec("w", 3, "xyz") + _vec("q", n)
-                     + _vec("qd", n) + _vec("ee", 3, "xyz") + _vec("ee_v", 3, "xyz")
-                     + _vec("ref_p", 3, "xyz") + _vec("ref_v", 3, "xyz") + _vec("ref_a", 3, "xyz")
-                     + ["ref_roll", "ref_pitch", "ref_yaw"] + _vec("ref_q", n) + _vec("ref_qd", n)
-                     + _vec("cmd_f", 3, "xyz") + _vec("cmd_M", 3, "xyz") + _vec("cmd_tau", n)
-                     + _vec("app_f", 3, "xyz") + _vec("app_M", 3, "xyz") + _vec("app_tau", n)
-                     + _vec("T", m) + _vec("unalloc", 6)
-                     + _vec("dist_p", 3, "xyz") + _vec("dist_o", 3, "xyz") + _vec("dist_m", n)
-                     + _vec("dist_ee_F", 3, "xyz") + _vec("dist_ee_tau", 3, "xyz") + _vec("joint_limit", n))
-            for key, v in est.items():
-                size = np.atleast_1d(v).size
-                names += [key] if size == 1 else [f"{key}_{i + 1}" for i in range(size)]
+            names, log_groups = log_columns(n, app.thrusts.size,
+                                            [(key, np.atleast_1d(v).size) for key, v in est.items()])
             buf[0] = np.empty((n_rows, len(names)))
             buf[2] = np.empty((n_rows, 9))
         # One copy into the preallocated row (a part of another size than at the first row is an error).
@@ -313,4 +332,7 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
         message += "; joints past their limits (logged as joint_limit_i): " + ", ".join(
             f"joint {i + 1} in {c} samples" for i, c in enumerate(ever_flagged) if c)
     cols = {name: data[:, i].copy() for i, name in enumerate(names or ["t"])}
-    return SimResult(cols, status, message, t, dict(meta or {}))
+    meta = dict(meta or {})
+    if names is not None:
+        meta["log_groups"] = log_groups
+    return SimResult(cols, status, message, t, meta)
