@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
+from aeroarm import _jit
 from aeroarm.controllers.allocation import EPS_REG
 from aeroarm.models.authority import wrench_authority
 
@@ -193,3 +194,29 @@ def test_bounded_lsq_gives_up_and_allocator_falls_back(octo, monkeypatch):
     ref = lsq_linear(al._A, b, bounds=(uav.T_min, uav.T_max), method="bvls", tol=1e-12).x
     assert np.allclose(slow, np.clip(ref, uav.T_min, uav.T_max), atol=0, rtol=0)
     assert np.max(np.abs(fast - slow)) < 1e-9
+
+
+@pytest.mark.skipif(not _jit.ENABLED, reason="the compiled allocator needs Numba (a dependency)")
+@pytest.mark.parametrize("name", ["octo", "hexa"])
+def test_compiled_allocator_equals_the_python_one(name, request):
+    # One source (allocate_into, bounded_lsq_into), run as a kernel or as Python: the same thrusts
+    # within rounding (the kernel's least squares is NumPy's SVD-based lstsq, Python's LAPACK's QR),
+    # the same flags, on random demands inside and far outside the thrust box.
+    from aeroarm.controllers.allocation import Allocator
+
+    P = request.getfixturevalue(name)
+    py = Allocator(P.uav, hover_thrusts=P.hover_thrusts())
+    nb = Allocator(P.uav, hover_thrusts=P.hover_thrusts(), compiled=True)
+    assert nb.compiled and not py.compiled
+    rng = np.random.default_rng(5)
+    hover = P.static_hover_wrench()
+    saturated = 0
+    for k in range(400):
+        w = hover + rng.normal(scale=[5, 5, 30, 3, 3, 1]) * (3.0 if k % 2 else 0.3)
+        a, b = py.solve(w), nb.solve(w)
+        assert np.abs(a.thrusts - b.thrusts).max() < 1e-9 * max(1.0, np.abs(a.thrusts).max())
+        assert np.abs(a.unallocated - b.unallocated).max() < 1e-9 * max(1.0, np.abs(w).max())
+        assert a.saturated == b.saturated and a.unallocatable == b.unallocatable
+        assert np.array_equal(a.axis_saturated, b.axis_saturated)
+        saturated += a.saturated
+    assert 50 < saturated < 350  # both branches exercised

@@ -34,12 +34,12 @@ class Applied:
 class Actuators:
     """Turns a :class:`Command` into the wrench and torques the plant receives."""
 
-    def __init__(self, platform: Platform, mode: str = "rotors"):
+    def __init__(self, platform: Platform, mode: str = "rotors", *, compiled: bool = False):
         if mode not in ("rotors", "ideal_wrench"):
             raise ValueError(f"actuator_model: got {mode!r}, expected 'rotors' or 'ideal_wrench'")
         self.mode = mode
         self.uav = platform.uav
-        self.allocator = platform.allocator() if mode == "rotors" else None
+        self.allocator = platform.allocator(compiled=compiled) if mode == "rotors" else None
         n = platform.n_joints
         self.tau_max = platform.arm.tau_max if platform.arm is not None else np.zeros(0)
         self._nan_thrusts = np.full(self.uav.n_rotors, np.nan)

@@ -25,6 +25,8 @@ import numpy as np
 from scipy.linalg.lapack import dgels as _dgels
 from scipy.optimize import lsq_linear
 
+from .. import _jit
+from .._jit import jitable, kernel
 from ..models.multirotor import Multirotor
 
 #: Tikhonov weight toward hover thrusts (spec C.3).
@@ -42,70 +44,154 @@ PRIORITY_FULL = np.array([10.0, 10.0, 100.0, 100.0, 100.0, 1.0])
 MULTIPLIER_TOL = 1e-12
 
 
-def bounded_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,
-                max_iter: int | None = None) -> np.ndarray | None:
-    """``argmin ||A x - b||`` subject to ``lo <= x <= hi`` for ``A`` of full column rank (primal
-    active set, Lawson & Hanson ch. 23; Haerkegaard's form for control allocation).
+def lstsq_qr(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``argmin ||A x - b||`` for ``A`` (m, n) of full column rank: LAPACK's ``dgels`` (QR); in a kernel
+    NumPy's ``lstsq`` (the SVD-based ``dgelsd``: the same minimiser, to rounding). A rank-deficient
+    ``A`` raises ``numpy.linalg.LinAlgError``."""
+    _, sol, info = _dgels(A, b)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"lstsq_qr: rank-deficient matrix (dgels info {info})")
+    return sol[:A.shape[1]]
+
+
+if _jit.ENABLED:
+    @_jit.overload(lstsq_qr)
+    def _lstsq_qr_compiled(A, b):
+        return lambda A, b: np.linalg.lstsq(A, b)[0]
+
+
+@jitable
+def bounded_lsq_into(A, b, lo, hi, x0, max_iter, x):
+    """``x = argmin ||A x - b||`` subject to ``lo <= x <= hi`` for ``A`` of full column rank (primal
+    active set, Lawson & Hanson ch. 23; Haerkegaard's form for control allocation); True when it
+    settled.
 
     ``x0`` is the starting point; it is clipped into the box, and the entries it puts on a bound
     start in the working set. Each iteration solves the least-squares problem of the free entries
-    (LAPACK ``dgels``, QR) with the others held on their bounds: a feasible solution whose
-    multipliers all have the right sign is the minimiser; otherwise the most negative multiplier
-    frees its entry, or a blocking bound joins the working set. Returns ``None`` if the working
-    set has not settled after ``max_iter`` iterations (default ``3 n + 3``).
+    (:func:`lstsq_qr`) with the others held on their bounds: a feasible solution whose multipliers
+    all have the right sign is the minimiser; otherwise the most negative multiplier frees its
+    entry, or a blocking bound joins the working set. False if the working set has not settled
+    after ``max_iter`` iterations.
     """
     n = A.shape[1]
-    max_iter = 3 * n + 3 if max_iter is None else max_iter
-    x = np.minimum(np.maximum(x0, lo), hi)
-    lo_l, hi_l = lo.tolist(), hi.tolist()
-    state = [(-1 if v <= l else (1 if v >= h else 0)) for v, l, h in zip(x.tolist(), lo_l, hi_l)]
-    tol = MULTIPLIER_TOL * float(np.max(np.abs(A.T @ b)))
+    state = np.zeros(n, dtype=np.int64)  # -1: held at its lower bound, 1: at its upper bound, 0: free
+    for i in range(n):
+        x[i] = min(max(x0[i], lo[i]), hi[i])
+        state[i] = -1 if x[i] <= lo[i] else (1 if x[i] >= hi[i] else 0)
+    tol = MULTIPLIER_TOL * np.max(np.abs(A.T @ b))
     for _ in range(max_iter):
-        free = [i for i in range(n) if state[i] == 0]
+        free = np.nonzero(state == 0)[0]
         r = b - A @ x
-        if free:
-            _, sol, info = _dgels(A[:, free], r)
-            if info != 0:
-                return None
-            p = sol[:len(free)].tolist()
-        else:
-            p = []
-        xl = x.tolist()
+        p = lstsq_qr(A[:, free], r) if free.shape[0] else np.zeros(0)
         # The longest step along p that keeps the free entries in the box, and what blocks it.
-        alpha, block = 1.0, None
-        for i, pi in zip(free, p):
-            target = xl[i] + pi
-            if target > hi_l[i] and pi > 0.0:
-                a = (hi_l[i] - xl[i]) / pi
+        alpha, block, side = 1.0, -1, 0
+        for k in range(free.shape[0]):
+            i, pi = free[k], p[k]
+            target = x[i] + pi
+            if target > hi[i] and pi > 0.0:
+                a = (hi[i] - x[i]) / pi
                 if a < alpha:
-                    alpha, block = a, (i, 1)
-            elif target < lo_l[i] and pi < 0.0:
-                a = (lo_l[i] - xl[i]) / pi
+                    alpha, block, side = a, i, 1
+            elif target < lo[i] and pi < 0.0:
+                a = (lo[i] - x[i]) / pi
                 if a < alpha:
-                    alpha, block = a, (i, -1)
-        if block is not None:
-            for i, pi in zip(free, p):
-                xl[i] += alpha * pi
-            i, side = block
-            xl[i] = hi_l[i] if side > 0 else lo_l[i]
-            state[i] = side
-            x = np.minimum(np.maximum(np.array(xl), lo), hi)
+                    alpha, block, side = a, i, -1
+        if block >= 0:
+            for k in range(free.shape[0]):
+                x[free[k]] += alpha * p[k]
+            x[block] = hi[block] if side > 0 else lo[block]
+            state[block] = side
+            for i in range(n):
+                x[i] = min(max(x[i], lo[i]), hi[i])
             continue
-        for i, pi in zip(free, p):
-            xl[i] += pi
-        x = np.array(xl)
+        for k in range(free.shape[0]):
+            x[free[k]] += p[k]
         # Multipliers of the bounds held: g_i >= 0 at a lower bound, g_i <= 0 at an upper one.
-        g = (A.T @ (A @ x - b)).tolist()
-        worst, worst_m = None, -tol
+        g = A.T @ (A @ x - b)
+        worst, worst_m = -1, -tol
         for i in range(n):
-            if state[i]:
+            if state[i] != 0:
                 m = g[i] if state[i] < 0 else -g[i]
                 if m < worst_m:
                     worst, worst_m = i, m
-        if worst is None:
-            return x
+        if worst < 0:
+            return True
         state[worst] = 0
-    return None
+    return False
+
+
+def bounded_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,
+                max_iter: int | None = None) -> np.ndarray | None:
+    """:func:`bounded_lsq_into` returning the minimiser, or ``None`` if it did not settle (default
+    ``max_iter``: ``3 n + 3``)."""
+    n = A.shape[1]
+    x = np.empty(n)
+    ok = bounded_lsq_into(A, b, lo, hi, np.asarray(x0, dtype=float), 3 * n + 3 if max_iter is None else max_iter, x)
+    return x if ok else None
+
+
+@jitable
+def allocate_into(B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, w_d,
+                  T, unalloc, axis_sat):
+    """One allocation of ``w_d`` (the module docstring) into ``T``, ``unalloc`` and ``axis_sat``;
+    returns ``(saturated, unallocatable, settled)``. ``settled`` False: the active set did not settle
+    (the caller solves with SciPy's BVLS instead)."""
+    nr = rows.shape[0]
+    n = k0.shape[0]
+    wr = np.empty(nr)
+    for j in range(nr):
+        wr[j] = w_d[rows[j]]
+    T0 = K @ wr + k0
+    # Least-squares residual w_r - B_r T = (I - B_r B_r^+) w_r: the demand outside the range of B_r.
+    res = wr - Br @ T0
+    off = np.zeros(nr, dtype=np.bool_)
+    unallocatable = False
+    for j in range(nr):
+        r = abs(res[j])
+        if r > RESIDUAL_TOL * abs(wr[j]) and r > res_floor[j]:
+            off[j] = True
+            unallocatable = True
+    inside = True
+    for i in range(n):
+        if not (lo[i] <= T0[i] <= hi[i]):
+            inside = False
+    for k in range(6):
+        unalloc[k] = 0.0
+        axis_sat[k] = False
+    if inside:  # interior: the least-squares thrusts; what they leave is logged, flagged beyond rounding
+        for i in range(n):
+            T[i] = T0[i]
+        for j in range(nr):
+            unalloc[rows[j]] = res[j]
+            axis_sat[rows[j]] = off[j]
+        return unallocatable, unallocatable, True
+    b = np.concatenate((sqrtW * wr, b_reg))
+    if not bounded_lsq_into(A, b, T_min, T_max, T0, 3 * n + 3, T):
+        return False, unallocatable, False
+    for i in range(n):
+        T[i] = min(max(T[i], T_min[i]), T_max[i])
+    applied = B @ T
+    saturated = False
+    for j in range(nr):
+        unalloc[rows[j]] = wr[j] - applied[rows[j]]
+    for k in range(6):
+        axis_sat[k] = abs(unalloc[k]) > SATURATION_FRACTION * w_ref[k]
+        saturated = saturated or axis_sat[k]
+    return saturated, unallocatable, True
+
+
+@kernel("mmimvmvvvvvvvvvbbb")
+def ALLOCATE(B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, w_d, T, unalloc, flags):
+    """:func:`allocate_into`; ``flags`` (9,): the six axis flags, then saturated, unallocatable, settled
+    (1.0 or 0.0)."""
+    axis_sat = np.zeros(6, dtype=np.bool_)
+    sat, unab, settled = allocate_into(B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref,
+                                       w_d, T, unalloc, axis_sat)
+    for k in range(6):
+        flags[k] = 1.0 if axis_sat[k] else 0.0
+    flags[6] = 1.0 if sat else 0.0
+    flags[7] = 1.0 if unab else 0.0
+    flags[8] = 1.0 if settled else 0.0
 
 
 @dataclass(frozen=True)
@@ -134,8 +220,10 @@ class Allocation:
 class Allocator:
     """Wrench to rotor thrusts for a :class:`Multirotor` (immutable after construction)."""
 
-    def __init__(self, uav: Multirotor, *, hover_thrusts: np.ndarray | None = None):
+    def __init__(self, uav: Multirotor, *, hover_thrusts: np.ndarray | None = None, compiled: bool = False):
         self.uav = uav
+        #: True: :meth:`solve` runs :data:`ALLOCATE` (the compiled engine); False: the same source in Python.
+        self.compiled = bool(compiled) and _jit.ENABLED
         self.rows = uav.wrench_rows
         B = uav.B
         self.Br = B[self.rows]
@@ -157,39 +245,40 @@ class Allocator:
         self._K = np.linalg.pinv(self.Br)
         self._k0 = self.T_hov - self._K @ (self.Br @ self.T_hov)
         # Tolerance of the least-squares residual per commanded axis: RESIDUAL_TOL max(|w_k|, w_ref_k).
-        self._res_floor = (RESIDUAL_TOL * w_ref[self.rows]).tolist()
+        self._res_floor = RESIDUAL_TOL * w_ref[self.rows]
         self._lo = uav.T_min - 1e-12
         self._hi = uav.T_max + 1e-12
-        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
+        self._rows = np.asarray(self.rows, dtype=np.int64)
         self._false6 = np.zeros(6, dtype=bool)
         self._false6.setflags(write=False)
+        self._args = (uav.B, self.Br, self._rows, self._K, self._k0, self._A, self.sqrtW, self._b_reg, uav.T_min,
+                      uav.T_max, self._lo, self._hi, self._res_floor, self.w_ref)
+        self._flags = np.zeros(9)
 
     def solve(self, w_d: np.ndarray) -> Allocation:
         """Allocate a desired body wrench ``w_d`` (6,) ``[f_x, f_y, f_z, M_x, M_y, M_z]``."""
         uav = self.uav
-        wr = w_d[self.rows]
-        T = self._K @ wr + self._k0
-        # Least-squares residual w_r - B_r T = (I - B_r B_r^+) w_r: the demand outside the range of B_r.
-        res = wr - self.Br @ T
-        off = [abs(r) > RESIDUAL_TOL * abs(w) and abs(r) > f
-               for r, w, f in zip(res.tolist(), wr.tolist(), self._res_floor)]
-        unallocatable = any(off)
-        if all(lo <= x <= hi for x, lo, hi in zip(T.tolist(), self._lo_list, self._hi_list)):
-            # Interior: the least-squares thrusts; what they leave is logged, flagged beyond rounding.
-            unalloc = np.zeros(6)
-            unalloc[self.rows] = res
-            if not unallocatable:
-                return Allocation(T, uav.B @ T, unalloc, False, self._false6)
+        w_d = np.asarray(w_d, dtype=float)
+        T = np.empty(uav.n_rotors)
+        unalloc = np.empty(6)
+        if self.compiled:
+            f = self._flags
+            ALLOCATE.get()(*self._args, w_d, T, unalloc, f)
+            axis_sat = f[:6] != 0.0
+            sat, unallocatable, settled = f[6] != 0.0, f[7] != 0.0, f[8] != 0.0
+        else:
             axis_sat = np.zeros(6, dtype=bool)
-            axis_sat[self.rows] = off
-            return Allocation(T, uav.B @ T, unalloc, True, axis_sat, True)
-        b = np.concatenate([self.sqrtW * wr, self._b_reg])
-        T = bounded_lsq(self._A, b, uav.T_min, uav.T_max, T)
-        if T is None:  # the active set did not settle (degenerate multipliers): SciPy's BVLS
-            T = lsq_linear(self._A, b, bounds=(uav.T_min, uav.T_max), method="bvls", tol=1e-12).x
-        T = np.clip(T, uav.T_min, uav.T_max)
-        applied = uav.B @ T
-        unalloc = np.zeros(6)
-        unalloc[self.rows] = wr - applied[self.rows]
-        axis_sat = np.abs(unalloc) > SATURATION_FRACTION * self.w_ref
-        return Allocation(T, applied, unalloc, bool(np.any(axis_sat)), axis_sat, unallocatable)
+            sat, unallocatable, settled = allocate_into(*self._args, w_d, T, unalloc, axis_sat)
+        if not settled:  # the active set did not settle (degenerate multipliers): SciPy's BVLS
+            wr = w_d[self.rows]
+            b = np.concatenate([self.sqrtW * wr, self._b_reg])
+            T = np.clip(lsq_linear(self._A, b, bounds=(uav.T_min, uav.T_max), method="bvls", tol=1e-12).x,
+                        uav.T_min, uav.T_max)
+            applied = uav.B @ T
+            unalloc = np.zeros(6)
+            unalloc[self.rows] = wr - applied[self.rows]
+            axis_sat = np.abs(unalloc) > SATURATION_FRACTION * self.w_ref
+            return Allocation(T, applied, unalloc, bool(np.any(axis_sat)), axis_sat, bool(unallocatable))
+        if not sat:
+            axis_sat = self._false6
+        return Allocation(T, uav.B @ T, unalloc, bool(sat), axis_sat, bool(unallocatable))

@@ -64,11 +64,12 @@ class Platform:
         rows = self.uav.wrench_rows
         return np.linalg.pinv(self.uav.B[rows]) @ w[rows]
 
-    def allocator(self):
-        """The rotor allocator of this platform, regularised toward its hover thrusts."""
+    def allocator(self, *, compiled: bool = False):
+        """The rotor allocator of this platform, regularised toward its hover thrusts (``compiled``: its
+        kernel, for the compiled engine)."""
         from ..controllers.allocation import Allocator
 
-        return Allocator(self.uav, hover_thrusts=self.hover_thrusts())
+        return Allocator(self.uav, hover_thrusts=self.hover_thrusts(), compiled=compiled)
 
     def static_hover_wrench(self, q: np.ndarray | None = None) -> np.ndarray:
         """Body wrench ``[f; M]`` (6,) whose force is the total weight through the system CoM."""

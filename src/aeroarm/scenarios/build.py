@@ -247,7 +247,7 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
     lim = spec.limits
     limits = Limits(lim.tilt_max_deg, lim.ground_z, lim.position_bound, lim.velocity_bound, lim.rate_bound,
                     lim.joint_rate_bound, **_joint_limits(truth, sim.joint_limits))
-    return Built(spec, platform, plant, controller, reference, Actuators(truth, sim.actuator_model),
+    return Built(spec, platform, plant, controller, reference, Actuators(truth, sim.actuator_model, compiled=engine == "compiled"),
                  disturbances, initial, simcfg, limits, base, truth)
 
 
