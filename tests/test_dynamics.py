@@ -55,6 +55,7 @@ def random_model(rng, n, *, free_flyer, branching=False):
         m.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
         m.addFrame(pin.Frame(f"f{k}", j, pin.SE3.Random(), pin.FrameType.OP_FRAME))
         path.append(j)
+    m.addFrame(pin.Frame("on_world", 0, pin.SE3.Random(), pin.FrameType.OP_FRAME))  # (a frame of no joint)
     m.gravity = pin.Motion(np.array([0.3, -0.2, -9.81]), np.zeros(3))
     return m
 
@@ -95,8 +96,6 @@ def mismatches(model, flat, q, v, a, tau):
     pin.updateFramePlacements(model, data)
     p, vel, J = np.empty(3), np.empty(3), np.empty((6, model.nv))
     for f in range(1, model.nframes):
-        if model.frames[f].parentJoint == 0:
-            continue
         A.FRAME(ji, jf, flat.frame_joint, flat.frame_float, q, v, float(f), p, vel, J)
         ok = (close(p, data.oMf[f].translation)
               and close(vel, pin.getFrameVelocity(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear)
@@ -189,7 +188,9 @@ def test_a_wrong_flat_array_is_caught(what):
     state = random_state(model, rng)
     assert mismatches(model, flat, *state) == []
     bad = mismatches(model, wrong, *state)
-    assert "aba" in bad and "crba" in bad
+    assert {"aba", "rnea", "crba", "coriolis"} <= set(bad)
+    if what != "inertia":  # (kinematics do not see an inertia)
+        assert any(b.startswith("frame") for b in bad)
 
 
 def test_coriolis_identities(rng):
@@ -236,7 +237,12 @@ def test_flat_step_equals_the_pinocchio_step(integrator, free_flyer):
         stepper = FlatStepper(model, integrator)
         g = stepper.flat.gravity_rows()
         q, v, _, tau = random_state(model, rng)
-        for h in (1e-3, 2e-2):
-            q1, v1 = stepper.step(q, v, tau, h, g)
-            q2, v2 = INTEGRATORS[integrator](model, data, q, v, tau, h, free_flyer)
-            assert close(q1, q2) and close(v1, v2)
+        slow = v.copy()
+        slow[:6 if free_flyer else 0] *= 1e-3  # h |w| below the exponential's series switch (1e-4)
+        still = v.copy()
+        still[3:6 if free_flyer else 0] = 0.0  # no rotation at all
+        for vel in (v, slow, still):
+            for h in (1e-3, 2e-2):
+                q1, v1 = stepper.step(q, vel, tau, h, g)
+                q2, v2 = INTEGRATORS[integrator](model, data, q, vel, tau, h, free_flyer)
+                assert close(q1, q2) and close(v1, v2)

@@ -19,8 +19,10 @@ pytestmark = pytest.mark.skipif(not _jit.ENABLED, reason="the compiled engine ne
 
 LIBRARY = ("helix_full_asmc", "helix_full_ndobc", "helix_under_asmc", "helix_under_ndobc", "hover_open_loop",
            "hover_sampling_asmc", "hover_sampling_ndobc")
-#: Largest difference allowed between the engines, relative to each column's own scale (max(1, max|x|)).
-TOL = 1e-9
+#: Largest difference allowed between the engines, relative to each column's own scale (max(1, max|x|)):
+#: on the shortened runs of make test (measured worst about 3e-13) and over whole 30 s runs (about 1e-10).
+TOL = 1e-11
+TOL_WHOLE = 1e-9
 
 
 def both(name, overrides):
@@ -66,7 +68,7 @@ def test_whole_library_runs_agree_between_engines(name, plant):
     c, p = both(name, [f"sim.plant={plant}", "sim.log_rate=100"])
     assert (c.status, c.message) == (p.status, p.message)
     worst, col = worst_column(c, p)
-    assert worst < TOL, (col, worst)
+    assert worst < TOL_WHOLE, (col, worst)
 
 
 def test_a_diverging_run_ends_with_the_same_status_on_both_engines():

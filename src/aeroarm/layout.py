@@ -122,6 +122,7 @@ class Layout:
     # -- Python side ------------------------------------------------------------------------------
     def pack(self, value, n: int = 0) -> np.ndarray:
         """The record (or a sequence of field values) as one float array, its size checked."""
+        value = tuple(value)
         parts = []
         for (_, shape), v in zip(self.fields, value):
             if shape in ("optional3", "optional_n"):
@@ -130,9 +131,9 @@ class Layout:
             else:
                 parts.append(np.ravel(np.asarray(v, dtype=float)))
         a = np.concatenate(parts) if parts else np.zeros(0)
-        if a.size != self.size(n) or len(parts) != len(self.fields):
+        if a.size != self.size(n) or len(value) != len(self.fields):
             label = self.record.__name__ if self.record is not None else self.name
-            raise ValueError(f"{label} packs to {a.size} floats in {len(parts)} fields, expected "
+            raise ValueError(f"{label} packs to {a.size} floats in {len(value)} fields, expected "
                              f"{self.size(n)} in {len(self.fields)}")
         return a
 

@@ -160,6 +160,7 @@ class ArmASMC:
         if self._compiled:
             self._kernel = _laws.ARM_KERNEL.get()
             self._buf = np.zeros(_laws.ARM_OUT.size(self.n))
+            self._out_at = tuple(_laws.ARM_OUT.slice(k, self.n) for k in ("tau", "S", "dhat_next"))
 
     def _packed(self) -> np.ndarray:
         """The packed parameters, redone when one of them is replaced (tests flip ``adapt_sign``)."""
@@ -184,8 +185,8 @@ class ArmASMC:
             args = (self._packed(), self._dhat, H, C, G, q, qd, ref.q, ref.qd, ref.qdd,
                     _NO_FREEZE if freeze is None else freeze, 0.0 if freeze is None else 1.0, self._buf)
             _laws.ARM_KERNEL.call(self._kernel, args)
-            o, n = self._buf.copy(), self.n  # this period's outputs (the buffer is the next period's)
-            tau, S, dhat_next = (o[_laws.ARM_OUT.slice(k, n)] for k in ("tau", "S", "dhat_next"))
+            o = self._buf.copy()  # this period's outputs (the buffer is the next period's)
+            tau, S, dhat_next = (o[at] for at in self._out_at)
         else:
             tau, S, _, dhat_next = _laws.arm_asmc(H, C, G, self.lam, self.k_v, self.k_p, self.gamma, self.k_s,
                                                   self.eps, self.bound, self.dt, q, qd, ref.q, ref.qd, ref.qdd,

@@ -179,6 +179,8 @@ class NDOBArm(_ArmController):
             self._kernel = laws.ARM_KERNEL.get()
             self._Sa = laws.pack_arm_state(self._S)
             self._buf = np.zeros(laws.ARM_OUT.size(self.n))
+            self._tau_at = laws.ARM_OUT.slice("tau", self.n)  # (n is fixed: the places once)
+            self._log_index = laws.ARM_OUT.indices(*(key for _, key in _LOGGED), n=self.n)
 
     @property
     def S(self) -> laws.ArmState:
@@ -205,7 +207,7 @@ class NDOBArm(_ArmController):
             args = (self._Pa, self._Sa, H, C, G, q, qd, q_d, qd_d, qdd_d, meas.applied_tau, self._buf)
             laws.ARM_KERNEL.call(self._kernel, args)
             o = self._o = self._buf.copy()  # this step's outputs (the buffer is the next step's)
-            return o[laws.ARM_OUT.slice("tau", self.n)]
+            return o[self._tau_at]
         tau, self._S, self._out = laws.ndob_arm_step(self.P, self._S, H, C, G, q, qd, q_d, qd_d, qdd_d,
                                                      meas.applied_tau)
         return tau
@@ -213,7 +215,7 @@ class NDOBArm(_ArmController):
     def log_vector(self) -> np.ndarray:
         """The values of :meth:`log_values` in one array, in their order (what the log stores)."""
         if self._compiled and self._o is not None:
-            return self._o[laws.ARM_OUT.indices(*(key for _, key in _LOGGED), n=self.n)]
+            return self._o[self._log_index]
         return np.concatenate(list(self.log_values().values()))
 
     def log_values(self) -> dict[str, np.ndarray]:

@@ -44,7 +44,8 @@ _FF, _REV, _PRI = FREE_FLYER, REVOLUTE, PRISMATIC
 # -- small spatial algebra on 3- and 6-vectors (arrays) -------------------------------------------
 @jitable
 def quat_to_rot(x, y, z, w, R):
-    """``R`` (3, 3) of the unit quaternion ``(x, y, z, w)`` (normalised here, as Pinocchio does)."""
+    """``R`` (3, 3) of the quaternion ``(x, y, z, w)``, normalised first (Pinocchio's algorithms take
+    a unit quaternion as it is; the two agree on unit quaternions, which the integrators keep)."""
     n = math.sqrt(x * x + y * y + z * z + w * w)
     x, y, z, w = x / n, y / n, z / n, w / n
     R[0, 0] = 1.0 - 2.0 * (y * y + z * z)

@@ -202,7 +202,7 @@ def rk4_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, work, rows, qs):
     :func:`~aeroarm.dynamics.algorithms.aba_work`; ``rows`` (9, nv) and ``qs`` (nq,) scratch.
     A free flyer must be joint 0 (its twist is ``v[0:6]``, where ``dexp^-1`` applies)."""
     n = v.shape[0]
-    ff = 1.0 if ji[0, _TYPE] == _FF else 0.0
+    ff = 1.0 if (ji.shape[0] > 0 and ji[0, _TYPE] == _FF) else 0.0
     a1, a2, a3, a4, vs, th, k2, k3, k4 = (rows[0], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6],
                                           rows[7], rows[8])
     hh = 0.5 * h
@@ -281,5 +281,9 @@ class FlatStepper:
     def step(self, q, v, Q, h, gravity):
         q_new = np.empty_like(q)
         v_new = np.empty_like(v)
-        self._fn(self._ji, self._jf, q, v, Q, gravity, float(h), q_new, v_new)
+        try:
+            self._fn(self._ji, self._jf, q, v, Q, gravity, float(h), q_new, v_new)
+        except ZeroDivisionError:  # (compiled code raises where NumPy gives inf or NaN: a degenerate state)
+            q_new.fill(np.nan)
+            v_new.fill(np.nan)  # the loop's state check ends the run as diverged
         return q_new, v_new
