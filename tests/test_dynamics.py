@@ -96,7 +96,7 @@ def mismatches(model, flat, q, v, a, tau):
     pin.updateFramePlacements(model, data)
     p, vel, J = np.empty(3), np.empty(3), np.empty((6, model.nv))
     for f in range(1, model.nframes):
-        A.FRAME(ji, jf, flat.frame_joint, flat.frame_float, q, v, float(f), p, vel, J)
+        A.FRAME(ji, jf, flat.frame_joint, flat.frame_float, q, v, f, p, vel, J)
         ok = (close(p, data.oMf[f].translation)
               and close(vel, pin.getFrameVelocity(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear)
               and close(J, pin.computeFrameJacobian(model, data, q, f, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)))

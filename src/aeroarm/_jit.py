@@ -122,11 +122,12 @@ def jitable(fn):
 
 
 #: Argument kinds of a kernel signature -> (the Numba type, the conversion of a refused argument): a
-#: float; an input float array of any layout, writable or not (1-D, 2-D); an input bool array (1-D);
+#: float; an integer; an input float array of any layout, writable or not (1-D, 2-D); an input bool array (1-D);
 #: a contiguous float buffer (parameters, state and outputs, written in place); a writable 2-D float
 #: array of any layout; input int64 arrays (1-D, 2-D: the tables of a flat model).
 _KINDS = {
     "f": (lambda t: t.float64, float),
+    "n": (lambda t: t.int64, int),
     "v": (lambda t: t.Array(t.float64, 1, "A", readonly=True), lambda x: np.asarray(x, dtype=float)),
     "m": (lambda t: t.Array(t.float64, 2, "A", readonly=True), lambda x: np.asarray(x, dtype=float)),
     "s": (lambda t: t.Array(t.boolean, 1, "A", readonly=True), lambda x: np.asarray(x, dtype=bool)),

@@ -77,91 +77,56 @@ def axis_angle_rot(a0, a1, a2, angle, R):
 
 
 @jitable
-def motion_to_child(R, p, m, out):
-    """``out = X^-1 m``: the motion ``m`` of the parent frame expressed in the child frame placed at
-    ``(R, p)`` in it: ``w' = R^T w``, ``v' = R^T (v - p x w)``."""
-    w0, w1, w2 = m[3], m[4], m[5]
-    u0 = m[0] - (p[1] * w2 - p[2] * w1)
-    u1 = m[1] - (p[2] * w0 - p[0] * w2)
-    u2 = m[2] - (p[0] * w1 - p[1] * w0)
+def motion_to_child(R, p, i, src, si, dst, di):
+    """``dst[di] = X_i^-1 src[si]``: the motion in row ``si`` of ``src`` (the parent frame's) in the frame
+    of joint ``i``, placed at ``(R[i], p[i])``: ``w' = R^T w``, ``v' = R^T (v - p x w)``. Rows and
+    indices, not views: the kernels make no array per call."""
+    w0, w1, w2 = src[si, 3], src[si, 4], src[si, 5]
+    u0 = src[si, 0] - (p[i, 1] * w2 - p[i, 2] * w1)
+    u1 = src[si, 1] - (p[i, 2] * w0 - p[i, 0] * w2)
+    u2 = src[si, 2] - (p[i, 0] * w1 - p[i, 1] * w0)
     for r in range(3):
-        out[r] = R[0, r] * u0 + R[1, r] * u1 + R[2, r] * u2
-        out[3 + r] = R[0, r] * w0 + R[1, r] * w1 + R[2, r] * w2
+        dst[di, r] = R[i, 0, r] * u0 + R[i, 1, r] * u1 + R[i, 2, r] * u2
+        dst[di, 3 + r] = R[i, 0, r] * w0 + R[i, 1, r] * w1 + R[i, 2, r] * w2
 
 
 @jitable
-def force_to_parent(R, p, f, out):
-    """``out += X f``: the force ``f`` of the child frame expressed in the parent frame, *added*
-    to ``out``: ``f' = R f``, ``n' = R n + p x f'``."""
-    g0 = R[0, 0] * f[0] + R[0, 1] * f[1] + R[0, 2] * f[2]
-    g1 = R[1, 0] * f[0] + R[1, 1] * f[1] + R[1, 2] * f[2]
-    g2 = R[2, 0] * f[0] + R[2, 1] * f[1] + R[2, 2] * f[2]
-    out[0] += g0
-    out[1] += g1
-    out[2] += g2
-    out[3] += R[0, 0] * f[3] + R[0, 1] * f[4] + R[0, 2] * f[5] + (p[1] * g2 - p[2] * g1)
-    out[4] += R[1, 0] * f[3] + R[1, 1] * f[4] + R[1, 2] * f[5] + (p[2] * g0 - p[0] * g2)
-    out[5] += R[2, 0] * f[3] + R[2, 1] * f[4] + R[2, 2] * f[5] + (p[0] * g1 - p[1] * g0)
+def force_to_parent(R, p, i, src, si, dst, di):
+    """``dst[di] += X_i src[si]``: the force in row ``si`` (joint ``i``'s frame) in the parent frame,
+    *added*: ``f' = R f``, ``n' = R n + p x f'``."""
+    f0, f1, f2 = src[si, 0], src[si, 1], src[si, 2]
+    n0, n1, n2 = src[si, 3], src[si, 4], src[si, 5]
+    g0 = R[i, 0, 0] * f0 + R[i, 0, 1] * f1 + R[i, 0, 2] * f2
+    g1 = R[i, 1, 0] * f0 + R[i, 1, 1] * f1 + R[i, 1, 2] * f2
+    g2 = R[i, 2, 0] * f0 + R[i, 2, 1] * f1 + R[i, 2, 2] * f2
+    dst[di, 0] += g0
+    dst[di, 1] += g1
+    dst[di, 2] += g2
+    dst[di, 3] += R[i, 0, 0] * n0 + R[i, 0, 1] * n1 + R[i, 0, 2] * n2 + (p[i, 1] * g2 - p[i, 2] * g1)
+    dst[di, 4] += R[i, 1, 0] * n0 + R[i, 1, 1] * n1 + R[i, 1, 2] * n2 + (p[i, 2] * g0 - p[i, 0] * g2)
+    dst[di, 5] += R[i, 2, 0] * n0 + R[i, 2, 1] * n1 + R[i, 2, 2] * n2 + (p[i, 0] * g1 - p[i, 1] * g0)
 
 
 @jitable
-def motion_cross(a, b, out):
-    """``out = a x b`` (motion cross product): ``(w_a x v_b + v_a x w_b, w_a x w_b)``."""
-    out[0] = a[4] * b[2] - a[5] * b[1] + a[1] * b[5] - a[2] * b[4]
-    out[1] = a[5] * b[0] - a[3] * b[2] + a[2] * b[3] - a[0] * b[5]
-    out[2] = a[3] * b[1] - a[4] * b[0] + a[0] * b[4] - a[1] * b[3]
-    out[3] = a[4] * b[5] - a[5] * b[4]
-    out[4] = a[5] * b[3] - a[3] * b[5]
-    out[5] = a[3] * b[4] - a[4] * b[3]
+def motion_cross(a, ai, b, bi, out, oi):
+    """``out[oi] = a[ai] x b[bi]`` (motion cross product): ``(w_a x v_b + v_a x w_b, w_a x w_b)``."""
+    out[oi, 0] = a[ai, 4] * b[bi, 2] - a[ai, 5] * b[bi, 1] + a[ai, 1] * b[bi, 5] - a[ai, 2] * b[bi, 4]
+    out[oi, 1] = a[ai, 5] * b[bi, 0] - a[ai, 3] * b[bi, 2] + a[ai, 2] * b[bi, 3] - a[ai, 0] * b[bi, 5]
+    out[oi, 2] = a[ai, 3] * b[bi, 1] - a[ai, 4] * b[bi, 0] + a[ai, 0] * b[bi, 4] - a[ai, 1] * b[bi, 3]
+    out[oi, 3] = a[ai, 4] * b[bi, 5] - a[ai, 5] * b[bi, 4]
+    out[oi, 4] = a[ai, 5] * b[bi, 3] - a[ai, 3] * b[bi, 5]
+    out[oi, 5] = a[ai, 3] * b[bi, 4] - a[ai, 4] * b[bi, 3]
 
 
 @jitable
-def force_cross(a, f, out):
-    """``out = a x* f`` (force cross product): ``(w_a x f, w_a x n + v_a x f)``."""
-    out[0] = a[4] * f[2] - a[5] * f[1]
-    out[1] = a[5] * f[0] - a[3] * f[2]
-    out[2] = a[3] * f[1] - a[4] * f[0]
-    out[3] = a[4] * f[5] - a[5] * f[4] + a[1] * f[2] - a[2] * f[1]
-    out[4] = a[5] * f[3] - a[3] * f[5] + a[2] * f[0] - a[0] * f[2]
-    out[5] = a[3] * f[4] - a[4] * f[3] + a[0] * f[1] - a[1] * f[0]
-
-
-@jitable
-def motion_matrix_to_child(R, p, X):
-    """``X`` (6, 6): the matrix of :func:`motion_to_child` (``m_child = X m_parent``)."""
-    for r in range(6):
-        for c in range(6):
-            X[r, c] = 0.0
-    for r in range(3):
-        for c in range(3):
-            X[r, c] = R[c, r]
-            X[3 + r, 3 + c] = R[c, r]
-    # linear row block: -R^T [p]x
-    for r in range(3):  # the columns of [p]x are (0, p2, -p1), (-p2, 0, p0), (p1, -p0, 0)
-        X[r, 3] = -(R[1, r] * p[2] - R[2, r] * p[1])
-        X[r, 4] = -(R[2, r] * p[0] - R[0, r] * p[2])
-        X[r, 5] = -(R[0, r] * p[1] - R[1, r] * p[0])
-
-
-@jitable
-def inertia_to_parent(R, p, I_child, I_parent, tmp):
-    """``I_parent += X^T I_child X`` with ``X`` the motion transform parent -> child: a spatial
-    inertia (rigid or articulated) moved to the parent frame. ``tmp``: two (6, 6) scratch arrays."""
-    X = tmp[0]
-    Y = tmp[1]
-    motion_matrix_to_child(R, p, X)
-    for r in range(6):
-        for c in range(6):
-            s = 0.0
-            for k in range(6):
-                s += I_child[r, k] * X[k, c]
-            Y[r, c] = s
-    for r in range(6):
-        for c in range(6):
-            s = 0.0
-            for k in range(6):
-                s += X[k, r] * Y[k, c]
-            I_parent[r, c] += s
+def force_cross(a, ai, f, fi, out, oi):
+    """``out[oi] = a[ai] x* f[fi]`` (force cross product): ``(w_a x f, w_a x n + v_a x f)``."""
+    out[oi, 0] = a[ai, 4] * f[fi, 2] - a[ai, 5] * f[fi, 1]
+    out[oi, 1] = a[ai, 5] * f[fi, 0] - a[ai, 3] * f[fi, 2]
+    out[oi, 2] = a[ai, 3] * f[fi, 1] - a[ai, 4] * f[fi, 0]
+    out[oi, 3] = a[ai, 4] * f[fi, 5] - a[ai, 5] * f[fi, 4] + a[ai, 1] * f[fi, 2] - a[ai, 2] * f[fi, 1]
+    out[oi, 4] = a[ai, 5] * f[fi, 3] - a[ai, 3] * f[fi, 5] + a[ai, 2] * f[fi, 0] - a[ai, 0] * f[fi, 2]
+    out[oi, 5] = a[ai, 3] * f[fi, 4] - a[ai, 4] * f[fi, 3] + a[ai, 0] * f[fi, 1] - a[ai, 1] * f[fi, 0]
 
 
 @jitable
@@ -233,16 +198,16 @@ def world_placements(ji, Rl, pl, oR, op):
 
 
 @jitable
-def _add_subspace(ji, jf, i, x, out, scale):
-    """``out += scale * S_i x[iv : iv + nv]`` (a joint's motion from its rates)."""
+def _add_subspace(ji, jf, i, x, out, oi):
+    """``out[oi] += S_i x[iv : iv + nv]`` (a joint's motion from its rates)."""
     iv = ji[i, _IV]
     if ji[i, _TYPE] == _FF:
         for r in range(6):
-            out[r] += scale * x[iv + r]
+            out[oi, r] += x[iv + r]
     else:
         off = 3 if ji[i, _TYPE] == _REV else 0
         for r in range(3):
-            out[off + r] += scale * jf[i, _AXIS + r] * x[iv]
+            out[oi, off + r] += jf[i, _AXIS + r] * x[iv]
 
 
 @jitable
@@ -258,11 +223,11 @@ def _project(ji, jf, i, f, out):
 
 
 @jitable
-def _root_acceleration(ji, gravity, i, a0):
-    """``a0``: the world's acceleration ``-g`` seen by root joint ``i``'s subtree (spatial)."""
+def _world_acceleration(gravity, i, out, oi):
+    """``out[oi]``: the world's acceleration ``-g`` as root joint ``i``'s subtree sees it (spatial, world axes)."""
     for r in range(3):
-        a0[r] = -gravity[i, r]
-        a0[3 + r] = 0.0
+        out[oi, r] = -gravity[i, r]
+        out[oi, 3 + r] = 0.0
 
 
 @jitable
@@ -292,41 +257,32 @@ def rnea(ji, jf, q, v, a, gravity, tau):
     vel = np.zeros((nj, 6))
     acc = np.zeros((nj, 6))
     f = np.zeros((nj, 6))
-    vJ = np.empty(6)
-    tmp = np.empty(6)
-    tmp2 = np.empty(6)
-    a0 = np.empty(6)
+    sc = np.zeros((4, 6))  # rows: the joint's own motion, two products, the world's acceleration
     Ii = np.empty((6, 6))
     for i in range(nj):
         par = ji[i, _PARENT]
         if par < 0:
-            for r in range(6):
-                vel[i, r] = 0.0
-            _root_acceleration(ji, gravity, i, a0)
-            motion_to_child(Rl[i], pl[i], a0, acc[i])
+            _world_acceleration(gravity, i, sc, 3)
+            motion_to_child(Rl, pl, i, sc, 3, acc, i)
         else:
-            motion_to_child(Rl[i], pl[i], vel[par], vel[i])
-            motion_to_child(Rl[i], pl[i], acc[par], acc[i])
-        for r in range(6):
-            vJ[r] = 0.0
-        _add_subspace(ji, jf, i, v, vJ, 1.0)
-        for r in range(6):
-            vel[i, r] += vJ[r]
-        _add_subspace(ji, jf, i, a, acc[i], 1.0)
-        motion_cross(vel[i], vJ, tmp)
-        for r in range(6):
-            acc[i, r] += tmp[r]
+            motion_to_child(Rl, pl, i, vel, par, vel, i)
+            motion_to_child(Rl, pl, i, acc, par, acc, i)
+        sc[0, :] = 0.0
+        _add_subspace(ji, jf, i, v, sc, 0)
+        _add_subspace(ji, jf, i, v, vel, i)
+        _add_subspace(ji, jf, i, a, acc, i)
+        motion_cross(vel, i, sc, 0, sc, 1)
+        acc[i, :] += sc[1, :]
         _inertia_of(jf, i, Ii)
         _mat6_vec(Ii, acc[i], f[i])
-        _mat6_vec(Ii, vel[i], tmp)
-        force_cross(vel[i], tmp, tmp2)
-        for r in range(6):
-            f[i, r] += tmp2[r]
+        _mat6_vec(Ii, vel[i], sc[1])
+        force_cross(vel, i, sc, 1, sc, 2)
+        f[i, :] += sc[2, :]
     for i in range(nj - 1, -1, -1):
         _project(ji, jf, i, f[i], tau)
         par = ji[i, _PARENT]
         if par >= 0:
-            force_to_parent(Rl[i], pl[i], f[i], f[par])
+            force_to_parent(Rl, pl, i, f, i, f, par)
 
 
 @jitable
@@ -339,18 +295,16 @@ def crba(ji, jf, q, M):
     Ic = np.empty((nj, 6, 6))
     for i in range(nj):
         _inertia_of(jf, i, Ic[i])
-    tmp = np.empty((2, 6, 6))
+    T = np.empty((6, 6))
     for i in range(nj - 1, -1, -1):
         par = ji[i, _PARENT]
         if par >= 0:
-            inertia_to_parent(Rl[i], pl[i], Ic[i], Ic[par], tmp)
+            inertia_to_parent(Rl, pl, i, Ic[i], Ic, par, T)
     S = np.empty((6, 6))
-    F = np.empty((6, 6))
-    Fp = np.empty(6)
+    Ft = np.empty((6, 6))  # row c: the force I^c S e_c, carried up the ancestors
+    Fp = np.empty((6, 6))
     Sj = np.empty((6, 6))
-    for r in range(M.shape[0]):
-        for c in range(M.shape[1]):
-            M[r, c] = 0.0
+    M[:, :] = 0.0
     for i in range(nj):
         ni = ji[i, _NVJ]
         iv = ji[i, _IV]
@@ -360,21 +314,19 @@ def crba(ji, jf, q, M):
                 s = 0.0
                 for k in range(6):
                     s += Ic[i, r, k] * S[k, c]
-                F[r, c] = s
+                Ft[c, r] = s
         for c in range(ni):
             for c2 in range(ni):
                 s = 0.0
                 for k in range(6):
-                    s += S[k, c2] * F[k, c]
+                    s += S[k, c2] * Ft[c, k]
                 M[iv + c2, iv + c] = s
         j = i
         while ji[j, _PARENT] >= 0:
-            for c in range(ni):  # F to the parent frame, column by column
-                for r in range(6):
-                    Fp[r] = 0.0
-                force_to_parent(Rl[j], pl[j], F[:, c], Fp)
-                for r in range(6):
-                    F[r, c] = Fp[r]
+            for c in range(ni):  # each force to the parent frame
+                Fp[c, :] = 0.0
+                force_to_parent(Rl, pl, j, Ft, c, Fp, c)
+                Ft[c, :] = Fp[c, :]
             j = ji[j, _PARENT]
             nj_ = ji[j, _NVJ]
             jv = ji[j, _IV]
@@ -383,7 +335,7 @@ def crba(ji, jf, q, M):
                 for c2 in range(nj_):
                     s = 0.0
                     for k in range(6):
-                        s += Sj[k, c2] * F[k, c]
+                        s += Sj[k, c2] * Ft[c, k]
                     M[jv + c2, iv + c] = s
                     M[iv + c, jv + c2] = s
 
@@ -400,35 +352,7 @@ def aba_work(nj):
 
 
 @jitable
-def _m2c(R, p, i, src, si, dst, di):
-    """``dst[di] = X_i^-1 src[si]`` (:func:`motion_to_child` on rows, no views)."""
-    w0, w1, w2 = src[si, 3], src[si, 4], src[si, 5]
-    u0 = src[si, 0] - (p[i, 1] * w2 - p[i, 2] * w1)
-    u1 = src[si, 1] - (p[i, 2] * w0 - p[i, 0] * w2)
-    u2 = src[si, 2] - (p[i, 0] * w1 - p[i, 1] * w0)
-    for r in range(3):
-        dst[di, r] = R[i, 0, r] * u0 + R[i, 1, r] * u1 + R[i, 2, r] * u2
-        dst[di, 3 + r] = R[i, 0, r] * w0 + R[i, 1, r] * w1 + R[i, 2, r] * w2
-
-
-@jitable
-def _f2p_add(R, p, i, src, si, dst, di):
-    """``dst[di] += X_i src[si]`` (:func:`force_to_parent` on rows, no views)."""
-    f0, f1, f2 = src[si, 0], src[si, 1], src[si, 2]
-    n0, n1, n2 = src[si, 3], src[si, 4], src[si, 5]
-    g0 = R[i, 0, 0] * f0 + R[i, 0, 1] * f1 + R[i, 0, 2] * f2
-    g1 = R[i, 1, 0] * f0 + R[i, 1, 1] * f1 + R[i, 1, 2] * f2
-    g2 = R[i, 2, 0] * f0 + R[i, 2, 1] * f1 + R[i, 2, 2] * f2
-    dst[di, 0] += g0
-    dst[di, 1] += g1
-    dst[di, 2] += g2
-    dst[di, 3] += R[i, 0, 0] * n0 + R[i, 0, 1] * n1 + R[i, 0, 2] * n2 + (p[i, 1] * g2 - p[i, 2] * g1)
-    dst[di, 4] += R[i, 1, 0] * n0 + R[i, 1, 1] * n1 + R[i, 1, 2] * n2 + (p[i, 2] * g0 - p[i, 0] * g2)
-    dst[di, 5] += R[i, 2, 0] * n0 + R[i, 2, 1] * n1 + R[i, 2, 2] * n2 + (p[i, 0] * g1 - p[i, 1] * g0)
-
-
-@jitable
-def _inertia_to_parent_rows(R, p, i, Ia, IA, par, T):
+def inertia_to_parent(R, p, i, Ia, IA, par, T):
     """``IA[par] += X_i^T Ia X_i``, by blocks: with ``Ia = [[A, B], [B^T, C]]`` and ``A', B', C'``
     the blocks turned by ``R`` (``R A R^T``, ...), the moved inertia is
     ``[[A', B' - A' [p]x], [B'^T + [p]x A', C' + [p]x B' - B'^T [p]x - [p]x A' [p]x]]`` (``T``: (6, 6) scratch)."""
@@ -511,43 +435,22 @@ def aba(ji, jf, q, v, tau, gravity, qdd, work):
         typ = ji[i, _TYPE]
         iv = ji[i, _IV]
         if par >= 0:
-            _m2c(Rl, pl, i, vel, par, vel, i)
+            motion_to_child(Rl, pl, i, vel, par, vel, i)
         else:
             for r in range(6):
                 vel[i, r] = 0.0
-        for r in range(6):
-            sc[0, r] = 0.0
-        if typ == _FF:
-            for r in range(6):
-                sc[0, r] = v[iv + r]
-        else:
-            off = 3 if typ == _REV else 0
-            for r in range(3):
-                sc[0, off + r] = jf[i, _AXIS + r] * v[iv]
-        for r in range(6):
-            vel[i, r] += sc[0, r]
-        a = vel[i]  # (a view per joint: cheap next to the rest)
-        b = sc[0]
-        c[i, 0] = a[4] * b[2] - a[5] * b[1] + a[1] * b[5] - a[2] * b[4]
-        c[i, 1] = a[5] * b[0] - a[3] * b[2] + a[2] * b[3] - a[0] * b[5]
-        c[i, 2] = a[3] * b[1] - a[4] * b[0] + a[0] * b[4] - a[1] * b[3]
-        c[i, 3] = a[4] * b[5] - a[5] * b[4]
-        c[i, 4] = a[5] * b[3] - a[3] * b[5]
-        c[i, 5] = a[3] * b[4] - a[4] * b[3]
+        sc[0, :] = 0.0
+        _add_subspace(ji, jf, i, v, sc, 0)  # the joint's own motion v_J
+        _add_subspace(ji, jf, i, v, vel, i)
+        motion_cross(vel, i, sc, 0, c, i)
         for r in range(6):
             s = 0.0
             for k in range(6):
                 x = jf[i, _INER + 6 * r + k]
                 IA[i, r, k] = x
-                s += x * a[k]
+                s += x * vel[i, k]
             sc[1, r] = s
-        f = sc[1]
-        pA[i, 0] = a[4] * f[2] - a[5] * f[1]
-        pA[i, 1] = a[5] * f[0] - a[3] * f[2]
-        pA[i, 2] = a[3] * f[1] - a[4] * f[0]
-        pA[i, 3] = a[4] * f[5] - a[5] * f[4] + a[1] * f[2] - a[2] * f[1]
-        pA[i, 4] = a[5] * f[3] - a[3] * f[5] + a[2] * f[0] - a[0] * f[2]
-        pA[i, 5] = a[3] * f[4] - a[4] * f[3] + a[0] * f[1] - a[1] * f[0]
+        force_cross(vel, i, sc, 1, pA, i)
     # pass 2 (leaves to root): articulated inertias and bias forces, moved to the parents
     for i in range(nj - 1, -1, -1):
         typ = ji[i, _TYPE]
@@ -575,20 +478,18 @@ def aba(ji, jf, q, v, tau, gravity, qdd, work):
                 for k in range(6):
                     s += L[r, k] * c[i, k]
                 sc[2, r] = s
-            _inertia_to_parent_rows(Rl, pl, i, L, IA, par, T)
-            _f2p_add(Rl, pl, i, sc, 2, pA, par)
+            inertia_to_parent(Rl, pl, i, L, IA, par, T)
+            force_to_parent(Rl, pl, i, sc, 2, pA, par)
     # pass 3 (root to leaves): accelerations
     for i in range(nj):
         typ = ji[i, _TYPE]
         iv = ji[i, _IV]
         par = ji[i, _PARENT]
         if par < 0:
-            for r in range(3):
-                sc[3, r] = -gravity[i, r]
-                sc[3, 3 + r] = 0.0
-            _m2c(Rl, pl, i, sc, 3, acc, i)
+            _world_acceleration(gravity, i, sc, 3)
+            motion_to_child(Rl, pl, i, sc, 3, acc, i)
         else:
-            _m2c(Rl, pl, i, acc, par, acc, i)
+            motion_to_child(Rl, pl, i, acc, par, acc, i)
         for r in range(6):
             acc[i, r] += c[i, r]
         if typ == _FF:  # qdd = IA^-1 (u - IA a): a Cholesky solve of the 6 x 6 articulated inertia
@@ -658,16 +559,11 @@ def frame_kinematics(ji, jf, fjoint, ff, q, v, frame, p_W, v_W, J):
         p_W[r] = oR[jnt, r, 0] * pf[0] + oR[jnt, r, 1] * pf[1] + oR[jnt, r, 2] * pf[2] + op[jnt, r]
     # the joint's velocity (local), then the frame point's: v + w x pf, turned to the world axes
     vel = np.zeros((nj, 6))
-    vJ = np.empty(6)
     for i in range(nj):
         par = ji[i, _PARENT]
         if par >= 0:
-            motion_to_child(Rl[i], pl[i], vel[par], vel[i])
-        for r in range(6):
-            vJ[r] = 0.0
-        _add_subspace(ji, jf, i, v, vJ, 1.0)
-        for r in range(6):
-            vel[i, r] += vJ[r]
+            motion_to_child(Rl, pl, i, vel, par, vel, i)
+        _add_subspace(ji, jf, i, v, vel, i)
     w = vel[jnt, 3:6]
     lin = np.empty(3)
     lin[0] = vel[jnt, 0] + w[1] * pf[2] - w[2] * pf[1]
@@ -730,14 +626,15 @@ def coriolis_matrix(ji, jf, q, v, C):
     oR = np.empty((nj, 3, 3))
     op = np.empty((nj, 3))
     world_placements(ji, Rl, pl, oR, op)
-    # world-frame subspaces S^W (6, nv), their rates dS^W = v_j x S^W, body velocities v^W, inertias I^W
-    SW = np.zeros((6, nv))
-    dSW = np.zeros((6, nv))
+    # world-frame subspaces S^W (a row per column of J), their rates dS^W = v_j x S^W, body velocities v^W,
+    # inertias I^W
+    SWt = np.zeros((nv, 6))
+    dSWt = np.zeros((nv, 6))
     vW = np.zeros((nj, 6))
     IW = np.zeros((nj, 6, 6))
     S = np.empty((6, 6))
     col = np.empty(6)
-    tmp = np.empty((2, 6, 6))
+    T = np.empty((6, 6))
     Iloc = np.empty((6, 6))
     for i in range(nj):
         joint_subspace(ji, jf, i, S)
@@ -748,44 +645,37 @@ def coriolis_matrix(ji, jf, q, v, C):
         for cc in range(ji[i, _NVJ]):
             _world_motion(oR[i], op[i], S[:, cc], col)
             for r in range(6):
-                SW[r, iv + cc] = col[r]
+                SWt[iv + cc, r] = col[r]
                 vW[i, r] += col[r] * v[iv + cc]
         for cc in range(ji[i, _NVJ]):
-            motion_cross(vW[i], SW[:, iv + cc], col)
-            for r in range(6):
-                dSW[r, iv + cc] = col[r]
+            motion_cross(vW, i, SWt, iv + cc, dSWt, iv + cc)
         # I^W = X^T I X with X the motion transform world -> joint frame (the inverse placement)
         _inertia_of(jf, i, Iloc)
-        inertia_to_parent(oR[i], op[i], Iloc, IW[i], tmp)
-    for r in range(nv):
-        for c in range(nv):
-            C[r, c] = 0.0
+        inertia_to_parent(oR, op, i, Iloc, IW, i, T)
+    C[:, :] = 0.0
     B = np.empty((6, 6))
-    h = np.empty(6)
-    e = np.empty(6)
-    x1 = np.empty(6)
-    x2 = np.empty(6)
+    sc = np.zeros((5, 6))  # rows: I e_k, e_k, two products, I v
     Mi = np.zeros((6, nv))
     anc = np.zeros(nv, dtype=np.bool_)
     for i in range(nj):
         # B_i column by column: B e_k = 1/2 (v x* (I e_k) - I (v x e_k) + e_k x* (I v))
-        _mat6_vec(IW[i], vW[i], h)
+        _mat6_vec(IW[i], vW[i], sc[4])
         for k in range(6):
+            sc[1, :] = 0.0
+            sc[1, k] = 1.0
             for r in range(6):
-                e[r] = 0.0
-            e[k] = 1.0
-            force_cross(vW[i], IW[i][:, k], x1)
-            motion_cross(vW[i], e, x2)
+                sc[0, r] = IW[i, r, k]
+            force_cross(vW, i, sc, 0, sc, 2)
+            motion_cross(vW, i, sc, 1, sc, 3)
             for r in range(6):
                 s = 0.0
                 for m in range(6):
-                    s += IW[i, r, m] * x2[m]
-                B[r, k] = x1[r] - s
-            force_cross(e, h, x1)
+                    s += IW[i, r, m] * sc[3, m]
+                B[r, k] = sc[2, r] - s
+            force_cross(sc, 1, sc, 4, sc, 2)
             for r in range(6):
-                B[r, k] = 0.5 * (B[r, k] + x1[r])
-        for c in range(nv):
-            anc[c] = False
+                B[r, k] = 0.5 * (B[r, k] + sc[2, r])
+        anc[:] = False
         j = i
         while j >= 0:
             for cc in range(ji[j, _NVJ]):
@@ -796,7 +686,7 @@ def coriolis_matrix(ji, jf, q, v, C):
                 for r in range(6):
                     s = 0.0
                     for m in range(6):
-                        s += IW[i, r, m] * dSW[m, c] + B[r, m] * SW[m, c]
+                        s += IW[i, r, m] * dSWt[c, m] + B[r, m] * SWt[c, m]
                     Mi[r, c] = s
         for r in range(nv):
             if anc[r]:
@@ -804,11 +694,11 @@ def coriolis_matrix(ji, jf, q, v, C):
                     if anc[c]:
                         s = 0.0
                         for m in range(6):
-                            s += SW[m, r] * Mi[m, c]
+                            s += SWt[r, m] * Mi[m, c]
                         C[r, c] += s
 
 
-# -- kernels for Python callers (the tests, the plants) ---------------------------------------------
+# -- kernels for Python callers (the tests; the plants call aba from their own kernels) ---------------
 @kernel("Imvvvmb")
 def ABA(ji, jf, q, v, tau, gravity, qdd):
     """:func:`aba` into ``qdd``."""
@@ -833,7 +723,7 @@ def CORIOLIS(ji, jf, q, v, C):
     coriolis_matrix(ji, jf, q, v, C)
 
 
-@kernel("Imimvvfbbw")
+@kernel("Imimvvnbbw")
 def FRAME(ji, jf, fjoint, ff, q, v, frame, p_W, v_W, J):
-    """:func:`frame_kinematics` of frame ``int(frame)`` into ``p_W``, ``v_W``, ``J``."""
-    frame_kinematics(ji, jf, fjoint, ff, q, v, int(frame), p_W, v_W, J)
+    """:func:`frame_kinematics` of frame ``frame`` (its Pinocchio id) into ``p_W``, ``v_W``, ``J``."""
+    frame_kinematics(ji, jf, fjoint, ff, q, v, frame, p_W, v_W, J)

@@ -26,7 +26,6 @@ from ..layout import Layout
 
 #: Joint types of the flat model.
 FREE_FLYER, REVOLUTE, PRISMATIC = 0, 1, 2
-_NV = {FREE_FLYER: 6, REVOLUTE: 1, PRISMATIC: 1}
 
 #: Integer columns of a joint: parent (-1: the world), type, first index in q, first index in v, nv.
 JOINT_INT = Layout(name="joint_int", parent=(), type=(), iq=(), iv=(), nv=())
@@ -83,12 +82,6 @@ class FlatModel:
         g = self.gravity if gravity_W is None else np.asarray(gravity_W, dtype=float)
         return np.tile(g, (self.nj, 1))
 
-    def frame(self, name_or_id) -> int:
-        """Index of a frame by name or by Pinocchio frame id (the same numbering)."""
-        if isinstance(name_or_id, str):
-            return self.frame_names.index(name_or_id)
-        return int(name_or_id)
-
 
 def flatten(model: pin.Model, *, what: str = "model") -> FlatModel:
     """Read ``model`` into a :class:`FlatModel`. Joints other than a free flyer and single-axis
@@ -104,8 +97,6 @@ def flatten(model: pin.Model, *, what: str = "model") -> FlatModel:
             raise ConfigError(f"{what}.joints.{model.names[k]}", str(exc),
                               "a free flyer, or a revolute or prismatic joint about one axis "
                               "(the compiled dynamics; sim.engine: python runs other joints)") from None
-        if jm.nv != _NV[kind]:
-            raise ConfigError(f"{what}.joints.{model.names[k]}", jm.shortname(), f"nv = {_NV[kind]}")
         if kind == FREE_FLYER and model.parents[k] != 0:
             raise ConfigError(f"{what}.joints.{model.names[k]}", "free flyer below another joint",
                               "a free flyer only at the root")
