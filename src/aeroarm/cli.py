@@ -23,7 +23,7 @@ import numpy as np
 
 from . import __version__
 from .config import check_output_dir, check_output_file
-from .errors import AeroarmError, ConfigError, Interrupted
+from .errors import AeroarmError, ConfigError, Interrupted, renamed
 
 EXIT_ENDED_EARLY = 1
 EXIT_BAD_INPUT = 2
@@ -72,7 +72,7 @@ def _cmd_check(args) -> int:
     try:
         p.require_controllable()  # and one that no UAV feedback controller can hold
     except ConfigError as exc:
-        raise ConfigError(f"{Path(p.source).name}: {exc.field}", exc.value, exc.expected) from None
+        raise renamed(exc, lambda f: f"{Path(p.source).name}: {f}") from None
     print(platform_summary(p))
     return 0
 
@@ -197,8 +197,9 @@ def _main(args) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # so that the flush at exit does not fail again
         return EXIT_BROKEN_PIPE
-    except ConfigError as exc:
-        print(f"aeroarm: error: {exc}", file=sys.stderr)
+    except ConfigError as exc:  # one line per problem (every bad field of a file at once)
+        for line in str(exc).splitlines():
+            print(f"aeroarm: error: {line}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except AeroarmError as exc:
         print(f"aeroarm: error: {exc}", file=sys.stderr)

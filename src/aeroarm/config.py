@@ -11,7 +11,7 @@ from typing import Annotated, Any, TypeVar, Union, get_args, get_origin
 import yaml
 from pydantic import BaseModel, ConfigDict, Tag, ValidationError
 
-from .errors import ConfigError
+from .errors import ConfigError, config_errors
 
 T = TypeVar("T", bound=BaseModel)
 
@@ -69,40 +69,58 @@ def _loc(loc: tuple) -> str:
 
 
 def validate(model: type[T], data: Any, *, prefix: str = "") -> T:
-    """Validate ``data`` against ``model``; the first problem becomes a one-line ConfigError."""
+    """Validate ``data`` against ``model``; every problem becomes a one-line ConfigError, raised
+    together (:class:`~aeroarm.errors.ConfigErrors`) when there are several: one line per field.
+
+    A value that no member of a union accepts is reported as the first member saw it (as pydantic
+    orders them), not once per member.
+    """
     if data is None:
         data = {}
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc, parent = _clean_loc(model, tuple(err.get("loc", ())))
-        field = ".".join(x for x in [prefix, _loc(loc)] if x)
-        kind = err.get("type", "")
-        msg = err.get("msg", "")
-        if kind == "extra_forbidden":
-            allowed = sorted(getattr(parent, "model_fields", {}) or {})
-            expected = "one of the known keys" + (f" ({', '.join(allowed)})" if allowed else "")
-            raise ConfigError(field, "an unknown key", expected) from None
-        if kind == "missing":
-            raise ConfigError(field, "nothing", "a value (this key is required)") from None
-        value = err.get("input")
-        expected = msg
-        for lead in ("Value error, ", "Assertion failed, ", "Input should be "):
-            if expected.startswith(lead):
-                expected = expected[len(lead) :]
-        if kind == "finite_number" or (isinstance(value, float) and not math.isfinite(value)):
-            expected = "a finite number"
-        if kind in ("union_tag_invalid", "union_tag_not_found") and isinstance(value, dict):
-            tag = value.get("type")
-            value = tag if tag is not None else value
-            expected = f"a known type ({_tags(exc)})" if _tags(exc) else expected
-            field = field + (".type" if tag is not None else "")
-        raise ConfigError(field, value, expected) from None
+        errors: list[ConfigError] = []
+        chosen: dict[tuple, str] = {}  # union location -> the member whose errors are reported
+        for err in exc.errors():
+            loc, parent, members = _clean_loc(model, tuple(err.get("loc", ())))
+            if any(chosen.get(where, member) != member for where, member in members):
+                continue  # another member of the same union has been reported already
+            for where, member in members:
+                chosen.setdefault(where, member)
+            errors.append(_one_error(err, loc, parent, prefix))
+        raise config_errors(errors) from None
 
 
-def _tags(exc: ValidationError) -> str:
-    ctx = exc.errors()[0].get("ctx") or {}
+def _one_error(err: dict, loc: tuple, parent: Any, prefix: str) -> ConfigError:
+    """One pydantic error as a ConfigError: the field as the file writes it, the value, what was expected."""
+    field = ".".join(x for x in [prefix, _loc(loc)] if x)
+    kind = err.get("type", "")
+    msg = err.get("msg", "")
+    if kind == "extra_forbidden":
+        allowed = sorted(getattr(parent, "model_fields", {}) or {})
+        expected = "one of the known keys" + (f" ({', '.join(allowed)})" if allowed else "")
+        return ConfigError(field, "an unknown key", expected)
+    if kind == "missing":
+        return ConfigError(field, "nothing", "a value (this key is required)")
+    value = err.get("input")
+    expected = msg
+    for lead in ("Value error, ", "Assertion failed, ", "Input should be "):
+        if expected.startswith(lead):
+            expected = expected[len(lead) :]
+    if kind == "finite_number" or (isinstance(value, float) and not math.isfinite(value)):
+        expected = "a finite number"
+    if kind in ("union_tag_invalid", "union_tag_not_found") and isinstance(value, dict):
+        tag = value.get("type")
+        value = tag if tag is not None else value
+        tags = _tags(err)
+        expected = f"a known type ({tags})" if tags else expected
+        field = field + (".type" if tag is not None else "")
+    return ConfigError(field, value, expected)
+
+
+def _tags(err: dict) -> str:
+    ctx = err.get("ctx") or {}
     return str(ctx.get("expected_tags", "")).replace("'", "")
 
 
@@ -125,13 +143,15 @@ def _member_tag(member: Any) -> set:
     return tags
 
 
-def _clean_loc(model: Any, loc: tuple) -> tuple[tuple, Any]:
-    """Drop pydantic's union tags from an error location; also return the model that holds
-    the last key (for the list of known keys)."""
+def _clean_loc(model: Any, loc: tuple) -> tuple[tuple, Any, list]:
+    """Drop pydantic's union member labels from an error location; also return the model that holds
+    the last key (for the list of known keys) and, for each union on the way, ``(its location,
+    the member label)`` (so that the errors of one member only are reported)."""
     out: list = []
+    members_seen: list = []
     ann: Any = model
     parent: Any = model
-    for part in loc:
+    for i, part in enumerate(loc):
         ann = _strip(ann)
         origin = get_origin(ann)
         if origin is Union:
@@ -139,6 +159,14 @@ def _clean_loc(model: Any, loc: tuple) -> tuple[tuple, Any]:
             match = [m for m in members if part in _member_tag(m)]
             if isinstance(part, str) and match:
                 ann = match[0]
+                continue
+            if isinstance(part, str) and _is_member_label(part, members):
+                members_seen.append((loc[:i], part))
+                labelled = [m for m in members if getattr(_strip(m), "__name__", None) == part]
+                ann = labelled[0] if labelled else Any
+                if ann is Any and ("[" in part or part in _SIMPLE_LABELS):
+                    sub = [m for m in (_strip(x) for x in members) if get_origin(m) in (list, tuple, dict)]
+                    ann = next((m for m in sub if str(get_origin(m).__name__) == part.split("[")[0]), Any)
                 continue
             models = [m for m in (_strip(x) for x in members) if isinstance(m, type) and issubclass(m, BaseModel)]
             lists = [m for m in (_strip(x) for x in members) if get_origin(m) in (list, tuple)]
@@ -166,7 +194,23 @@ def _clean_loc(model: Any, loc: tuple) -> tuple[tuple, Any]:
         if isinstance(part, str) and ("[" in part or part.startswith("function-")):
             continue
         out.append(part)
-    return tuple(out), parent
+    return tuple(out), parent, members_seen
+
+
+#: pydantic's labels of the plain members of a union in an error location (``platform.str``).
+_SIMPLE_LABELS = ("str", "int", "float", "bool", "bytes", "none")
+
+
+def _is_member_label(part: str, members: tuple) -> bool:
+    """``part`` of an error location names a member of a union (not a key): a label such as
+    ``str``, ``list[float]``, ``literal['hover','zero']``, or a member model's class name. A union
+    with one member besides None (``Optional[X]``) has no labels."""
+    real = [m for m in members if m is not type(None)]
+    if len(real) < 2:
+        return False
+    names = {getattr(_strip(m), "__name__", None) for m in real}
+    return (part in names or part in _SIMPLE_LABELS or "[" in part
+            or part.startswith(("function-", "constrained-")))
 
 
 def _writable_dir(d: Path) -> bool:

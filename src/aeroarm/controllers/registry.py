@@ -13,7 +13,7 @@ from typing import Any
 from pydantic import create_model
 
 from ..config import Strict, validate
-from ..errors import ConfigError
+from ..errors import ConfigError, renamed
 from .base import Measurement
 from .composite import DecoupledController
 from .open_loop import OpenLoop
@@ -40,14 +40,20 @@ UAV_CONTROLLERS = ("open_loop", "ndobc", "asmc", "geometric", "pid")
 ARM_CONTROLLERS = ("open_loop", "ndob", "asmc", "computed_torque", "pd_gravity")
 
 
+def gains_schema(role: str, name: str) -> Any:
+    """The gains schema of the controller ``name`` (``role``: ``"uav"`` or ``"arm"``); ``None`` for
+    ``open_loop``, which takes no gains."""
+    entries = _uav_entries() if role == "uav" else _arm_entries()
+    return entries[name][1] if name in entries else None
+
+
 def validate_gains(schema: Any, data: dict, field: str):
     """Validate ``data`` against a gains schema (a model or an annotated union)."""
     holder = create_model("Gains", __base__=Strict, gains=(schema, ...))
     try:
         return validate(holder, {"gains": data or {}}).gains
     except ConfigError as exc:
-        sub = exc.field[len("gains"):].lstrip(".")
-        raise ConfigError(f"{field}.{sub}" if sub else field, exc.value, exc.expected) from None
+        raise renamed(exc, lambda f: f"{field}.{f[len('gains'):].lstrip('.')}" if f != "gains" else field) from None
 
 
 class _OpenLoopUAV:

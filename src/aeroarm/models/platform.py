@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import read_yaml, validate
-from ..errors import ConfigError
+from ..errors import ConfigError, renamed
 from .arm import ArmInfo, ArmModel, attach_arm
 from .multirotor import Multirotor
 from .schema import PlatformSpec
@@ -47,7 +47,7 @@ class Platform:
             spec = validate(PlatformSpec, data)
             return cls(spec, base_dir=p.parent, source=str(p))
         except ConfigError as exc:
-            raise ConfigError(f"{p.name}: {exc.field}", exc.value, exc.expected) from None
+            raise renamed(exc, lambda f: f"{p.name}: {f}") from None
 
     @classmethod
     def from_data(cls, data: dict, *, base_dir: Path | None = None) -> "Platform":

@@ -19,7 +19,7 @@ from ..controllers.actuators import Actuators
 from ..controllers.open_loop import OpenLoop, read_script_csv
 from ..controllers.registry import build_controller
 from ..disturbances.schema import build_disturbances
-from ..errors import ConfigError
+from ..errors import ConfigError, config_errors, renamed
 from ..geometry import euler_zyx_to_R
 from ..metrics.ee import ee_target_from_references
 from ..models.platform import Platform, resolve_platform_path
@@ -109,7 +109,51 @@ def load_scenario(source: str | Path | dict, overrides: list[str] | None = None)
             raise ConfigError(str(p), type(data).__name__, "a mapping of scenario keys")
     if overrides:
         data = apply_overrides(data, overrides)
-    return validate(ScenarioSpec, data), base
+    return validate_scenario(data), base
+
+
+def validate_scenario(data: dict) -> ScenarioSpec:
+    """The scenario schema, with every problem of the file reported at once: its own keys, an inline
+    platform's keys and the gains against the chosen controllers' gain schemas (the platform and the
+    gains are checked again, with what needs the built platform, by :func:`build`)."""
+    errors: list[ConfigError] = []
+    spec = None
+    try:
+        spec = validate(ScenarioSpec, data)
+    except ConfigError as exc:
+        errors.append(exc)
+    bad = {e.field for err in errors for e in getattr(err, "errors", [err])}
+    platform = data.get("platform")
+    if isinstance(platform, dict) and not any(f == "platform" or f.startswith("platform.") for f in bad):
+        try:
+            validate(PlatformSpec, platform)
+        except ConfigError as exc:
+            errors.append(renamed(exc, lambda f: f"platform.{f}"))
+    controller = data.get("controller")
+    if isinstance(controller, dict):
+        errors.extend(_gains_errors(controller, bad))
+    if errors:
+        raise config_errors(errors)
+    return spec
+
+
+def _gains_errors(controller: dict, bad: set[str]) -> list[ConfigError]:
+    """``controller.uav_gains`` and ``controller.arm_gains`` against the gain schema of the controller
+    each names (when the name itself is valid)."""
+    from ..controllers.registry import gains_schema, validate_gains
+
+    errors = []
+    for role, default in (("uav", "open_loop"), ("arm", "open_loop")):
+        name, gains = controller.get(role, default), controller.get(f"{role}_gains")
+        if f"controller.{role}" in bad or f"controller.{role}_gains" in bad or not isinstance(gains, dict):
+            continue
+        schema = gains_schema(role, name) if isinstance(name, str) else None
+        if schema is not None:
+            try:
+                validate_gains(schema, gains, f"controller.{role}_gains")
+            except ConfigError as exc:
+                errors.append(exc)
+    return errors
 
 
 #: More plant steps than this in one run (``sim.duration / sim.dt``) are refused unless forced: 10^9
@@ -133,9 +177,7 @@ def load_and_build(source, overrides: list[str] | None = None, *, force: bool = 
         check_step_count(spec.sim, force)
         return build(spec, base)
     except ConfigError as exc:
-        if exc.field.startswith(name) or exc.field.startswith("--set"):
-            raise
-        raise ConfigError(f"{name}: {exc.field}", exc.value, exc.expected) from None
+        raise renamed(exc, lambda f: f if f.startswith(name) or f.startswith("--set") else f"{name}: {f}") from None
 
 
 def load_platform(spec: ScenarioSpec, base: Path) -> Platform:
@@ -150,9 +192,8 @@ def load_platform(spec: ScenarioSpec, base: Path) -> Platform:
             if spec.controller.uav != "open_loop":
                 platform.require_controllable(spec.controller.uav)
             return platform
-        except ConfigError as exc:
-            field = exc.field.removeprefix(f"{p.name}: ")  # from_file names the file already
-            raise ConfigError(f"platform ({p.name}): {field}", exc.value, exc.expected) from None
+        except ConfigError as exc:  # from_file names the file already
+            raise renamed(exc, lambda f: f"platform ({p.name}): {f.removeprefix(f'{p.name}: ')}") from None
     try:
         pspec = validate(PlatformSpec, spec.platform)
         platform = Platform(pspec, base_dir=base)
@@ -160,7 +201,7 @@ def load_platform(spec: ScenarioSpec, base: Path) -> Platform:
             platform.require_controllable(spec.controller.uav)
         return platform
     except ConfigError as exc:
-        raise ConfigError(f"platform.{exc.field}", exc.value, exc.expected) from None
+        raise renamed(exc, lambda f: f"platform.{f}") from None
 
 
 # -- building ---------------------------------------------------------------------------------------
@@ -216,7 +257,7 @@ def scaled_platform(platform: Platform, unc) -> Platform:
     try:
         return Platform(validate(PlatformSpec, d), base_dir=platform.base_dir, source=platform.source + " (scaled)")
     except ConfigError as exc:
-        raise ConfigError(f"uncertainty (scaled platform): {exc.field}", exc.value, exc.expected) from None
+        raise renamed(exc, lambda f: f"uncertainty (scaled platform): {f}") from None
 
 
 def build(spec: ScenarioSpec, base: Path) -> Built:

@@ -1,0 +1,92 @@
+"""The first hour of a new user (issue 12): every error of a file at once, preset and scenario names
+that agree and are listed, ``check`` and ``model export`` of a scenario file, ``--set`` that never
+drops a value silently and can remove a key, and the Python API of the README."""
+
+import copy
+import re
+
+import pytest
+import yaml
+
+from aeroarm.cli import main
+from aeroarm.models.platform import PRESET_DIR
+
+OCTO = yaml.safe_load((PRESET_DIR / "octo_s1000.yaml").read_text())
+LINE = re.compile(r"^aeroarm: error: (?P<field>[^:]+(?:: [^:]+)*?): got (?P<value>.+), expected (?P<expected>.+)$")
+
+
+def run_cli(argv, capsys):
+    code = main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def error_lines(err):
+    lines = err.strip().splitlines()
+    assert "Traceback" not in err
+    for line in lines:
+        assert LINE.match(line), line  # each line: field, value, expected
+    return lines
+
+
+# -- item: every error of a file at once ------------------------------------------------------------
+def test_a_platform_file_with_several_bad_fields_reports_each_on_its_own_line(tmp_path, capsys):
+    d = copy.deepcopy(OCTO)
+    d["uav"]["mass"] = -1.0
+    d["uav"]["masss"] = 7.5
+    d["uav"]["rotors"]["ring"]["count"] = "eight"
+    d["arm"]["tau_max"] = [3.0, -7.5, 3.0]
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump(d))
+    code, out, err = run_cli(["check", str(f)], capsys)
+    assert code == 2 and out == ""
+    lines = error_lines(err)
+    assert lines == [
+        "aeroarm: error: bad.yaml: uav.mass: got -1.0, expected greater than 0",
+        "aeroarm: error: bad.yaml: uav.rotors.ring.count: got 'eight', expected a valid integer, unable to parse "
+        "string as an integer",
+        "aeroarm: error: bad.yaml: uav.masss: got 'an unknown key', expected one of the known keys (inertia, "
+        "lateral_force_max, mass, rotors)",
+        "aeroarm: error: bad.yaml: arm.tau_max[1]: got -7.5, expected greater than 0",
+    ]
+
+
+def test_a_scenario_file_reports_its_own_its_inline_platforms_and_its_gains_errors_at_once(tmp_path, capsys):
+    plat = copy.deepcopy(OCTO)
+    plat["uav"]["mass"] = 0.0
+    data = {"platform": plat, "sim": {"dt": -0.001, "plant": "rigid"},
+            "reference": {"type": "helix", "speed": "fast"},
+            "disturbances": [{"type": "tornado"}],
+            "controller": {"uav": "asmc", "arm": "ndob", "uav_gains": {"k_phii": 1.0}, "arm_gains": {"k_m": "x"}}}
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(data))
+    code, _, err = run_cli(["run", str(f), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2
+    fields = [LINE.match(line)["field"] for line in error_lines(err)]
+    assert fields == ["s.yaml: sim.plant", "s.yaml: sim.dt", "s.yaml: reference.speed", "s.yaml: disturbances[0].type",
+                      "s.yaml: platform.uav.mass", "s.yaml: controller.uav_gains.k_phii",
+                      "s.yaml: controller.arm_gains.k_m"]
+    assert "got 'rigid', expected 'decoupled' or 'coupled'" in err and "got 'tornado', expected a known type" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_value_no_member_of_a_union_takes_is_one_line_not_one_per_member(tmp_path, capsys):
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"platform": 5, "controller": {"open_loop": {"wrench": [1, 2, "x", 4, 5, 6]}}}))
+    code, _, err = run_cli(["run", str(f), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2
+    assert error_lines(err) == [
+        "aeroarm: error: s.yaml: platform: got 5, expected a valid string",
+        "aeroarm: error: s.yaml: controller.open_loop.wrench: got [1, 2, 'x', 4, 5, 6], expected 'hover' or 'zero'",
+    ]
+
+
+def test_a_file_with_very_many_bad_fields_is_bounded(tmp_path, capsys):
+    d = copy.deepcopy(OCTO)
+    d["uav"].update({f"extra_{i:03d}": i for i in range(120)})
+    f = tmp_path / "many.yaml"
+    f.write_text(yaml.safe_dump(d))
+    code, _, err = run_cli(["check", str(f)], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 51
+    assert lines[-1] == "aeroarm: error: ... and 70 more problems in the same input"
