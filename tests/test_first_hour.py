@@ -90,3 +90,91 @@ def test_a_file_with_very_many_bad_fields_is_bounded(tmp_path, capsys):
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 51
     assert lines[-1] == "aeroarm: error: ... and 70 more problems in the same input"
+
+
+# -- item: presets and scenarios named consistently; check and export take a scenario -----------------
+def test_the_name_check_prints_is_a_name_check_takes(capsys):
+    code, out, _ = run_cli(["check", "octo"], capsys)
+    assert code == 0
+    printed = re.match(r"platform (\S+)", out)[1]
+    assert printed == "octo_s1000"
+    code, out2, err = run_cli(["check", printed], capsys)
+    assert code == 0, err
+    assert out2 == out
+
+
+def test_presets_list_names_each_preset_by_both_names(capsys):
+    code, out, _ = run_cli(["presets", "list"], capsys)
+    assert code == 0
+    rows = [line.split()[:2] for line in out.strip().splitlines()]
+    assert rows == [["hexa_tilted", "hexa"], ["octo_s1000", "octo"]]
+    assert "octorotor" in out and "hexarotor" in out
+    for full, short in rows:  # every listed name loads, and both names give the same platform
+        assert run_cli(["check", full], capsys)[1] == run_cli(["check", short], capsys)[1]
+
+
+def test_a_mistyped_scenario_name_lists_the_library(tmp_path, capsys):
+    code, _, err = run_cli(["run", "helix_ful_asmc", "--out", str(tmp_path / "o")], capsys)
+    assert code == 2
+    (line,) = error_lines(err)
+    assert line.startswith("aeroarm: error: scenario: got 'helix_ful_asmc', expected an existing scenario file (no "
+                           "such file) or a library scenario (helix_full_asmc, helix_full_ndobc, ")
+    assert "hover_open_loop" in line and line.endswith("did you mean 'helix_full_asmc'?")
+    code, _, err = run_cli(["scenarios", "show", "hover_open_lop"], capsys)
+    assert code == 2 and "did you mean 'hover_open_loop'?" in err
+
+
+def test_a_mistyped_preset_name_lists_the_presets(tmp_path, capsys):
+    code, _, err = run_cli(["check", "octo_s100"], capsys)
+    assert code == 2
+    (line,) = error_lines(err)
+    assert line.startswith("aeroarm: error: file: got 'octo_s100', expected an existing platform or scenario "
+                           "file (no such file), a preset (hexa_tilted (hexa), octo_s1000 (octo)) or a library scenario (helix_full_asmc")
+    assert line.endswith("did you mean 'octo_s1000'?")
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"platform": "hexa_tilt", "sim": {"duration": 0.01}}))
+    code, _, err = run_cli(["run", str(f), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2
+    assert error_lines(err) == ["aeroarm: error: s.yaml: platform: got 'hexa_tilt', expected an existing platform "
+                                "YAML file (no such file) or a preset (hexa_tilted (hexa), octo_s1000 (octo); aeroarm presets list); "
+                                "did you mean 'hexa_tilted'?"]
+    code, _, err = run_cli(["run", "hover_open_loop", "--out", str(tmp_path / "o"), "--set", "platform=octa",
+                            "--set", "platform.uav.mass=8"], capsys)
+    assert code == 2 and "platform: got 'octa'" in err and "did you mean 'octo'?" in err
+
+
+def test_a_scenario_written_with_a_full_preset_name_runs(tmp_path, capsys):
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"platform": "octo_s1000", "sim": {"duration": 0.01}}))
+    code, out, err = run_cli(["run", str(f), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+
+
+SCENARIO = {"name": "mine", "platform": "octo", "sim": {"duration": 0.5, "plant": "decoupled"},
+            "reference": {"type": "hold"}, "controller": {"uav": "asmc", "arm": "ndob"}}
+
+
+def test_check_takes_a_scenario_file_or_a_library_name(tmp_path, capsys):
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(SCENARIO))
+    code, out, err = run_cli(["check", str(f)], capsys)
+    assert code == 0, err
+    assert out.startswith(f"scenario mine  ({f}): valid\n  plant decoupled, 0.5 s at dt 0.001 s, reference hold, "
+                          "controller uav asmc + arm ndob, 0 disturbance(s)\nplatform octo_s1000  (")
+    assert run_cli(["check", "octo"], capsys)[1] in out  # the platform's own summary follows
+    code, out, _ = run_cli(["check", "hover_open_loop"], capsys)
+    assert code == 0 and out.startswith("scenario hover_open_loop  (")
+    # checked as a run would build it: a gain that the controller refuses is an error here too
+    f.write_text(yaml.safe_dump({**SCENARIO, "controller": {"uav": "asmc", "arm": "ndob", "uav_gains": {"k_phii": 1}}}))
+    code, _, err = run_cli(["check", str(f)], capsys)
+    assert code == 2 and error_lines(err)[0].startswith("aeroarm: error: s.yaml: controller.uav_gains.k_phii: ")
+
+
+def test_model_export_takes_a_scenario_file(tmp_path, capsys):
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({**SCENARIO, "platform": "hexa"}))
+    a, b = tmp_path / "a.urdf", tmp_path / "b.urdf"
+    assert run_cli(["model", "export", str(f), "--out", str(a)], capsys)[0] == 0
+    assert run_cli(["model", "export", "hexa", "--out", str(b)], capsys)[0] == 0
+    assert a.read_text() == b.read_text()
+    assert run_cli(["model", "export", "hover_open_loop", "--out", str(tmp_path / "c.urdf")], capsys)[0] == 0

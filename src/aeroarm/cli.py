@@ -67,8 +67,12 @@ def _cmd_run(args) -> int:
 def _cmd_check(args) -> int:
     from .models.platform import Platform
     from .models.report import platform_summary
+    from .scenarios.build import platform_or_scenario
 
-    p = Platform.from_file(args.file)  # refuses a layout that cannot hover
+    kind, path = platform_or_scenario(args.file, "file")
+    if kind == "scenario":
+        return _check_scenario(path)
+    p = Platform.from_file(path)  # refuses a layout that cannot hover
     try:
         p.require_controllable()  # and one that no UAV feedback controller can hold
     except ConfigError as exc:
@@ -84,10 +88,62 @@ def _cmd_export(args) -> int:
     if args.format != "urdf":
         raise ConfigError("--format", args.format, "urdf")
     check_output_file(args.out, "--out")
-    p = Platform.from_file(args.file)
+    p = _platform_of(args.file)
     export_urdf(p, args.out)
     print(f"wrote {args.out}")
     return 0
+
+
+def _check_scenario(path: Path) -> int:
+    """``aeroarm check SCENARIO``: load and build the whole scenario (its platform, controllers, gains,
+    reference, disturbances), then print what it runs and its platform's summary."""
+    from .models.report import platform_summary
+    from .scenarios.build import load_and_build
+
+    b = load_and_build(path)
+    s = b.spec
+    print(f"scenario {s.name}  ({path}): valid")
+    print(f"  plant {s.sim.plant}, {s.sim.duration:g} s at dt {s.sim.dt:g} s, reference {s.reference.type}, "
+          f"controller uav {s.controller.uav} + arm {s.controller.arm}, {len(s.disturbances)} disturbance(s)")
+    print(platform_summary(b.platform))
+    return 0
+
+
+def _platform_of(source: str):
+    """The platform of ``model export``'s argument: a preset, a platform file, or a scenario (file or
+    library name), whose platform is loaded as a run would load it."""
+    from .models.platform import Platform
+    from .scenarios.build import load_platform, load_scenario, platform_or_scenario
+
+    kind, path = platform_or_scenario(source, "file")
+    if kind == "platform":
+        return Platform.from_file(path)
+    spec, base = load_scenario(path)
+    try:
+        return load_platform(spec, base)
+    except ConfigError as exc:
+        raise renamed(exc, lambda f: f"{path.name}: {f}") from None
+
+
+def _cmd_presets(args) -> int:
+    """``aeroarm presets list``: each preset's full name, short name and first comment line."""
+    from .models.platform import preset_names, preset_path
+
+    for full, short in preset_names().items():
+        first = ""
+        for line in preset_path(full).read_text(encoding="utf-8").splitlines():
+            if line.startswith("#"):
+                first = line.lstrip("# ").strip()
+                break
+        print(f"{full:14s} {short:6s} {first}")
+    return 0
+
+
+def _add_first_hour_parsers(sub) -> None:
+    """``aeroarm presets list``."""
+    pr = sub.add_parser("presets", help="the platform presets (names usable wherever a platform is named)")
+    pr.add_argument("action", choices=["list"])
+    pr.set_defaults(func=_cmd_presets)
 
 
 def _cmd_scenarios(args) -> int:
@@ -104,8 +160,11 @@ def _cmd_scenarios(args) -> int:
         return 0
     p = library_path(args.name or "")
     if p is None:
-        names = ", ".join(sorted(f.stem for f in LIBRARY_DIR.glob("*.yaml")))
-        raise ConfigError("scenario", args.name, f"a library scenario ({names})")
+        from .models.platform import did_you_mean
+
+        names = sorted(f.stem for f in LIBRARY_DIR.glob("*.yaml"))
+        raise ConfigError("scenario", args.name, f"a library scenario ({', '.join(names)})"
+                                                 f"{did_you_mean(args.name or '', names)}")
     print(p.read_text(encoding="utf-8"), end="")
     return 0
 
@@ -140,14 +199,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run even when sim.duration / sim.dt exceeds 1e9 plant steps (refused otherwise)")
     r.set_defaults(func=_cmd_run)
 
-    c = sub.add_parser("check", help="validate a platform file and print its summary")
-    c.add_argument("file", help="platform YAML file, or a preset name (octo, hexa)")
+    c = sub.add_parser("check", help="validate a platform or scenario file and print its summary")
+    c.add_argument("file", help="platform or scenario YAML file, a preset name (aeroarm presets list) or a "
+                                "library scenario (aeroarm scenarios list)")
     c.set_defaults(func=_cmd_check)
 
     m = sub.add_parser("model", help="platform model tools")
     msub = m.add_subparsers(dest="model_command", required=True)
     e = msub.add_parser("export", help="write the UAV and arm as one URDF")
-    e.add_argument("file", help="platform YAML file, or a preset name")
+    e.add_argument("file", help="platform or scenario YAML file, a preset or a library scenario")
     e.add_argument("--format", default="urdf", help="output format (default: urdf)")
     e.add_argument("--out", required=True, help="output file")
     e.set_defaults(func=_cmd_export)
@@ -170,6 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("action", choices=["list", "show"])
     s.add_argument("name", nargs="?")
     s.set_defaults(func=_cmd_scenarios)
+    _add_first_hour_parsers(sub)
     return ap
 
 

@@ -14,6 +14,8 @@ from .multirotor import Multirotor
 from .schema import PlatformSpec
 
 PRESET_DIR = Path(__file__).resolve().parent.parent / "presets"
+#: The presets: short name -> file. Each is also known by its full name, the file's stem, which is the
+#: ``name`` the file gives and ``aeroarm check`` prints (``octo`` and ``octo_s1000`` are one preset).
 PRESETS = {"octo": "octo_s1000.yaml", "hexa": "hexa_tilted.yaml"}
 
 
@@ -40,6 +42,8 @@ class Platform:
     def from_file(cls, path: str | Path) -> "Platform":
         """Load a platform file, or a preset by name (``octo``, ``hexa``)."""
         p = resolve_platform_path(path)
+        if not p.exists():
+            raise missing_platform("platform", path)
         data = read_yaml(p)
         try:
             if not isinstance(data, dict):
@@ -195,8 +199,40 @@ def check_urdf_tree(urdf: str | Path, base_dir: Path | None) -> None:
                 stack.append((nxt, iter(children.get(nxt, ()))))
 
 
-def resolve_platform_path(path: str | Path) -> Path:
-    name = str(path)
+def preset_names() -> dict[str, str]:
+    """Every preset: full name (the file's stem and ``name``) -> its short name."""
+    return {Path(f).stem: short for short, f in sorted(PRESETS.items(), key=lambda kv: kv[1])}
+
+
+def preset_path(name: str | Path) -> Path | None:
+    """The file of a preset given by its short or full name (``octo``, ``octo_s1000``); None otherwise."""
+    name = str(name)
     if name in PRESETS:
         return PRESET_DIR / PRESETS[name]
-    return Path(path)
+    if name in preset_names():
+        return PRESET_DIR / f"{name}.yaml"
+    return None
+
+
+def preset_list() -> str:
+    """The presets in words, for messages: ``hexa_tilted (hexa), octo_s1000 (octo)``."""
+    return ", ".join(f"{full} ({short})" for full, short in preset_names().items())
+
+
+def resolve_platform_path(path: str | Path) -> Path:
+    return preset_path(path) or Path(path)
+
+
+def did_you_mean(name: str, choices) -> str:
+    """``; did you mean 'x'?`` for the choice closest to a mistyped ``name`` (difflib), or nothing."""
+    import difflib
+
+    close = difflib.get_close_matches(str(name), list(choices), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def missing_platform(field: str, name: str | Path) -> ConfigError:
+    """A platform that is neither a file nor a preset, naming the presets (and the closest of them)."""
+    names = [n for full, short in preset_names().items() for n in (full, short)]
+    return ConfigError(field, str(name), f"an existing platform YAML file (no such file) or a preset ({preset_list()}; "
+                                         f"aeroarm presets list){did_you_mean(Path(str(name)).stem, names)}")

@@ -22,7 +22,7 @@ from ..disturbances.schema import build_disturbances
 from ..errors import ConfigError, config_errors, renamed
 from ..geometry import euler_zyx_to_R
 from ..metrics.ee import ee_target_from_references
-from ..models.platform import Platform, resolve_platform_path
+from ..models.platform import Platform, did_you_mean, missing_platform, preset_path, resolve_platform_path
 from ..models.schema import PlatformSpec
 from ..plants.base import PlantState
 from ..plants.coupled import CoupledPlant
@@ -45,8 +45,9 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def apply_overrides(data: dict, overrides: list[str]) -> dict:
-    """Apply ``key.sub=value`` overrides (list items by index: ``disturbances.0.scale=2``)."""
+def apply_overrides(data: dict, overrides: list[str], *, base: Path | None = None) -> dict:
+    """Apply ``key.sub=value`` overrides (list items by index: ``disturbances.0.scale=2``). A key under a
+    ``platform`` given by name reads that platform (a preset, or a file relative to ``base``) first."""
     data = copy.deepcopy(data)
     for item in overrides:
         if "=" not in item:
@@ -67,7 +68,7 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
             if part not in node or node[part] is None:
                 node[part] = [] if nxt.isdigit() else {}
             elif isinstance(node[part], str) and part == "platform":
-                node[part] = read_yaml(resolve_platform_path(node[part]))
+                node[part] = read_yaml(_platform_file(node[part], base))
             node = node[part]
         last = parts[-1]
         if isinstance(node, list):
@@ -96,20 +97,74 @@ def library_path(name: str) -> Path | None:
     return p if p.is_file() else None
 
 
+def library_names() -> list[str]:
+    return sorted(f.stem for f in LIBRARY_DIR.glob("*.yaml"))
+
+
+def missing_scenario(field: str, name: str) -> ConfigError:
+    """A scenario that is neither a file nor a library name, naming the library (and its closest name)."""
+    return ConfigError(field, str(name), f"an existing scenario file (no such file) or a library scenario "
+                                         f"({', '.join(library_names())}){did_you_mean(name, library_names())}")
+
+
+#: Top-level keys only a scenario has (a platform file has ``uav``, and name, g, arm).
+_SCENARIO_ONLY_KEYS = ("platform", "sim", "limits", "initial", "reference", "controller", "disturbances",
+                       "uncertainty", "seed")
+
+
+def platform_or_scenario(source: str, field: str = "file") -> tuple[str, Path]:
+    """What ``aeroarm check`` or ``model export`` was given: ``("platform", path)`` for a preset or a
+    platform file, ``("scenario", path)`` for a library scenario or a scenario file (a mapping with
+    scenario keys and no ``uav``). Neither: a :class:`ConfigError` naming the presets and the library."""
+    preset = preset_path(source)
+    if preset is not None:
+        return "platform", preset
+    p = Path(source)
+    if not p.exists():
+        lib = library_path(str(source))
+        if lib is not None:
+            return "scenario", lib
+        names = [n for n in (*library_names(), *_preset_choices())]
+        from ..models.platform import preset_list
+
+        raise ConfigError(field, str(source), f"an existing platform or scenario file (no such file), a preset ({preset_list()}) or a "
+                                              f"library scenario ({', '.join(library_names())})"
+                                              f"{did_you_mean(p.stem, names)}")
+    data = read_yaml(p)
+    if isinstance(data, dict) and "uav" not in data and any(k in data for k in _SCENARIO_ONLY_KEYS):
+        return "scenario", p
+    return "platform", p
+
+
+def _preset_choices() -> list[str]:
+    from ..models.platform import preset_names
+
+    return [n for full, short in preset_names().items() for n in (full, short)]
+
+
 def load_scenario(source: str | Path | dict, overrides: list[str] | None = None) -> tuple[ScenarioSpec, Path]:
     """Validate a scenario file (or a library name, or a dict); returns the spec and its folder."""
     if isinstance(source, dict):
         data, base = source, Path.cwd()
     else:
-        p = Path(source)
-        if not p.exists() and library_path(str(source)) is not None:
-            p = library_path(str(source))
+        p = scenario_path(source)
         data, base = read_yaml(p), p.resolve().parent
         if not isinstance(data, dict):
             raise ConfigError(str(p), type(data).__name__, "a mapping of scenario keys")
     if overrides:
-        data = apply_overrides(data, overrides)
+        data = apply_overrides(data, overrides, base=base)
     return validate_scenario(data), base
+
+
+def scenario_path(source: str | Path) -> Path:
+    """A scenario file, or the file of a library scenario by name; neither: a :class:`ConfigError`
+    (field ``scenario``) naming the library and the closest name."""
+    p = Path(source)
+    if not p.exists() and library_path(str(source)) is not None:
+        p = library_path(str(source))
+    if not p.exists():
+        raise missing_scenario("scenario", str(source))
+    return p
 
 
 def validate_scenario(data: dict) -> ScenarioSpec:
@@ -172,6 +227,8 @@ def check_step_count(sim, force: bool = False) -> None:
 def load_and_build(source, overrides: list[str] | None = None, *, force: bool = False):
     """Load and build; errors name the scenario file. ``force`` lifts the limit on the number of steps."""
     name = "scenario" if isinstance(source, dict) else Path(str(source)).name
+    if not isinstance(source, dict):
+        scenario_path(source)  # a missing file or a mistyped library name: named as given
     try:
         spec, base = load_scenario(source, overrides)
         check_step_count(spec.sim, force)
@@ -180,13 +237,21 @@ def load_and_build(source, overrides: list[str] | None = None, *, force: bool = 
         raise renamed(exc, lambda f: f if f.startswith(name) or f.startswith("--set") else f"{name}: {f}") from None
 
 
+def _platform_file(name: str, base: Path | None) -> Path:
+    """The file of ``platform: name``: a preset, a path, or a path relative to the scenario's folder."""
+    p = resolve_platform_path(name)
+    if not p.is_absolute() and not p.exists() and base is not None:
+        p = base / p
+    if not p.exists():
+        raise missing_platform("platform", name)
+    return p
+
+
 def load_platform(spec: ScenarioSpec, base: Path) -> Platform:
     """The scenario's platform; refused if it cannot hover, or if its rotors cannot control the axes
     the chosen UAV feedback controller needs (:meth:`Platform.require_controllable`)."""
     if isinstance(spec.platform, str):
-        p = resolve_platform_path(spec.platform)
-        if not p.is_absolute() and not p.exists():
-            p = base / p
+        p = _platform_file(spec.platform, base)
         try:
             platform = Platform.from_file(p)
             if spec.controller.uav != "open_loop":
