@@ -178,3 +178,67 @@ def test_model_export_takes_a_scenario_file(tmp_path, capsys):
     assert run_cli(["model", "export", "hexa", "--out", str(b)], capsys)[0] == 0
     assert a.read_text() == b.read_text()
     assert run_cli(["model", "export", "hover_open_loop", "--out", str(tmp_path / "c.urdf")], capsys)[0] == 0
+
+
+# -- item: no silent override --------------------------------------------------------------------------
+@pytest.mark.parametrize("sets,first,why", [
+    (["platform.uav.mass=8", "platform=octo"], "platform.uav.mass=8",
+     "expected the keys under platform set after platform itself (--set platform=octo replaces all of platform, "
+     "so this value would be lost)"),
+    (["sim.duration=0.02", "sim.duration=0.03"], "sim.duration=0.02",
+     "expected sim.duration set once (--set sim.duration=0.03 sets it again)"),
+    (["reference.position=[0, 0, 1]", "reference={type: hold}"], "reference.position=[0, 0, 1]",
+     "replaces all of reference"),
+], ids=["ancestor_later", "same_key_twice", "mapping_later"])
+def test_a_set_that_a_later_set_replaces_is_refused(sets, first, why, tmp_path, capsys):
+    argv = ["run", "hover_open_loop", "--out", str(tmp_path / "o")]
+    for s in sets:
+        argv += ["--set", s]
+    code, _, err = run_cli(argv, capsys)
+    assert code == 2 and not (tmp_path / "o").exists()
+    (line,) = error_lines(err)
+    assert line.startswith(f"aeroarm: error: --set: got '{first}', ") and why in line
+
+
+def test_a_key_under_the_platform_set_after_the_platform_is_applied(tmp_path, capsys):
+    from aeroarm.scenarios.build import load_scenario
+
+    spec, _ = load_scenario("hover_open_loop", ["platform=octo", "platform.uav.mass=8"])
+    assert spec.platform["uav"]["mass"] == 8 and spec.platform["name"] == "octo_s1000"
+
+
+@pytest.mark.parametrize("controller,field", [
+    ({"uav": "open_loop", "uav_gains": {"k_phi": 1.0}}, "controller.uav_gains.k_phi"),
+    ({"uav": "asmc", "arm": "open_loop", "arm_gains": {"k_m": 1.0}}, "controller.arm_gains.k_m"),
+], ids=["uav_open_loop", "arm_open_loop"])
+def test_gains_for_a_controller_that_is_not_chosen_are_refused_naming_the_field(controller, field, tmp_path, capsys):
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"sim": {"duration": 0.01}, "platform": "octo", "controller": controller}))
+    code, _, err = run_cli(["run", str(f), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2
+    (line,) = error_lines(err)
+    role = field.split(".")[1][:3]
+    assert line.startswith(f"aeroarm: error: s.yaml: {field}: got 1.0, expected no {role} gains: controller.{role} "
+                           "is open_loop, which takes none")
+
+
+def test_arm_gains_on_a_platform_without_an_arm_are_refused(tmp_path, capsys):
+    plat = copy.deepcopy(OCTO)
+    del plat["arm"]
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"sim": {"duration": 0.01}, "platform": plat,
+                                 "controller": {"uav": "asmc", "arm": "ndob", "arm_gains": {"omega_o": 30.0}}}))
+    code, _, err = run_cli(["run", str(f), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2
+    assert error_lines(err) == ["aeroarm: error: s.yaml: controller.arm_gains.omega_o: got 30.0, expected no arm "
+                                "gains: the platform has no arm"]
+
+
+def test_unknown_gains_are_checked_against_the_chosen_controller(tmp_path, capsys):
+    # ndobc's gain 'k_p_att' is no gain of asmc: named as written, with asmc's gains listed
+    code, _, err = run_cli(["run", "helix_full_asmc", "--out", str(tmp_path / "o"), "--set",
+                            "controller.uav_gains.k_p_att=1"], capsys)
+    assert code == 2
+    (line,) = error_lines(err)
+    assert line.startswith("aeroarm: error: helix_full_asmc: controller.uav_gains.k_p_att: got 'an unknown key', "
+                           "expected one of the known keys (att_lambda, att_pole, ")

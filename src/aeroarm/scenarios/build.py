@@ -47,9 +47,18 @@ def parse_value(text: str) -> Any:
 
 def apply_overrides(data: dict, overrides: list[str], *, base: Path | None = None) -> dict:
     """Apply ``key.sub=value`` overrides (list items by index: ``disturbances.0.scale=2``). A key under a
-    ``platform`` given by name reads that platform (a preset, or a file relative to ``base``) first."""
+    ``platform`` given by name reads that platform (a preset, or a file relative to ``base``) first.
+
+    An override that a later one replaces is refused, never dropped silently: ``--set
+    platform.uav.mass=8 --set platform=octo`` (the second replaces the whole platform) and a key set
+    twice are errors naming the first (a key under ``platform`` set *after* ``platform`` is fine).
+    """
     data = copy.deepcopy(data)
+    done: list[tuple[tuple[str, ...], str]] = []  # (key path, the override as written), in order
     for item in overrides:
+        parts = _override_path(item)
+        _refuse_lost(done, [tuple(parts)], item)
+        done.append((tuple(parts), item))
         if "=" not in item:
             raise ConfigError("--set", item, "key=value, e.g. sim.duration=5")
         key, _, raw = item.partition("=")
@@ -78,6 +87,24 @@ def apply_overrides(data: dict, overrides: list[str], *, base: Path | None = Non
         else:
             _not_a_mapping(item, parts[:-1], node)
     return data
+
+
+def _override_path(item: str) -> list[str]:
+    """The key path of an override (before it is checked further: see :func:`apply_overrides`)."""
+    return item.partition("=")[0].strip().split(".")
+
+
+def _refuse_lost(done: list, replaced: list[tuple[str, ...]], later: str) -> None:
+    """Refuse ``later`` if it replaces or removes a key path that an earlier override set: that
+    earlier value would be lost (the paths in ``replaced`` are what ``later`` replaces)."""
+    for path, item in done:
+        for r in replaced:
+            if path[: len(r)] == r:
+                key = ".".join(r)
+                how = (f"{key} set once (--set {later} sets it again)" if path == r else
+                       f"the keys under {key} set after {key} itself (--set {later} replaces all of {key}, "
+                       f"so this value would be lost)")
+                raise ConfigError("--set", item, how)
 
 
 def _not_a_mapping(item: str, path: list[str], node: Any) -> None:
@@ -203,7 +230,11 @@ def _gains_errors(controller: dict, bad: set[str]) -> list[ConfigError]:
         if f"controller.{role}" in bad or f"controller.{role}_gains" in bad or not isinstance(gains, dict):
             continue
         schema = gains_schema(role, name) if isinstance(name, str) else None
-        if schema is not None:
+        if name == "open_loop" and gains:  # would be ignored: refused, each gain named
+            errors.extend(ConfigError(f"controller.{role}_gains.{k}", v, f"no {role} gains: controller.{role} is "
+                                      f"open_loop, which takes none (set controller.{role} to the controller "
+                                      f"they are for)") for k, v in gains.items())
+        elif schema is not None:
             try:
                 validate_gains(schema, gains, f"controller.{role}_gains")
             except ConfigError as exc:
@@ -328,6 +359,9 @@ def scaled_platform(platform: Platform, unc) -> Platform:
 def build(spec: ScenarioSpec, base: Path) -> Built:
     platform = load_platform(spec, base)
     n = platform.n_joints
+    if not n and spec.controller.arm_gains:  # an arm controller's gains with no arm: refused, not ignored
+        raise config_errors([ConfigError(f"controller.arm_gains.{k}", v, "no arm gains: the platform has no arm")
+                             for k, v in spec.controller.arm_gains.items()])
     sim = spec.sim
     truth = scaled_platform(platform, spec.uncertainty)
     try:
