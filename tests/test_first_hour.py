@@ -242,3 +242,86 @@ def test_unknown_gains_are_checked_against_the_chosen_controller(tmp_path, capsy
     (line,) = error_lines(err)
     assert line.startswith("aeroarm: error: helix_full_asmc: controller.uav_gains.k_p_att: got 'an unknown key', "
                            "expected one of the known keys (att_lambda, att_pole, ")
+
+
+# -- item: --set can remove a key; switching reference.type works ---------------------------------------
+def test_switching_reference_type_by_set_works_and_says_what_it_drops(tmp_path, capsys):
+    from aeroarm.references.library import Hold, Quintic
+    from aeroarm.scenarios.build import load_and_build
+
+    with pytest.warns(UserWarning, match=r"--set reference.type=hold: dropped reference.speed, reference.radius, "
+                                         r"reference.period, reference.arm_amplitude, reference.arm_period"):
+        b = load_and_build("helix_full_asmc", ["reference.type=hold"])
+    assert isinstance(b.reference, Hold) and b.spec.reference.type == "hold"
+    assert b.spec.reference.psi_deg == 0.0  # a key both types have stays
+    with pytest.warns(UserWarning):
+        b = load_and_build("helix_full_asmc", ["reference.type=quintic", "reference.end=[1, 0, 2]",
+                                               "reference.duration=4"])
+    assert isinstance(b.reference, Quintic) and b.spec.reference.end == [1.0, 0.0, 2.0]
+    # on the command line: the warning is one line on stderr and the run completes
+    code, out, err = run_cli(["run", "helix_full_asmc", "--out", str(tmp_path / "o"), "--set", "sim.duration=0.01",
+                              "--set", "reference.type=hold"], capsys)
+    assert code == 0, err
+    assert err.startswith("aeroarm: warning: --set reference.type=hold: dropped reference.speed, ") \
+        and len(err.strip().splitlines()) == 1
+    saved = yaml.safe_load((tmp_path / "o" / "scenario.yaml").read_text())
+    assert saved["reference"]["type"] == "hold" and "speed" not in saved["reference"]
+
+
+def test_switching_a_disturbance_type_keeps_the_keys_both_types_have(capsys):
+    from aeroarm.scenarios.build import load_scenario
+
+    with pytest.warns(UserWarning, match=r"dropped disturbances.0.amplitude, disturbances.0.frequency_hz"):
+        spec, _ = load_scenario({"disturbances": [{"type": "sinusoid", "target": "uav_force", "amplitude": [1, 1, 1],
+                                                   "frequency_hz": [1, 1, 1], "t_start": 2.0}]},
+                                ["disturbances.0.type=gust"])
+    d = spec.disturbances[0]
+    assert d.type == "gust" and d.t_start == 2.0 and d.target == "uav_force"
+
+
+def test_a_set_before_the_type_switch_that_drops_it_is_refused(tmp_path, capsys):
+    code, _, err = run_cli(["run", "helix_full_asmc", "--out", str(tmp_path / "o"), "--set", "reference.speed=1",
+                            "--set", "reference.type=hold"], capsys)
+    assert code == 2
+    assert error_lines(err) == ["aeroarm: error: --set: got 'reference.speed=1', expected a key that no later override "
+                                "removes (--set reference.type=hold removes reference.speed, so this would be lost)"]
+
+
+def test_unset_removes_a_key_so_its_default_applies(tmp_path, capsys):
+    from aeroarm.scenarios.build import Unset, load_scenario
+
+    spec, _ = load_scenario("helix_full_asmc", [Unset("uncertainty"), Unset("disturbances.1"), Unset("sim.plant")])
+    assert spec.uncertainty.uav_mass == 1.0 and spec.sim.plant == "coupled"  # the defaults
+    assert [d.target for d in spec.disturbances] == ["uav_force", "joint"]
+    # on the command line, in order with --set; the resolved scenario shows it
+    code, _, err = run_cli(["run", "helix_full_asmc", "--out", str(tmp_path / "o"), "--unset", "disturbances",
+                            "--set", "sim.duration=0.01", "--unset", "uncertainty"], capsys)
+    assert code == 0, err
+    saved = yaml.safe_load((tmp_path / "o" / "scenario.yaml").read_text())
+    assert saved["disturbances"] == [] and saved["uncertainty"]["uav_mass"] == 1.0
+
+
+@pytest.mark.parametrize("argv,line", [
+    (["--unset", "sim.duraton"], "aeroarm: error: --unset: got 'sim.duraton', expected a key the scenario gives (sim "
+                                 "has plant, actuator_model, dt, duration, ctrl_rate, log_rate, reaction; a key not "
+                                 "given has its default already)"),
+    (["--unset", "disturbances.3"], "aeroarm: error: --unset: got 'disturbances.3', expected a key the scenario gives "
+                                    "(disturbances has entries 0..2; a key not given has its default already)"),
+    (["--set", "sim.duration=1", "--unset", "sim"], "aeroarm: error: --set: got 'sim.duration=1', expected a key that "
+                                                    "no later override removes (--unset sim removes sim, so this "
+                                                    "would be lost)"),
+    (["--set", "sim.duration="], "aeroarm: error: --set: got 'sim.duration=', expected a value after '=' (~ for YAML "
+                                 "null; --unset KEY removes a key)"),
+], ids=["missing_key", "missing_index", "set_then_unset", "empty_value"])
+def test_unset_and_empty_values_are_refused_when_they_cannot_mean_what_they_say(argv, line, tmp_path, capsys):
+    code, _, err = run_cli(["run", "helix_full_asmc", "--out", str(tmp_path / "o"), *argv], capsys)
+    assert code == 2 and error_lines(err) == [line]
+
+
+def test_tilde_sets_yaml_null_which_is_a_value_of_its_own():
+    # t_stop: null means "never stops", t_stop absent means the default 20 s: '=~' is not a removal
+    from aeroarm.scenarios.build import Unset, load_scenario
+
+    base = {"disturbances": [{"type": "cutting_load", "t_stop": 18.0}]}
+    assert load_scenario(base, ["disturbances.0.t_stop=~"])[0].disturbances[0].t_stop is None
+    assert load_scenario(base, [Unset("disturbances.0.t_stop")])[0].disturbances[0].t_stop == 20.0

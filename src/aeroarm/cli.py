@@ -11,19 +11,21 @@ Exit codes (README, "Command line"): 0 done; 1 a run ended early with a status (
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import sys
 import tempfile
 import threading
 import traceback
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
 from .config import check_output_dir, check_output_file
-from .errors import AeroarmError, ConfigError, Interrupted, renamed
+from .errors import AeroarmError, AeroarmWarning, ConfigError, Interrupted, renamed
 
 EXIT_ENDED_EARLY = 1
 EXIT_BAD_INPUT = 2
@@ -197,6 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a scenario key, e.g. --set sim.plant=decoupled (repeatable)")
     r.add_argument("--force", action="store_true",
                    help="run even when sim.duration / sim.dt exceeds 1e9 plant steps (refused otherwise)")
+    _unset_option(r)
     r.set_defaults(func=_cmd_run)
 
     c = sub.add_parser("check", help="validate a platform or scenario file and print its summary")
@@ -243,10 +246,41 @@ def main(argv: list[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         previous = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        return _main(args)
+        with _warnings_to_stderr():
+            return _main(args)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def _warnings_to_stderr():
+    """Print each :class:`~aeroarm.errors.AeroarmWarning` as one line ``aeroarm: warning: ...``."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", AeroarmWarning)
+        shown = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, AeroarmWarning):
+                print(f"aeroarm: warning: {message}", file=sys.stderr)
+            else:
+                shown(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        yield
+
+
+def _unset_option(run_parser) -> None:
+    """``aeroarm run --unset KEY`` (repeatable, in order with ``--set``): remove a key of the scenario."""
+    from .scenarios.build import Unset
+
+    class _AppendUnset(argparse.Action):
+        def __call__(self, parser, namespace, values, option_string=None):
+            namespace.set = [*(getattr(namespace, "set", None) or []), Unset(values)]
+
+    run_parser.add_argument("--unset", action=_AppendUnset, metavar="KEY",
+                            help="remove a scenario key so that its default applies, e.g. --unset "
+                                 "disturbances.2 (repeatable; applied in order with --set)")
 
 
 def _main(args) -> int:

@@ -143,6 +143,42 @@ def _member_tag(member: Any) -> set:
     return tags
 
 
+def tagged_member_keys(model: Any, data: Any, path: list[str], tag: Any) -> set[str] | None:
+    """The keys of the member ``tag`` of the tagged union (a ``type`` key) found at ``path`` of ``data``
+    validated as ``model`` (``reference`` of a scenario: the keys of ``hold``); ``None`` when there is
+    no such union there or no such member. Unions on the way are resolved by the data's own ``type``."""
+    ann: Any = model
+    node = data
+    for part in [*path, None]:
+        ann = _strip(ann)
+        if get_origin(ann) is Union:
+            members = get_args(ann)
+            kind = node.get("type") if isinstance(node, dict) and part is not None else tag
+            match = [m for m in members if kind in _member_tag(m)]
+            if part is None:
+                keys = getattr(_strip(match[0]), "model_fields", None) if match else None
+                return set(keys) if keys is not None else None
+            real = [_strip(m) for m in (match or members) if m is not type(None)]
+            ann = next((m for m in real if isinstance(node, dict) == (get_origin(m) is not list)), Any)
+            ann = _strip(ann)
+        if part is None:
+            return None
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            f = ann.model_fields.get(part)
+            ann = f.annotation if f is not None else Any
+        elif get_origin(ann) in (list, tuple):
+            ann = get_args(ann)[0] if get_args(ann) else Any
+        elif get_origin(ann) is dict:
+            ann = get_args(ann)[1] if get_args(ann) else Any
+        else:
+            return None
+        try:
+            node = node[int(part)] if isinstance(node, list) else node[part]
+        except (KeyError, IndexError, ValueError, TypeError):
+            node = None
+    return None
+
+
 def _clean_loc(model: Any, loc: tuple) -> tuple[tuple, Any, list]:
     """Drop pydantic's union member labels from an error location; also return the model that holds
     the last key (for the list of known keys) and, for each union on the way, ``(its location,

@@ -71,6 +71,11 @@ def renamed(exc: ConfigError, rename) -> ConfigError:
     return config_errors([ConfigError(rename(e.field), e.value, e.expected) for e in getattr(exc, "errors", [exc])])
 
 
+class AeroarmWarning(UserWarning):
+    """Something done that the user may not expect, said rather than done silently (the CLI prints it
+    on stderr as ``aeroarm: warning: ...``)."""
+
+
 class SimulationError(AeroarmError, RuntimeError):
     """A run could not be carried out (not a divergence: those end with a status)."""
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import math
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -14,12 +15,12 @@ import numpy as np
 import yaml
 
 from .. import __version__, _jit
-from ..config import read_yaml, validate
+from ..config import read_yaml, tagged_member_keys, validate
 from ..controllers.actuators import Actuators
 from ..controllers.open_loop import OpenLoop, read_script_csv
 from ..controllers.registry import build_controller
 from ..disturbances.schema import build_disturbances
-from ..errors import ConfigError, config_errors, renamed
+from ..errors import AeroarmWarning, ConfigError, config_errors, renamed
 from ..geometry import euler_zyx_to_R
 from ..metrics.ee import ee_target_from_references
 from ..models.platform import Platform, did_you_mean, missing_platform, preset_path, resolve_platform_path
@@ -45,26 +46,44 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def apply_overrides(data: dict, overrides: list[str], *, base: Path | None = None) -> dict:
+@dataclass(frozen=True)
+class Unset:
+    """An override that removes ``key`` (``aeroarm run --unset KEY``), so that its default applies."""
+
+    key: str
+
+    def __str__(self) -> str:
+        return f"--unset {self.key}"
+
+
+def apply_overrides(data: dict, overrides: list[str | Unset], *, base: Path | None = None) -> dict:
     """Apply ``key.sub=value`` overrides (list items by index: ``disturbances.0.scale=2``). A key under a
     ``platform`` given by name reads that platform (a preset, or a file relative to ``base``) first.
 
     An override that a later one replaces is refused, never dropped silently: ``--set
     platform.uav.mass=8 --set platform=octo`` (the second replaces the whole platform) and a key set
     twice are errors naming the first (a key under ``platform`` set *after* ``platform`` is fine).
+
+    An :class:`Unset` removes its key (which must be there), so that the default applies (``KEY=~``
+    sets YAML null, which is a value of its own: ``t_stop: null`` never stops). Setting a ``type``
+    (``reference.type=hold``) switches a tagged mapping to that type: the keys of the old type that
+    the new one does not have go, with a warning (:class:`~aeroarm.errors.AeroarmWarning`) naming them.
     """
     data = copy.deepcopy(data)
     done: list[tuple[tuple[str, ...], str]] = []  # (key path, the override as written), in order
     for item in overrides:
-        parts = _override_path(item)
-        _refuse_lost(done, [tuple(parts)], item)
-        done.append((tuple(parts), item))
+        if isinstance(item, Unset):
+            parts = _unset(data, item, base, done)
+            done.append((tuple(parts), "--unset", item.key))
+            continue
         if "=" not in item:
             raise ConfigError("--set", item, "key=value, e.g. sim.duration=5")
         key, _, raw = item.partition("=")
         parts = key.strip().split(".")
         if not all(parts):
             raise ConfigError("--set", item, "a dotted key such as sim.duration")
+        if not raw.strip():
+            raise ConfigError("--set", item, "a value after '=' (~ for YAML null; --unset KEY removes a key)")
         node: Any = data
         for i, part in enumerate(parts[:-1]):
             nxt = parts[i + 1]
@@ -80,13 +99,64 @@ def apply_overrides(data: dict, overrides: list[str], *, base: Path | None = Non
                 node[part] = read_yaml(_platform_file(node[part], base))
             node = node[part]
         last = parts[-1]
+        value = parse_value(raw)
+        dropped = _switched_type_drops(data, parts, node, value)
+        _refuse_lost(done, [tuple(parts)], f"--set {item}")
+        _refuse_lost(done, [tuple(parts[:-1]) + (k,) for k in dropped], f"--set {item}", removes=True)
+        done.append((tuple(parts), "--set", item))
         if isinstance(node, list):
-            node[_index(last, node, key)] = parse_value(raw)
+            node[_index(last, node, key)] = value
         elif isinstance(node, dict):
-            node[last] = parse_value(raw)
+            if dropped:
+                where = ".".join(parts[:-1])
+                warnings.warn(AeroarmWarning(
+                    f"--set {item}: dropped {', '.join(f'{where}.{k}' for k in dropped)} (keys of type "
+                    f"{node.get('type')}, which type {value} does not have)"), stacklevel=2)
+                for k in dropped:
+                    del node[k]
+            node[last] = value
         else:
             _not_a_mapping(item, parts[:-1], node)
     return data
+
+
+def _switched_type_drops(data: dict, parts: list[str], node: Any, value: Any) -> list[str]:
+    """The keys beside ``type`` that switching the tagged mapping ``node`` to the type ``value`` drops:
+    those the new type does not have (none when ``parts`` does not end in a tagged union's ``type``)."""
+    if parts[-1] != "type" or not isinstance(node, dict) or node.get("type") == value:
+        return []
+    model, path, root = ScenarioSpec, parts[:-1], data
+    if path and path[0] == "platform":
+        model, path, root = PlatformSpec, path[1:], data.get("platform")
+    keys = tagged_member_keys(model, root, path, value)
+    if keys is None:
+        return []
+    return [k for k in node if k != "type" and k not in keys]
+
+
+def _unset(data: dict, item: Unset, base: Path | None, done: list) -> list[str]:
+    """Remove ``item.key`` from ``data`` (a key of a mapping, or an entry of a list by index)."""
+    parts = item.key.strip().split(".")
+    if not all(parts):
+        raise ConfigError("--unset", item.key, "a dotted key such as sim.duration")
+    node: Any = data
+    for i, part in enumerate(parts):
+        if isinstance(node, dict) and isinstance(node.get(part), str) and part == "platform" and i < len(parts) - 1:
+            node[part] = read_yaml(_platform_file(node[part], base))
+        where = ".".join(parts[:i]) or "the scenario"
+        if isinstance(node, dict) and part in node:
+            holder, node = node, node[part]
+        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            holder, node = node, node[int(part)]
+        else:
+            has = (f"has {', '.join(map(str, node))}" if isinstance(node, dict) and node else
+                   f"has entries 0..{len(node) - 1}" if isinstance(node, list) and node else
+                   f"is {node!r:.40}" if not isinstance(node, (dict, list)) else "is empty")
+            raise ConfigError("--unset", item.key, f"a key the scenario gives ({where} {has}; a key not given "
+                                                   f"has its default already)")
+    _refuse_lost(done, [tuple(parts)], str(item), removes=True)
+    del holder[int(parts[-1]) if isinstance(holder, list) else parts[-1]]
+    return parts
 
 
 def _override_path(item: str) -> list[str]:
@@ -94,17 +164,20 @@ def _override_path(item: str) -> list[str]:
     return item.partition("=")[0].strip().split(".")
 
 
-def _refuse_lost(done: list, replaced: list[tuple[str, ...]], later: str) -> None:
-    """Refuse ``later`` if it replaces or removes a key path that an earlier override set: that
-    earlier value would be lost (the paths in ``replaced`` are what ``later`` replaces)."""
-    for path, item in done:
+def _refuse_lost(done: list, replaced: list[tuple[str, ...]], later: str, removes: bool = False) -> None:
+    """Refuse ``later`` (an override as written, with its option) if it replaces or removes a key path
+    that an earlier override in ``done`` (path, option, as written) set or removed: that earlier one
+    would be lost (the paths in ``replaced`` are what ``later`` replaces)."""
+    for path, option, item in done:
         for r in replaced:
             if path[: len(r)] == r:
                 key = ".".join(r)
-                how = (f"{key} set once (--set {later} sets it again)" if path == r else
-                       f"the keys under {key} set after {key} itself (--set {later} replaces all of {key}, "
+                how = (f"a key that no later override removes ({later} removes {key}, so this would be lost)"
+                       if removes else
+                       f"{key} set once ({later} sets it again)" if path == r else
+                       f"the keys under {key} set after {key} itself ({later} replaces all of {key}, "
                        f"so this value would be lost)")
-                raise ConfigError("--set", item, how)
+                raise ConfigError(option, item, how)
 
 
 def _not_a_mapping(item: str, path: list[str], node: Any) -> None:
@@ -265,7 +338,7 @@ def load_and_build(source, overrides: list[str] | None = None, *, force: bool = 
         check_step_count(spec.sim, force)
         return build(spec, base)
     except ConfigError as exc:
-        raise renamed(exc, lambda f: f if f.startswith(name) or f.startswith("--set") else f"{name}: {f}") from None
+        raise renamed(exc, lambda f: f if f.startswith(name) or f.startswith("--") else f"{name}: {f}") from None
 
 
 def _platform_file(name: str, base: Path | None) -> Path:
