@@ -325,3 +325,48 @@ def test_tilde_sets_yaml_null_which_is_a_value_of_its_own():
     base = {"disturbances": [{"type": "cutting_load", "t_stop": 18.0}]}
     assert load_scenario(base, ["disturbances.0.t_stop=~"])[0].disturbances[0].t_stop is None
     assert load_scenario(base, [Unset("disturbances.0.t_stop")])[0].disturbances[0].t_stop == 20.0
+
+
+# -- item: the README's Python API saves a run folder and gives the log as a DataFrame -------------------
+def _readme_python_block() -> str:
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    section = text.split("\n## Python\n", 1)[1].split("\n## ", 1)[0]
+    return section.split("```python\n", 1)[1].split("```", 1)[0]
+
+
+def test_the_readme_python_example_saves_a_run_folder_and_makes_a_dataframe(tmp_path, monkeypatch):
+    """Runs the README's Python block as written (with 0.05 s runs). pandas is not a dependency of aeroarm,
+    so a stand-in module records what ``pd.DataFrame`` is given: it must be a table's worth of columns."""
+    import builtins
+    import types
+
+    import numpy as np
+
+    from aeroarm.simulation.result import SimResult
+
+    made = []
+
+    def data_frame(data):
+        assert isinstance(data, dict) and data
+        lengths = {len(np.asarray(v)) for v in data.values()}
+        assert len(lengths) == 1 and all(np.asarray(v).ndim == 1 for v in data.values())
+        made.append(data)
+        return data
+
+    stand_in = types.SimpleNamespace(DataFrame=data_frame)
+
+    def imports(name, *args, **kwargs):  # the stand-in for the block's own 'import pandas' only
+        return stand_in if name == "pandas" else builtins.__import__(name, *args, **kwargs)
+
+    monkeypatch.chdir(tmp_path)
+    code = _readme_python_block().replace('"sim.duration=2"', '"sim.duration=0.05"')
+    assert "run_to_dir(" in code and "pd.DataFrame(" in code
+    scope: dict = {"__builtins__": {**vars(builtins), "__import__": imports}}
+    exec(compile(code, "README.md (Python)", "exec"), scope)
+    folder = tmp_path / "runs" / "hover"
+    assert sorted(p.name for p in folder.iterdir()) == ["log.parquet", "scenario.yaml", "summary.json"]
+    assert scope["summary"]["status"] == "completed" and scope["run"].summary == scope["summary"]
+    assert made and set(made[0]) == set(SimResult.load_parquet(folder / "log.parquet").columns)
+    assert len(made[0]["t"]) == scope["summary"]["samples"] > 1
