@@ -129,15 +129,16 @@ def test_a_mistyped_preset_name_lists_the_presets(tmp_path, capsys):
     assert code == 2
     (line,) = error_lines(err)
     assert line.startswith("aeroarm: error: file: got 'octo_s100', expected an existing platform or scenario "
-                           "file (no such file), a preset (hexa_tilted (hexa), octo_s1000 (octo)) or a library scenario (helix_full_asmc")
+                           "file (no such file), a preset (hexa_tilted (hexa), octo_s1000 (octo)) or a library "
+                           "scenario (helix_full_asmc")
     assert line.endswith("did you mean 'octo_s1000'?")
     f = tmp_path / "s.yaml"
     f.write_text(yaml.safe_dump({"platform": "hexa_tilt", "sim": {"duration": 0.01}}))
     code, _, err = run_cli(["run", str(f), "--out", str(tmp_path / "o")], capsys)
     assert code == 2
     assert error_lines(err) == ["aeroarm: error: s.yaml: platform: got 'hexa_tilt', expected an existing platform "
-                                "YAML file (no such file) or a preset (hexa_tilted (hexa), octo_s1000 (octo); aeroarm presets list); "
-                                "did you mean 'hexa_tilted'?"]
+                                "YAML file (no such file) or a preset (hexa_tilted (hexa), octo_s1000 (octo); "
+                                "aeroarm presets list); did you mean 'hexa_tilted'?"]
     code, _, err = run_cli(["run", "hover_open_loop", "--out", str(tmp_path / "o"), "--set", "platform=octa",
                             "--set", "platform.uav.mass=8"], capsys)
     assert code == 2 and "platform: got 'octa'" in err and "did you mean 'octo'?" in err

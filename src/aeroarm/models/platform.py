@@ -234,5 +234,6 @@ def did_you_mean(name: str, choices) -> str:
 def missing_platform(field: str, name: str | Path) -> ConfigError:
     """A platform that is neither a file nor a preset, naming the presets (and the closest of them)."""
     names = [n for full, short in preset_names().items() for n in (full, short)]
-    return ConfigError(field, str(name), f"an existing platform YAML file (no such file) or a preset ({preset_list()}; "
-                                         f"aeroarm presets list){did_you_mean(Path(str(name)).stem, names)}")
+    return ConfigError(field, str(name), f"an existing platform YAML file (no such file) or a preset "
+                                         f"({preset_list()}; aeroarm presets list)"
+                                         f"{did_you_mean(Path(str(name)).stem, names)}")

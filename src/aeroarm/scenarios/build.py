@@ -23,7 +23,8 @@ from ..disturbances.schema import build_disturbances
 from ..errors import AeroarmWarning, ConfigError, config_errors, renamed
 from ..geometry import euler_zyx_to_R
 from ..metrics.ee import ee_target_from_references
-from ..models.platform import Platform, did_you_mean, missing_platform, preset_path, resolve_platform_path
+from ..models.platform import (Platform, did_you_mean, missing_platform, preset_list, preset_names, preset_path,
+                               resolve_platform_path)
 from ..models.schema import PlatformSpec
 from ..plants.base import PlantState
 from ..plants.coupled import CoupledPlant
@@ -70,7 +71,7 @@ def apply_overrides(data: dict, overrides: list[str | Unset], *, base: Path | No
     the new one does not have go, with a warning (:class:`~aeroarm.errors.AeroarmWarning`) naming them.
     """
     data = copy.deepcopy(data)
-    done: list[tuple[tuple[str, ...], str]] = []  # (key path, the override as written), in order
+    done: list[tuple[tuple[str, ...], str, str]] = []  # (key path, option, the override as written), in order
     for item in overrides:
         if isinstance(item, Unset):
             parts = _unset(data, item, base, done)
@@ -159,11 +160,6 @@ def _unset(data: dict, item: Unset, base: Path | None, done: list) -> list[str]:
     return parts
 
 
-def _override_path(item: str) -> list[str]:
-    """The key path of an override (before it is checked further: see :func:`apply_overrides`)."""
-    return item.partition("=")[0].strip().split(".")
-
-
 def _refuse_lost(done: list, replaced: list[tuple[str, ...]], later: str, removes: bool = False) -> None:
     """Refuse ``later`` (an override as written, with its option) if it replaces or removes a key path
     that an earlier override in ``done`` (path, option, as written) set or removed: that earlier one
@@ -224,12 +220,10 @@ def platform_or_scenario(source: str, field: str = "file") -> tuple[str, Path]:
         lib = library_path(str(source))
         if lib is not None:
             return "scenario", lib
-        names = [n for n in (*library_names(), *_preset_choices())]
-        from ..models.platform import preset_list
-
-        raise ConfigError(field, str(source), f"an existing platform or scenario file (no such file), a preset ({preset_list()}) or a "
-                                              f"library scenario ({', '.join(library_names())})"
-                                              f"{did_you_mean(p.stem, names)}")
+        names = [*library_names(), *_preset_choices()]
+        raise ConfigError(field, str(source), f"an existing platform or scenario file (no such file), a preset "
+                                              f"({preset_list()}) or a library scenario "
+                                              f"({', '.join(library_names())}){did_you_mean(p.stem, names)}")
     data = read_yaml(p)
     if isinstance(data, dict) and "uav" not in data and any(k in data for k in _SCENARIO_ONLY_KEYS):
         return "scenario", p
@@ -237,8 +231,6 @@ def platform_or_scenario(source: str, field: str = "file") -> tuple[str, Path]:
 
 
 def _preset_choices() -> list[str]:
-    from ..models.platform import preset_names
-
     return [n for full, short in preset_names().items() for n in (full, short)]
 
 
