@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import math
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -14,15 +15,16 @@ import numpy as np
 import yaml
 
 from .. import __version__, _jit
-from ..config import read_yaml, validate
+from ..config import read_yaml, tagged_member_keys, validate
 from ..controllers.actuators import Actuators
 from ..controllers.open_loop import OpenLoop, read_script_csv
 from ..controllers.registry import build_controller
 from ..disturbances.schema import build_disturbances
-from ..errors import ConfigError
+from ..errors import AeroarmWarning, ConfigError, config_errors, renamed
 from ..geometry import euler_zyx_to_R
 from ..metrics.ee import ee_target_from_references
-from ..models.platform import Platform, resolve_platform_path
+from ..models.platform import (Platform, did_you_mean, missing_platform, preset_list, preset_names, preset_path,
+                               resolve_platform_path)
 from ..models.schema import PlatformSpec
 from ..plants.base import PlantState
 from ..plants.coupled import CoupledPlant
@@ -45,16 +47,44 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def apply_overrides(data: dict, overrides: list[str]) -> dict:
-    """Apply ``key.sub=value`` overrides (list items by index: ``disturbances.0.scale=2``)."""
+@dataclass(frozen=True)
+class Unset:
+    """An override that removes ``key`` (``aeroarm run --unset KEY``), so that its default applies."""
+
+    key: str
+
+    def __str__(self) -> str:
+        return f"--unset {self.key}"
+
+
+def apply_overrides(data: dict, overrides: list[str | Unset], *, base: Path | None = None) -> dict:
+    """Apply ``key.sub=value`` overrides (list items by index: ``disturbances.0.scale=2``). A key under a
+    ``platform`` given by name reads that platform (a preset, or a file relative to ``base``) first.
+
+    An override that a later one replaces is refused, never dropped silently: ``--set
+    platform.uav.mass=8 --set platform=octo`` (the second replaces the whole platform) and a key set
+    twice are errors naming the first (a key under ``platform`` set *after* ``platform`` is fine).
+
+    An :class:`Unset` removes its key (which must be there), so that the default applies (``KEY=~``
+    sets YAML null, which is a value of its own: ``t_stop: null`` never stops). Setting a ``type``
+    (``reference.type=hold``) switches a tagged mapping to that type: the keys of the old type that
+    the new one does not have go, with a warning (:class:`~aeroarm.errors.AeroarmWarning`) naming them.
+    """
     data = copy.deepcopy(data)
+    done: list[tuple[tuple[str, ...], str, str]] = []  # (key path, option, the override as written), in order
     for item in overrides:
+        if isinstance(item, Unset):
+            parts = _unset(data, item, base, done)
+            done.append((tuple(parts), "--unset", item.key))
+            continue
         if "=" not in item:
             raise ConfigError("--set", item, "key=value, e.g. sim.duration=5")
         key, _, raw = item.partition("=")
         parts = key.strip().split(".")
         if not all(parts):
             raise ConfigError("--set", item, "a dotted key such as sim.duration")
+        if not raw.strip():
+            raise ConfigError("--set", item, "a value after '=' (~ for YAML null; --unset KEY removes a key)")
         node: Any = data
         for i, part in enumerate(parts[:-1]):
             nxt = parts[i + 1]
@@ -67,16 +97,83 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
             if part not in node or node[part] is None:
                 node[part] = [] if nxt.isdigit() else {}
             elif isinstance(node[part], str) and part == "platform":
-                node[part] = read_yaml(resolve_platform_path(node[part]))
+                node[part] = read_yaml(_platform_file(node[part], base))
             node = node[part]
         last = parts[-1]
+        value = parse_value(raw)
+        dropped = _switched_type_drops(data, parts, node, value)
+        _refuse_lost(done, [tuple(parts)], f"--set {item}")
+        _refuse_lost(done, [tuple(parts[:-1]) + (k,) for k in dropped], f"--set {item}", removes=True)
+        done.append((tuple(parts), "--set", item))
         if isinstance(node, list):
-            node[_index(last, node, key)] = parse_value(raw)
+            node[_index(last, node, key)] = value
         elif isinstance(node, dict):
-            node[last] = parse_value(raw)
+            if dropped:
+                where = ".".join(parts[:-1])
+                warnings.warn(AeroarmWarning(
+                    f"--set {item}: dropped {', '.join(f'{where}.{k}' for k in dropped)} (keys of type "
+                    f"{node.get('type')}, which type {value} does not have)"), stacklevel=2)
+                for k in dropped:
+                    del node[k]
+            node[last] = value
         else:
             _not_a_mapping(item, parts[:-1], node)
     return data
+
+
+def _switched_type_drops(data: dict, parts: list[str], node: Any, value: Any) -> list[str]:
+    """The keys beside ``type`` that switching the tagged mapping ``node`` to the type ``value`` drops:
+    those the new type does not have (none when ``parts`` does not end in a tagged union's ``type``)."""
+    if parts[-1] != "type" or not isinstance(node, dict) or node.get("type") == value:
+        return []
+    model, path, root = ScenarioSpec, parts[:-1], data
+    if path and path[0] == "platform":
+        model, path, root = PlatformSpec, path[1:], data.get("platform")
+    keys = tagged_member_keys(model, root, path, value)
+    if keys is None:
+        return []
+    return [k for k in node if k != "type" and k not in keys]
+
+
+def _unset(data: dict, item: Unset, base: Path | None, done: list) -> list[str]:
+    """Remove ``item.key`` from ``data`` (a key of a mapping, or an entry of a list by index)."""
+    parts = item.key.strip().split(".")
+    if not all(parts):
+        raise ConfigError("--unset", item.key, "a dotted key such as sim.duration")
+    node: Any = data
+    for i, part in enumerate(parts):
+        if isinstance(node, dict) and isinstance(node.get(part), str) and part == "platform" and i < len(parts) - 1:
+            node[part] = read_yaml(_platform_file(node[part], base))
+        where = ".".join(parts[:i]) or "the scenario"
+        if isinstance(node, dict) and part in node:
+            holder, node = node, node[part]
+        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            holder, node = node, node[int(part)]
+        else:
+            has = (f"has {', '.join(map(str, node))}" if isinstance(node, dict) and node else
+                   f"has entries 0..{len(node) - 1}" if isinstance(node, list) and node else
+                   f"is {node!r:.40}" if not isinstance(node, (dict, list)) else "is empty")
+            raise ConfigError("--unset", item.key, f"a key the scenario gives ({where} {has}; a key not given "
+                                                   f"has its default already)")
+    _refuse_lost(done, [tuple(parts)], str(item), removes=True)
+    del holder[int(parts[-1]) if isinstance(holder, list) else parts[-1]]
+    return parts
+
+
+def _refuse_lost(done: list, replaced: list[tuple[str, ...]], later: str, removes: bool = False) -> None:
+    """Refuse ``later`` (an override as written, with its option) if it replaces or removes a key path
+    that an earlier override in ``done`` (path, option, as written) set or removed: that earlier one
+    would be lost (the paths in ``replaced`` are what ``later`` replaces)."""
+    for path, option, item in done:
+        for r in replaced:
+            if path[: len(r)] == r:
+                key = ".".join(r)
+                how = (f"a key that no later override removes ({later} removes {key}, so this would be lost)"
+                       if removes else
+                       f"{key} set once ({later} sets it again)" if path == r else
+                       f"the keys under {key} set after {key} itself ({later} replaces all of {key}, "
+                       f"so this value would be lost)")
+                raise ConfigError(option, item, how)
 
 
 def _not_a_mapping(item: str, path: list[str], node: Any) -> None:
@@ -96,20 +193,118 @@ def library_path(name: str) -> Path | None:
     return p if p.is_file() else None
 
 
+def library_names() -> list[str]:
+    return sorted(f.stem for f in LIBRARY_DIR.glob("*.yaml"))
+
+
+def missing_scenario(field: str, name: str) -> ConfigError:
+    """A scenario that is neither a file nor a library name, naming the library (and its closest name)."""
+    return ConfigError(field, str(name), f"an existing scenario file (no such file) or a library scenario "
+                                         f"({', '.join(library_names())}){did_you_mean(name, library_names())}")
+
+
+#: Top-level keys only a scenario has (a platform file has ``uav``, and name, g, arm).
+_SCENARIO_ONLY_KEYS = ("platform", "sim", "limits", "initial", "reference", "controller", "disturbances",
+                       "uncertainty", "seed")
+
+
+def platform_or_scenario(source: str, field: str = "file") -> tuple[str, Path]:
+    """What ``aeroarm check`` or ``model export`` was given: ``("platform", path)`` for a preset or a
+    platform file, ``("scenario", path)`` for a library scenario or a scenario file (a mapping with
+    scenario keys and no ``uav``). Neither: a :class:`ConfigError` naming the presets and the library."""
+    preset = preset_path(source)
+    if preset is not None:
+        return "platform", preset
+    p = Path(source)
+    if not p.exists():
+        lib = library_path(str(source))
+        if lib is not None:
+            return "scenario", lib
+        names = [*library_names(), *_preset_choices()]
+        raise ConfigError(field, str(source), f"an existing platform or scenario file (no such file), a preset "
+                                              f"({preset_list()}) or a library scenario "
+                                              f"({', '.join(library_names())}){did_you_mean(p.stem, names)}")
+    data = read_yaml(p)
+    if isinstance(data, dict) and "uav" not in data and any(k in data for k in _SCENARIO_ONLY_KEYS):
+        return "scenario", p
+    return "platform", p
+
+
+def _preset_choices() -> list[str]:
+    return [n for full, short in preset_names().items() for n in (full, short)]
+
+
 def load_scenario(source: str | Path | dict, overrides: list[str] | None = None) -> tuple[ScenarioSpec, Path]:
     """Validate a scenario file (or a library name, or a dict); returns the spec and its folder."""
     if isinstance(source, dict):
         data, base = source, Path.cwd()
     else:
-        p = Path(source)
-        if not p.exists() and library_path(str(source)) is not None:
-            p = library_path(str(source))
+        p = scenario_path(source)
         data, base = read_yaml(p), p.resolve().parent
         if not isinstance(data, dict):
             raise ConfigError(str(p), type(data).__name__, "a mapping of scenario keys")
     if overrides:
-        data = apply_overrides(data, overrides)
-    return validate(ScenarioSpec, data), base
+        data = apply_overrides(data, overrides, base=base)
+    return validate_scenario(data), base
+
+
+def scenario_path(source: str | Path) -> Path:
+    """A scenario file, or the file of a library scenario by name; neither: a :class:`ConfigError`
+    (field ``scenario``) naming the library and the closest name."""
+    p = Path(source)
+    if not p.exists() and library_path(str(source)) is not None:
+        p = library_path(str(source))
+    if not p.exists():
+        raise missing_scenario("scenario", str(source))
+    return p
+
+
+def validate_scenario(data: dict) -> ScenarioSpec:
+    """The scenario schema, with every problem of the file reported at once: its own keys, an inline
+    platform's keys and the gains against the chosen controllers' gain schemas (the platform and the
+    gains are checked again, with what needs the built platform, by :func:`build`)."""
+    errors: list[ConfigError] = []
+    spec = None
+    try:
+        spec = validate(ScenarioSpec, data)
+    except ConfigError as exc:
+        errors.append(exc)
+    bad = {e.field for err in errors for e in getattr(err, "errors", [err])}
+    platform = data.get("platform")
+    if isinstance(platform, dict) and not any(f == "platform" or f.startswith("platform.") for f in bad):
+        try:
+            validate(PlatformSpec, platform)
+        except ConfigError as exc:
+            errors.append(renamed(exc, lambda f: f"platform.{f}"))
+    controller = data.get("controller")
+    if isinstance(controller, dict):
+        errors.extend(_gains_errors(controller, bad))
+    if errors:
+        raise config_errors(errors)
+    return spec
+
+
+def _gains_errors(controller: dict, bad: set[str]) -> list[ConfigError]:
+    """``controller.uav_gains`` and ``controller.arm_gains`` against the gain schema of the controller
+    each names (when the name itself is valid)."""
+    from ..controllers.registry import gains_schema, validate_gains
+
+    errors = []
+    for role, default in (("uav", "open_loop"), ("arm", "open_loop")):
+        name, gains = controller.get(role, default), controller.get(f"{role}_gains")
+        if f"controller.{role}" in bad or f"controller.{role}_gains" in bad or not isinstance(gains, dict):
+            continue
+        schema = gains_schema(role, name) if isinstance(name, str) else None
+        if name == "open_loop" and gains:  # would be ignored: refused, each gain named
+            errors.extend(ConfigError(f"controller.{role}_gains.{k}", v, f"no {role} gains: controller.{role} is "
+                                      f"open_loop, which takes none (set controller.{role} to the controller "
+                                      f"they are for)") for k, v in gains.items())
+        elif schema is not None:
+            try:
+                validate_gains(schema, gains, f"controller.{role}_gains")
+            except ConfigError as exc:
+                errors.append(exc)
+    return errors
 
 
 #: More plant steps than this in one run (``sim.duration / sim.dt``) are refused unless forced: 10^9
@@ -128,31 +323,38 @@ def check_step_count(sim, force: bool = False) -> None:
 def load_and_build(source, overrides: list[str] | None = None, *, force: bool = False):
     """Load and build; errors name the scenario file. ``force`` lifts the limit on the number of steps."""
     name = "scenario" if isinstance(source, dict) else Path(str(source)).name
+    if not isinstance(source, dict):
+        scenario_path(source)  # a missing file or a mistyped library name: named as given
     try:
         spec, base = load_scenario(source, overrides)
         check_step_count(spec.sim, force)
         return build(spec, base)
     except ConfigError as exc:
-        if exc.field.startswith(name) or exc.field.startswith("--set"):
-            raise
-        raise ConfigError(f"{name}: {exc.field}", exc.value, exc.expected) from None
+        raise renamed(exc, lambda f: f if f.startswith(name) or f.startswith("--") else f"{name}: {f}") from None
+
+
+def _platform_file(name: str, base: Path | None) -> Path:
+    """The file of ``platform: name``: a preset, a path, or a path relative to the scenario's folder."""
+    p = resolve_platform_path(name)
+    if not p.is_absolute() and not p.exists() and base is not None:
+        p = base / p
+    if not p.exists():
+        raise missing_platform("platform", name)
+    return p
 
 
 def load_platform(spec: ScenarioSpec, base: Path) -> Platform:
     """The scenario's platform; refused if it cannot hover, or if its rotors cannot control the axes
     the chosen UAV feedback controller needs (:meth:`Platform.require_controllable`)."""
     if isinstance(spec.platform, str):
-        p = resolve_platform_path(spec.platform)
-        if not p.is_absolute() and not p.exists():
-            p = base / p
+        p = _platform_file(spec.platform, base)
         try:
             platform = Platform.from_file(p)
             if spec.controller.uav != "open_loop":
                 platform.require_controllable(spec.controller.uav)
             return platform
-        except ConfigError as exc:
-            field = exc.field.removeprefix(f"{p.name}: ")  # from_file names the file already
-            raise ConfigError(f"platform ({p.name}): {field}", exc.value, exc.expected) from None
+        except ConfigError as exc:  # from_file names the file already
+            raise renamed(exc, lambda f: f"platform ({p.name}): {f.removeprefix(f'{p.name}: ')}") from None
     try:
         pspec = validate(PlatformSpec, spec.platform)
         platform = Platform(pspec, base_dir=base)
@@ -160,7 +362,7 @@ def load_platform(spec: ScenarioSpec, base: Path) -> Platform:
             platform.require_controllable(spec.controller.uav)
         return platform
     except ConfigError as exc:
-        raise ConfigError(f"platform.{exc.field}", exc.value, exc.expected) from None
+        raise renamed(exc, lambda f: f"platform.{f}") from None
 
 
 # -- building ---------------------------------------------------------------------------------------
@@ -216,12 +418,15 @@ def scaled_platform(platform: Platform, unc) -> Platform:
     try:
         return Platform(validate(PlatformSpec, d), base_dir=platform.base_dir, source=platform.source + " (scaled)")
     except ConfigError as exc:
-        raise ConfigError(f"uncertainty (scaled platform): {exc.field}", exc.value, exc.expected) from None
+        raise renamed(exc, lambda f: f"uncertainty (scaled platform): {f}") from None
 
 
 def build(spec: ScenarioSpec, base: Path) -> Built:
     platform = load_platform(spec, base)
     n = platform.n_joints
+    if not n and spec.controller.arm_gains:  # an arm controller's gains with no arm: refused, not ignored
+        raise config_errors([ConfigError(f"controller.arm_gains.{k}", v, "no arm gains: the platform has no arm")
+                             for k, v in spec.controller.arm_gains.items()])
     sim = spec.sim
     truth = scaled_platform(platform, spec.uncertainty)
     try:
