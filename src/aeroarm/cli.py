@@ -126,6 +126,32 @@ def _cmd_reproduce(args) -> int:
     return int(main_reproduce(args.out, args.plant, processes=args.processes, duration=args.duration))
 
 
+def _cmd_schema(args) -> int:
+    """``aeroarm schema platform|scenario [--out FILE]``: the JSON Schema, printed or written."""
+    import json
+
+    from .config import atomic_write_text
+    from .schemas import json_schema
+
+    if args.out is not None:
+        check_output_file(args.out, "--out")
+    text = json.dumps(json_schema(args.kind), indent=2) + "\n"
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    atomic_write_text(args.out, text)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _add_reference_commands(sub) -> None:
+    """``schema``, ``scenario init`` and ``gains show``: what a new user reads and starts from."""
+    sc = sub.add_parser("schema", help="print the JSON Schema of the platform or scenario file (for editors)")
+    sc.add_argument("kind", choices=["platform", "scenario"])
+    sc.add_argument("--out", default=None, help="write it to this file instead of printing it")
+    sc.set_defaults(func=_cmd_schema)
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="aeroarm", description="Aerial manipulator modelling, simulation and control.")
     ap.add_argument("--version", action="version", version=f"aeroarm {__version__}")
@@ -170,6 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("action", choices=["list", "show"])
     s.add_argument("name", nargs="?")
     s.set_defaults(func=_cmd_scenarios)
+    _add_reference_commands(sub)
     return ap
 
 

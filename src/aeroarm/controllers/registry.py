@@ -94,3 +94,15 @@ def build_controller(uav_name: str, arm_name: str, *, platform, dt: float, uav_g
             gains = validate_gains(schema, arm_gains, "controller.arm_gains")
             arm = cls(platform.arm, gains, dt=dt)
     return DecoupledController(uav, arm)
+
+
+def gains_schema(side: str, name: str) -> Any:
+    """The gain schema of controller ``name`` on ``side`` (``"uav"`` or ``"arm"``): what
+    ``controller.<side>_gains`` is validated against; ``None`` for ``open_loop`` (it has no gains)."""
+    names = UAV_CONTROLLERS if side == "uav" else ARM_CONTROLLERS
+    if side not in ("uav", "arm") or name not in names:
+        raise ConfigError(f"controller.{side}", name, f"one of {', '.join(names)}")
+    if name == "open_loop":
+        return None
+    entries = _uav_entries() if side == "uav" else _arm_entries()
+    return entries[name][1]

@@ -65,14 +65,14 @@ class ConstantSpec(Strict):
     """
 
     type: Literal["constant"]
-    name: Optional[str] = None
-    uav_force: Optional[Vec3] = None
-    uav_moment: Optional[Vec3] = None
-    joint: Optional[list[Finite]] = None
-    ee_force: Optional[Vec3] = None
-    t_start: Finite = 0.0
-    t_stop: Optional[Finite] = None
-    scale: NonNeg = 1.0
+    name: Optional[str] = None  # the name in the log; None: the type
+    uav_force: Optional[Vec3] = None  # N, inertial
+    uav_moment: Optional[Vec3] = None  # N m, body frame
+    joint: Optional[list[Finite]] = None  # N m (N for prismatic), one per joint
+    ee_force: Optional[Vec3] = None  # N, inertial, at the end effector
+    t_start: Finite = 0.0  # s
+    t_stop: Optional[Finite] = None  # s; None: to the end
+    scale: NonNeg = 1.0  # multiplies every component
 
     @model_validator(mode="after")
     def _check(self):
@@ -95,14 +95,14 @@ class SinusoidSpec(Strict):
 
     type: Literal["sinusoid"]
     name: Optional[str] = None
-    target: Literal["uav_force", "uav_moment", "joint", "ee_force"]
-    amplitude: Optional[list[Finite]] = None
-    frequency_hz: Optional[list[Positive]] = None
-    phase: Optional[list[Finite]] = None
-    offset: Optional[list[Finite]] = None
-    t_start: Finite = 0.0
-    t_stop: Optional[Finite] = None
-    scale: NonNeg = 1.0
+    target: Literal["uav_force", "uav_moment", "joint", "ee_force"]  # where it acts
+    amplitude: Optional[list[Finite]] = None  # N, N m per axis or joint; None: Table D's
+    frequency_hz: Optional[list[Positive]] = None  # Hz, one per amplitude; None: Table D's
+    phase: Optional[list[Finite]] = None  # rad; None: 0 (Table D's with Table D amplitudes)
+    offset: Optional[list[Finite]] = None  # added, not scaled; None: 0
+    t_start: Finite = 0.0  # s
+    t_stop: Optional[Finite] = None  # s; None: to the end
+    scale: NonNeg = 1.0  # multiplies the amplitudes (Table D dist.scale)
 
     @field_validator("amplitude")
     @classmethod
@@ -157,12 +157,12 @@ class GustSpec(Strict):
 
     type: Literal["gust"]
     name: Optional[str] = None
-    target: Literal["uav_force", "ee_force"] = "uav_force"
-    peak_force: Finite = 10.0
-    direction: Vec3 = [2.0, 1.0, 0.0]
-    t_start: Finite = 8.0
-    duration: Positive = 3.0
-    scale: NonNeg = 1.0
+    target: Literal["uav_force", "ee_force"] = "uav_force"  # where it acts
+    peak_force: Finite = 10.0  # N
+    direction: Vec3 = [2.0, 1.0, 0.0]  # inertial, normalised
+    t_start: Finite = 8.0  # s
+    duration: Positive = 3.0  # s
+    scale: NonNeg = 1.0  # multiplies the force
 
     @field_validator("direction")
     @classmethod
@@ -176,12 +176,12 @@ class CuttingLoadSpec(Strict):
 
     type: Literal["cutting_load"]
     name: Optional[str] = None
-    target: Literal["ee_force", "uav_force"] = "ee_force"
-    force: Vec3 = [6.0, 0.0, 0.0]
-    t_start: Finite = 16.0
-    t_stop: Optional[Finite] = 20.0
-    onset: NonNeg = 0.5
-    scale: NonNeg = 1.0
+    target: Literal["ee_force", "uav_force"] = "ee_force"  # where it acts
+    force: Vec3 = [6.0, 0.0, 0.0]  # N, inertial
+    t_start: Finite = 16.0  # s
+    t_stop: Optional[Finite] = 20.0  # s, released; None: never
+    onset: NonNeg = 0.5  # s, linear ramp from t_start
+    scale: NonNeg = 1.0  # multiplies the force
 
     @model_validator(mode="after")
     def _check(self):
@@ -200,12 +200,12 @@ class CantileverSpec(Strict):
     youngs_modulus E [Pa]; density rho [kg/m^3]; damping_ratio zeta [-]; foliage_factor multiplies I_b.
     """
 
-    diameter: Positive
-    length: Optional[Positive] = None
-    youngs_modulus: Positive = 8.0e9
-    density: Positive = 900.0
-    damping_ratio: NonNeg = 0.05
-    foliage_factor: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 1.0
+    diameter: Positive  # m
+    length: Optional[Positive] = None  # m, hinge to contact; None: |base_offset|
+    youngs_modulus: Positive = 8.0e9  # Pa
+    density: Positive = 900.0  # kg/m^3
+    damping_ratio: NonNeg = 0.05  # zeta
+    foliage_factor: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] = 1.0  # multiplies the inertia I_b
 
 
 class BranchSpec(Strict):
@@ -223,18 +223,20 @@ class BranchSpec(Strict):
 
     type: Literal["branch"]
     name: Optional[str] = None
-    model: Literal["paper", "isotropic"] = "paper"
-    mode: Literal["grasp", "push"] = "grasp"
-    contact_time: Finite = 0.0
-    cut_time: Optional[Finite] = None
-    base: Optional[Vec3] = None
-    base_offset: Optional[Vec3] = None
-    rest_direction: Optional[Vec3] = None
-    stiffness: Optional[Mat2] = None
-    damping: Optional[Mat2] = None
-    cantilever: Optional[CantileverSpec] = None
+    model: Literal["paper", "isotropic"] = "paper"  # paper: [P36-P37] corrected
+    mode: Literal["grasp", "push"] = "grasp"  # grasp: bilateral; push: unilateral (needs approach)
+    contact_time: Finite = 0.0  # s
+    cut_time: Optional[Finite] = None  # s, no force from then on; None: never
+    base: Optional[Vec3] = None  # m, inertial hinge p_B; or base_offset
+    base_offset: Optional[Vec3] = None  # m, p_B = p_ee(contact_time) + base_offset
+    rest_direction: Optional[Vec3] = None  # inertial, normalised; None: at rest at contact
+    stiffness: Optional[Mat2] = None  # N m/rad, scalar, [theta, phi] pair or 2x2; or cantilever
+    damping: Optional[Mat2] = None  # N m s/rad, as stiffness
+    cantilever: Optional[CantileverSpec] = None  # derive stiffness and damping from the branch
+    # N/m, grasp only
     axial_stiffness: Annotated[float, Field(ge=0.0, le=K_AX_MAX, allow_inf_nan=False)] = 0.0
-    approach: Optional[Vec3] = None
+    approach: Optional[Vec3] = None  # inertial approach direction n_c (push)
+    # deg, clamp in sec(theta_b)
     theta_max_deg: Annotated[float, Field(gt=0.0, lt=90.0, allow_inf_nan=False)] = 80.0
 
     @field_validator("base_offset", "rest_direction", "approach")

@@ -63,8 +63,8 @@ InertiaSpec = Union[Finite, Vec3, Annotated[list[Vec3], Field(min_length=3, max_
 class Pose(Strict):
     """A rigid transform: position [m] and roll-pitch-yaw (ZYX) in degrees."""
 
-    position: Vec3 = [0.0, 0.0, 0.0]
-    rpy_deg: Vec3 = [0.0, 0.0, 0.0]
+    position: Vec3 = [0.0, 0.0, 0.0]  # m
+    rpy_deg: Vec3 = [0.0, 0.0, 0.0]  # deg, roll-pitch-yaw (ZYX)
 
 
 class RotorSpec(Strict):
@@ -75,13 +75,14 @@ class RotorSpec(Strict):
     right-hand rule, as in spec Part 2 C.2.
     """
 
-    position: Vec3
-    axis: Vec3 = [0.0, 0.0, 1.0]
+    position: Vec3  # m, rotor centre in the body frame (FLU)
+    axis: Vec3 = [0.0, 0.0, 1.0]  # thrust axis in the body frame (normalised)
+    # deg, instead of axis
     cant_deg: Optional[Annotated[float, Field(ge=-90.0, le=90.0, allow_inf_nan=False)]] = None
-    spin: Literal["cw", "ccw"]
-    c_tau: NonNeg = 0.02
-    thrust_min: NonNeg = 0.0
-    thrust_max: Positive
+    spin: Literal["cw", "ccw"]  # propeller turning clockwise or counter-clockwise, seen from above
+    c_tau: NonNeg = 0.02  # m, drag torque / thrust
+    thrust_min: NonNeg = 0.0  # N
+    thrust_max: Positive  # N
 
     @field_validator("axis")
     @classmethod
@@ -121,16 +122,17 @@ class RingSpec(Strict):
     ``alternate_cant``); spins alternate starting with ``first_spin``.
     """
 
-    count: Annotated[int, Field(ge=3, le=24)]
-    radius: Positive
-    first_azimuth_deg: Finite = 0.0
+    count: Annotated[int, Field(ge=3, le=24)]  # number of rotors
+    radius: Positive  # m, rotor centres from the body z axis
+    first_azimuth_deg: Finite = 0.0  # deg, azimuth of rotor 0 from body x
+    # deg, about each arm axis
     cant_deg: Annotated[float, Field(ge=-60.0, le=60.0, allow_inf_nan=False)] = 0.0
-    alternate_cant: bool = True
-    first_spin: Literal["cw", "ccw"] = "cw"
-    c_tau: NonNeg = 0.02
-    thrust_min: NonNeg = 0.0
-    thrust_max: Positive
-    height: Finite = 0.0
+    alternate_cant: bool = True  # the cant alternates in sign around the ring
+    first_spin: Literal["cw", "ccw"] = "cw"  # spin of rotor 0 (then alternating)
+    c_tau: NonNeg = 0.02  # m, drag torque / thrust
+    thrust_min: NonNeg = 0.0  # N
+    thrust_max: Positive  # N
+    height: Finite = 0.0  # m, rotor plane above the CoM (body z)
 
     @model_validator(mode="after")
     def _limits(self):
@@ -184,10 +186,10 @@ UAV_INERTIA_MIN_RATIO = 1e-6
 class UAVSpec(Strict):
     """The multirotor alone (paper m_q, J_q): mass [kg], inertia about its CoM [kg m^2], rotors."""
 
-    mass: Positive
-    inertia: InertiaSpec
-    rotors: RotorsSpec
-    lateral_force_max: Optional[Positive] = None
+    mass: Positive  # kg, the UAV alone (with the motors on link 0, not the arm's links)
+    inertia: InertiaSpec  # kg m^2, about the CoM: a scalar, 3 principal moments or a 3x3 matrix
+    rotors: RotorsSpec  # a list of rotors, or {ring: ...}
+    lateral_force_max: Optional[Positive] = None  # N; read but not used by any model or controller yet
 
     @field_validator("inertia")
     @classmethod
@@ -212,9 +214,9 @@ class BodySpec(Strict):
     rigid body (its principal moments come from the mass distribution), and it is refused.
     """
 
-    mass: NonNeg
-    com: Vec3 = [0.0, 0.0, 0.0]
-    inertia: InertiaSpec = 0.0
+    mass: NonNeg  # kg
+    com: Vec3 = [0.0, 0.0, 0.0]  # m, in the link's frame
+    inertia: InertiaSpec = 0.0  # kg m^2, about the CoM: a scalar, 3 principal moments or a 3x3 matrix
 
     @field_validator("inertia")
     @classmethod
@@ -238,18 +240,18 @@ class MotorSpec(BodySpec):
     reflected inertia ``gear_ratio**2 * rotor_inertia`` to the driven joint (Siciliano 7.2).
     """
 
-    link: Annotated[int, Field(ge=0)]
-    position: Vec3 = [0.0, 0.0, 0.0]
-    com: Vec3 = [0.0, 0.0, 0.0]
-    rotor_inertia: NonNeg = 0.0
-    gear_ratio: Positive = 1.0
+    link: Annotated[int, Field(ge=0)]  # the DH frame it sits in (0: the UAV body)
+    position: Vec3 = [0.0, 0.0, 0.0]  # m, in DH frame `link`
+    com: Vec3 = [0.0, 0.0, 0.0]  # m, relative to position
+    rotor_inertia: NonNeg = 0.0  # kg m^2, about the motor axis
+    gear_ratio: Positive = 1.0  # reflected inertia gear_ratio**2 * rotor_inertia
 
 
 class ToolSpec(Strict):
     """End-effector: the tool frame in the last DH frame, and the tool's rigid body (if any)."""
 
-    offset: Pose = Pose()
-    body: Optional[BodySpec] = None
+    offset: Pose = Pose()  # the tool frame in the last DH frame
+    body: Optional[BodySpec] = None  # the tool's rigid body; None: massless
 
 
 class ArmSpec(Strict):
@@ -265,19 +267,20 @@ class ArmSpec(Strict):
     bodies count as part of that link), and ``urdf_ee_frame`` must then name the end effector.
     """
 
-    mount: Pose = Pose()
-    dh: Optional[list[list[Finite]]] = None
-    joint_types: Optional[list[Literal["revolute", "prismatic"]]] = None
-    links: Optional[list[BodySpec]] = None
-    motors: list[MotorSpec] = []
-    tool: ToolSpec = ToolSpec()
-    urdf: Optional[str] = None
-    urdf_ee_frame: Optional[str] = None
-    q_home: list[Finite]
-    angles_in: Literal["deg", "rad"] = "deg"
+    mount: Pose = Pose()  # the arm's base frame 0 in the UAV body frame
+    dh: Optional[list[list[Finite]]] = None  # rows [a (m), alpha, d (m), theta], standard DH; or urdf
+    joint_types: Optional[list[Literal["revolute", "prismatic"]]] = None  # one per DH row; None: all revolute
+    links: Optional[list[BodySpec]] = None  # one body per DH row, in DH frame i
+    motors: list[MotorSpec] = []  # joint motors (bodies and reflected rotor inertia)
+    tool: ToolSpec = ToolSpec()  # end effector
+    urdf: Optional[str] = None  # a URDF file (relative to the platform file); or dh
+    urdf_ee_frame: Optional[str] = None  # the URDF link of the end effector; None: the chain's last link
+    q_home: list[Finite]  # home configuration, one per joint (unit angles_in; m for prismatic)
+    angles_in: Literal["deg", "rad"] = "deg"  # the unit of every arm angle in this file
+    # [lower, upper] per joint
     joint_limits: Optional[list[Annotated[list[Finite], Field(min_length=2, max_length=2)]]] = None
-    tau_max: list[Positive]
-    qd_max: Optional[list[Positive]] = None
+    tau_max: list[Positive]  # N m (N for prismatic), actuator limit per joint
+    qd_max: Optional[list[Positive]] = None  # per second (unit angles_in), joint speed limit
 
     @model_validator(mode="after")
     def _shape(self):
@@ -323,6 +326,6 @@ class PlatformSpec(Strict):
     """A platform: the multirotor and (optionally) its arm."""
 
     name: str = "platform"
-    g: Positive = 9.81
+    g: Positive = 9.81  # m/s^2, gravity
     uav: UAVSpec
-    arm: Optional[ArmSpec] = None
+    arm: Optional[ArmSpec] = None  # None: a UAV without an arm

@@ -21,16 +21,17 @@ Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
 class SimSpec(Strict):
     """Timing and plant (Table D ``sim.*``)."""
 
+    # coupled: UAV and arm as one multibody; decoupled: apart
     plant: Literal["decoupled", "coupled"] = "coupled"
-    actuator_model: Literal["rotors", "ideal_wrench"] = "rotors"
-    integrator: Literal["rk4", "euler"] = "rk4"
+    actuator_model: Literal["rotors", "ideal_wrench"] = "rotors"  # rotors: allocation and thrust limits
+    integrator: Literal["rk4", "euler"] = "rk4"  # fixed-step integrator of the plant
     # compiled: the plant step in one kernel on flat arrays (aeroarm.dynamics); python: the readable
     # reference on Pinocchio. None: compiled when the kernels are on (Numba, AEROARM_JIT), else python.
     engine: Optional[Literal["compiled", "python"]] = None
     dt: Annotated[float, Field(gt=0.0, le=0.1, allow_inf_nan=False)] = 0.001  # s
     duration: Annotated[float, Field(gt=0.0, le=3600.0, allow_inf_nan=False)] = 10.0  # s
-    ctrl_rate: Positive = 1000.0  # Hz
-    log_rate: Positive = 1000.0  # Hz
+    ctrl_rate: Positive = 1000.0  # Hz, a whole number of plant steps per control period
+    log_rate: Positive = 1000.0  # Hz, a whole number of plant steps per logged sample
     reaction: bool = False  # decoupled plant: EE forces also reach the UAV (spec Part 1 F)
     arm_gravity: Literal["attitude", "level"] = "attitude"  # decoupled plant: arm gravity from the UAV attitude
     # A joint past its position limit or qd_max (arm.joint_limits / arm.qd_max or the URDF's): "log" flags
@@ -56,7 +57,7 @@ class SimSpec(Strict):
 class LimitsSpec(Strict):
     """Thresholds that end a run with a status."""
 
-    tilt_max_deg: Annotated[float, Field(gt=0.0, le=180.0, allow_inf_nan=False)] = 80.0
+    tilt_max_deg: Annotated[float, Field(gt=0.0, le=180.0, allow_inf_nan=False)] = 80.0  # deg, ends the run
     ground_z: Optional[Finite] = None  # m; None: no ground
     position_bound: Positive = 1.0e3  # m
     velocity_bound: Positive = 1.0e2  # m/s
@@ -71,12 +72,12 @@ class InitialSpec(Strict):
     velocity: Vec3 = [0.0, 0.0, 0.0]  # m/s, inertial
     rpy_deg: Vec3 = [0.0, 0.0, 0.0]  # ZYX Euler angles, deg
     omega: Vec3 = [0.0, 0.0, 0.0]  # body rates, rad/s
-    q: Optional[list[Finite]] = None
-    qd: Optional[list[Finite]] = None  # per second
+    q: Optional[list[Finite]] = None  # arm angle unit; None: q_home
+    qd: Optional[list[Finite]] = None  # arm angle unit per second; None: zero
 
 
 class HoldRef(Strict):
-    type: Literal["hold"]
+    type: Literal["hold"]  # hold a position, heading and arm configuration
     position: Optional[Vec3] = None  # default: the initial position
     psi_deg: Finite = 0.0
     q: Optional[list[Finite]] = None  # default q_home, arm angle unit
@@ -85,7 +86,7 @@ class HoldRef(Strict):
 class HelixRef(Strict):
     """Table D ``helix``: ``x = v t, y = r sin(w t), z = r (1 - cos(w t))`` from the start point."""
 
-    type: Literal["helix"]
+    type: Literal["helix"]  # the paper's helix, with sinusoidal joint references
     speed: Finite = 0.4  # m/s
     radius: Positive = 1.5  # m
     period: Positive = 10.0  # s
@@ -97,11 +98,11 @@ class HelixRef(Strict):
 class QuinticRef(Strict):
     """Rest-to-rest quintic from the initial position to ``end`` over ``duration``, then hold."""
 
-    type: Literal["quintic"]
-    end: Vec3
-    duration: Positive
-    start_time: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 0.0
-    psi_deg: Finite = 0.0
+    type: Literal["quintic"]  # rest-to-rest move to end, then hold
+    end: Vec3  # m, inertial
+    duration: Positive  # s
+    start_time: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 0.0  # s
+    psi_deg: Finite = 0.0  # deg, heading
 
 
 ReferenceSpec = Annotated[Union[HoldRef, HelixRef, QuinticRef], Field(discriminator="type")]
@@ -114,8 +115,9 @@ class OpenLoopSpec(Strict):
     (decoupled), and ``gravity``: ``G(q)``, both at the initial arm configuration.
     """
 
+    # N, N m
     wrench: Union[Literal["hover", "zero"], Annotated[list[Finite], Field(min_length=6, max_length=6)]] = "hover"
-    tau: Union[Literal["gravity", "zero"], list[Finite]] = "gravity"
+    tau: Union[Literal["gravity", "zero"], list[Finite]] = "gravity"  # N m, one per joint
     script: Optional[list[list[Finite]]] = None  # rows t, f_x, f_y, f_z, M_x, M_y, M_z, tau_1..n
     csv: Optional[str] = None  # same columns, with a header row
 
@@ -133,18 +135,19 @@ class ControllerSpec(Strict):
     (:mod:`aeroarm.controllers.registry`); empty means the Table D defaults.
     """
 
-    uav: Literal["open_loop", "ndobc", "asmc", "geometric", "pid"] = "open_loop"
+    uav: Literal["open_loop", "ndobc", "asmc", "geometric", "pid"] = "open_loop"  # the UAV controller
+    # the arm controller
     arm: Literal["open_loop", "ndob", "asmc", "computed_torque", "pd_gravity"] = "open_loop"
-    uav_gains: dict[str, Any] = {}
-    arm_gains: dict[str, Any] = {}
-    open_loop: OpenLoopSpec = OpenLoopSpec()
+    uav_gains: dict[str, Any] = {}  # the chosen UAV controller's gains (aeroarm gains show NAME)
+    arm_gains: dict[str, Any] = {}  # the chosen arm controller's gains (aeroarm gains show NAME)
+    open_loop: OpenLoopSpec = OpenLoopSpec()  # the scripted command of an open_loop side
 
 
 class UncertaintySpec(Strict):
     """The plant = nominal x factor; controllers keep the nominal model (Table D ``uncertain``)."""
 
-    uav_mass: Positive = 1.0
-    uav_inertia: Positive = 1.0
+    uav_mass: Positive = 1.0  # factor on uav.mass
+    uav_inertia: Positive = 1.0  # factor on uav.inertia
     arm_mass: Positive = 1.0  # link and motor masses and inertias
     tool_mass: Positive = 1.0  # the tool body (cutter): mass and inertia
 
@@ -152,15 +155,17 @@ class UncertaintySpec(Strict):
 class ScenarioSpec(Strict):
     """A whole scenario."""
 
-    name: str = "scenario"
-    description: str = ""
-    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+    name: str = "scenario"  # the run's name in summaries and reports
+    description: str = ""  # one line, shown by aeroarm scenarios list
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0  # the random seed (same seed, same run)
+    # a preset (octo, hexa), a platform file, or the platform inline
     platform: Union[str, dict[str, Any]] = "hexa"
     sim: SimSpec = SimSpec()
     limits: LimitsSpec = LimitsSpec()
     initial: InitialSpec = InitialSpec()
-    reference: ReferenceSpec = HoldRef(type="hold")
+    reference: ReferenceSpec = HoldRef(type="hold")  # what the controllers track
     controller: ControllerSpec = ControllerSpec()
+    # each with a type: constant, sinusoid, gust, branch, cutting_load
     disturbances: list[DisturbanceSpec] = []
-    uncertainty: UncertaintySpec = UncertaintySpec()
+    uncertainty: UncertaintySpec = UncertaintySpec()  # plant = nominal x factor
     aeroarm_version: Optional[str] = None  # written into resolved scenarios; informational

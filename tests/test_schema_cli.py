@@ -1,0 +1,142 @@
+"""``aeroarm schema``, the generated reference page, ``aeroarm scenario init`` and ``aeroarm gains show``."""
+
+import copy
+import json
+
+import jsonschema
+import pytest
+import yaml
+
+from aeroarm.cli import main
+from aeroarm.config import validate
+from aeroarm.errors import ConfigError
+from aeroarm.models.platform import PRESET_DIR
+from aeroarm.models.schema import PlatformSpec
+from aeroarm.scenarios.build import LIBRARY_DIR
+from aeroarm.scenarios.schema import ScenarioSpec
+from aeroarm.schemas import field_notes, platform_schema, scenario_schema, split_unit
+
+
+def _validator(schema):
+    jsonschema.Draft202012Validator.check_schema(schema)
+    return jsonschema.Draft202012Validator(schema)
+
+
+def _library():
+    files = sorted(LIBRARY_DIR.glob("*.yaml"))
+    assert len(files) >= 5
+    return [(f.name, yaml.safe_load(f.read_text(encoding="utf-8"))) for f in files]
+
+
+def _presets():
+    files = sorted(PRESET_DIR.glob("*.yaml"))
+    assert len(files) >= 2
+    return [(f.name, yaml.safe_load(f.read_text(encoding="utf-8"))) for f in files]
+
+
+# -- aeroarm schema ----------------------------------------------------------------------------------------
+
+
+def test_schema_command_prints_and_writes_a_valid_json_schema(tmp_path, capsys):
+    for kind in ("platform", "scenario"):
+        assert main(["schema", kind]) == 0
+        printed = json.loads(capsys.readouterr().out)
+        _validator(printed)
+        assert printed["$schema"].endswith("2020-12/schema")
+        out = tmp_path / f"{kind}.schema.json"
+        assert main(["schema", kind, "--out", str(out)]) == 0
+        assert json.loads(out.read_text()) == printed
+        capsys.readouterr()
+    assert main(["schema", "scenario", "--out", str(tmp_path)]) == 2  # a folder in the way
+    assert "--out" in capsys.readouterr().err
+
+
+def test_schemas_accept_every_library_scenario_and_preset():
+    scen, plat = _validator(scenario_schema()), _validator(platform_schema())
+    for name, data in _library():
+        assert not list(scen.iter_errors(data)), name
+    for name, data in _presets():
+        assert not list(plat.iter_errors(data)), name
+        inline = {"platform": data, "controller": {"uav": "ndobc", "arm": "ndob"}}  # a platform given inline
+        assert not list(scen.iter_errors(inline)), name
+
+
+def _set(d, path, value):
+    d = copy.deepcopy(d)
+    node = d
+    *head, last = path
+    for k in head:
+        node = node.setdefault(k, {})
+    node[last] = value
+    return d
+
+
+SCENARIO_MUTATIONS = [
+    (("sim", "dtt"), 0.001),  # unknown key
+    (("sim", "plant"), "rigid"),
+    (("sim", "dt"), -0.001),
+    (("sim", "duration"), "long"),
+    (("limits", "tilt_max_deg"), 200.0),
+    (("reference",), {"type": "spiral"}),
+    (("reference",), {"type": "quintic"}),  # end and duration required
+    (("disturbances",), [{"type": "gust", "peak": 3}]),
+    (("controller", "uav"), "lqr"),
+    (("initial", "position"), [0.0, 0.0]),
+    (("seed",), -1),
+]
+
+
+@pytest.mark.parametrize("path,value", SCENARIO_MUTATIONS)
+def test_scenario_schema_refuses_what_aeroarm_refuses(path, value):
+    base = _library()[0][1]
+    bad = _set(base, path, value)
+    with pytest.raises(ConfigError):
+        validate(ScenarioSpec, bad)
+    assert list(_validator(scenario_schema()).iter_errors(bad)), (path, value)
+
+
+def test_scenario_schema_checks_an_inline_platform_and_the_chosen_controllers_gains():
+    from aeroarm.controllers.registry import validate_gains, gains_schema
+
+    v = _validator(scenario_schema())
+    octo = yaml.safe_load((PRESET_DIR / "octo_s1000.yaml").read_text())
+    bad_platform = {"platform": _set(octo, ("uav", "mass"), -1.0)}
+    with pytest.raises(ConfigError):
+        validate(PlatformSpec, bad_platform["platform"])
+    assert list(v.iter_errors(bad_platform))
+    cases = [("uav", "ndobc", {"k11": 4.0}), ("uav", "ndobc", {"k1": -1.0}), ("uav", "pid", {"pos_kp": 3.0}),
+             ("uav", "asmc", {"pos_pole": 5.0, "k_v": [1.0, 1.0, 1.0]}), ("arm", "ndob", {"omega_o": 0.0}),
+             ("arm", "asmc", {"pole": "fast"}), ("arm", "pd_gravity", {"kp": 1.0})]
+    for side, name, gains in cases:
+        with pytest.raises(ConfigError):
+            validate_gains(gains_schema(side, name), gains, f"controller.{side}_gains")
+        doc = {"controller": {side: name, f"{side}_gains": gains}}
+        assert list(v.iter_errors(doc)), (side, name, gains)
+        # the same gains under another controller are not checked against this one's schema
+        other = "geometric" if side == "uav" else "computed_torque"
+        assert gains_schema(side, other) is not gains_schema(side, name)
+    good = [("uav", "ndobc", {"k1": 3.0, "K_R": [1, 1, 1], "K_omega": [1, 1, 1]}), ("uav", "asmc", {}),
+            ("uav", "asmc", {"pos_pole": 4.0}), ("arm", "asmc", {"pole": 10.0}), ("arm", "ndob", {"p_q": 10.0})]
+    for side, name, gains in good:
+        validate_gains(gains_schema(side, name), gains, f"controller.{side}_gains")
+        assert not list(v.iter_errors({"controller": {side: name, f"{side}_gains": gains}})), (side, name)
+
+
+def test_field_notes_come_from_the_models_comments_and_give_units():
+    from aeroarm.controllers.ndobc import NDOBCGains
+    from aeroarm.scenarios.schema import SimSpec
+
+    notes = field_notes(SimSpec)
+    assert notes["dt"] == "s"
+    assert notes["engine"].startswith("compiled: the plant step")  # the comment lines above the field
+    s = scenario_schema()
+    assert s["$defs"]["SimSpec"]["properties"]["dt"]["description"] == "s"
+    k2 = s["$defs"]["NDOBCGains"]["properties"]["k2"]["description"]
+    assert split_unit(k2) == ("N s/m", "None -> k2_over_m * m")
+    assert "omega_n" in field_notes(NDOBCGains)  # inherited from the attitude mixin
+    assert split_unit("rad/s, attitude loop natural frequency per axis") == ("rad/s", "attitude loop natural "
+                                                                                       "frequency per axis")
+    assert split_unit("N/m (per unit e), weight") == ("N/m", "(per unit e), weight")
+    assert split_unit("kg m^2/s") == ("kg m^2/s", "")
+    for prose in ("damping ratio per axis", "default: the initial position", "A joint past its limit"):
+        assert split_unit(prose) == ("", prose)
