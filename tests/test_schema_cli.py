@@ -2,6 +2,7 @@
 
 import copy
 import json
+from pathlib import Path
 
 import jsonschema
 import pytest
@@ -15,6 +16,8 @@ from aeroarm.models.schema import PlatformSpec
 from aeroarm.scenarios.build import LIBRARY_DIR
 from aeroarm.scenarios.schema import ScenarioSpec
 from aeroarm.schemas import field_notes, platform_schema, scenario_schema, split_unit
+
+PAGE_DIR = Path(__file__).resolve().parents[1] / "docs"
 
 
 def _validator(schema):
@@ -140,3 +143,42 @@ def test_field_notes_come_from_the_models_comments_and_give_units():
     assert split_unit("kg m^2/s") == ("kg m^2/s", "")
     for prose in ("damping ratio per axis", "default: the initial position", "A joint past its limit"):
         assert split_unit(prose) == ("", prose)
+
+
+# -- the reference page ------------------------------------------------------------------------------------
+
+
+def test_reference_page_is_what_the_schemas_give_now():
+    from aeroarm.docs_reference import PAGE, render
+
+    assert PAGE.is_file(), "docs/reference.md is missing: run python -m aeroarm.docs_reference"
+    assert PAGE.read_text(encoding="utf-8") == render(), (
+        "docs/reference.md differs from the schemas in the code: run python -m aeroarm.docs_reference")
+
+
+def test_reference_page_lists_every_field_of_every_model():
+    from aeroarm.docs_reference import render
+
+    page = render()
+    for schema in (platform_schema(), scenario_schema()):
+        for name, d in schema["$defs"].items():
+            assert f"### {name}\n" in page, name
+            section = page.split(f"### {name}\n", 1)[1].split("\n### ", 1)[0]
+            for key in d.get("properties", {}):
+                assert f"| `{key}` |" in section, (name, key)
+    assert "| `dt` | number in (0, 0.1] | `0.001` | s |" in page
+    assert "[SimSpec](#def-simspec)" in page and '<a id="def-simspec"></a>' in page
+    assert "`controller.uav_gains` (with `uav: ndobc`)" in page
+    assert "[reference.md](reference.md)" in (PAGE_DIR / "README.md").read_text()
+    assert "docs/reference.md" in (PAGE_DIR.parent / "README.md").read_text()
+
+
+def test_reference_check_mode_fails_on_a_stale_page(tmp_path, capsys):
+    from aeroarm.docs_reference import main as ref_main, render
+
+    page = tmp_path / "reference.md"
+    page.write_text(render().replace("| `dt` |", "| `dt_old` |"))
+    assert ref_main(["--check", "--out", str(page)]) == 1
+    assert "differs" in capsys.readouterr().out
+    assert ref_main(["--out", str(page)]) == 0
+    assert ref_main(["--check", "--out", str(page)]) == 0
