@@ -182,3 +182,56 @@ def test_reference_check_mode_fails_on_a_stale_page(tmp_path, capsys):
     assert "differs" in capsys.readouterr().out
     assert ref_main(["--out", str(page)]) == 0
     assert ref_main(["--check", "--out", str(page)]) == 0
+
+
+# -- aeroarm scenario init ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("platform", ["hexa", "octo"])
+def test_scenario_init_writes_a_commented_template_that_runs_as_it_is(platform, tmp_path, capsys):
+    from aeroarm.scenarios.build import load_scenario
+    from aeroarm.scenarios.schema import InitialSpec, LimitsSpec, SimSpec, UncertaintySpec
+
+    f = tmp_path / "mine.yaml"
+    assert main(["scenario", "init", "--platform", platform, "--out", str(f)]) == 0
+    text = f.read_text()
+    assert text.count("\n#") >= 5 and "  # s\n" in text  # commented, with the units
+    spec, _ = load_scenario(f)
+    assert spec.platform == platform and spec.controller.uav == "ndobc" and spec.controller.arm == "ndob"
+    assert spec.sim == SimSpec() and spec.limits == LimitsSpec() and spec.uncertainty == UncertaintySpec()
+    assert not list(_validator(scenario_schema()).iter_errors(yaml.safe_load(text)))
+    for model in (SimSpec, LimitsSpec, InitialSpec, UncertaintySpec):  # every key is named, set or not
+        for key in model.model_fields:
+            assert f"  {key}: " in text or f"  # {key}: " in text, key
+    capsys.readouterr()
+    assert main(["run", str(f), "--out", str(tmp_path / "run"), "--set", "sim.duration=0.1"]) == 0
+    assert "completed" in capsys.readouterr().out
+
+
+def test_scenario_init_refuses_to_replace_a_file_and_names_a_bad_platform(tmp_path, capsys):
+    f = tmp_path / "mine.yaml"
+    f.write_text("keep me\n")
+    assert main(["scenario", "init", "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "a new file" in err and "Traceback" not in err
+    assert f.read_text() == "keep me\n"
+    assert main(["scenario", "init", "--out", str(tmp_path)]) == 2  # a folder
+    capsys.readouterr()
+    assert main(["scenario", "init", "--platform", "nope", "--out", str(tmp_path / "n.yaml")]) == 2
+    assert "nope" in capsys.readouterr().err and not (tmp_path / "n.yaml").exists()
+    assert main(["scenario", "init", "--platform", "octo"]) == 0  # no --out: printed
+    assert "platform: octo" in capsys.readouterr().out
+
+
+def test_scenario_init_names_a_platform_file_relative_to_the_scenario(tmp_path, monkeypatch):
+    from aeroarm.scenarios.build import load_and_build
+
+    (tmp_path / "plat").mkdir()
+    (tmp_path / "plat" / "mine.yaml").write_text((PRESET_DIR / "octo_s1000.yaml").read_text())
+    (tmp_path / "scen").mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert main(["scenario", "init", "--platform", "plat/mine.yaml", "--out", "scen/s.yaml"]) == 0
+    assert yaml.safe_load((tmp_path / "scen" / "s.yaml").read_text())["platform"] == "../plat/mine.yaml"
+    monkeypatch.chdir(tmp_path / "plat")  # elsewhere: the path is read against the scenario's folder
+    b = load_and_build(tmp_path / "scen" / "s.yaml")
+    assert b.platform.arm is not None and b.platform.n_joints == 3

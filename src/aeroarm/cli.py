@@ -144,12 +144,40 @@ def _cmd_schema(args) -> int:
     return 0
 
 
+def _cmd_scenario_init(args) -> int:
+    """``aeroarm scenario init [--platform P] [--out FILE]``: a commented scenario, printed or written to a
+    new file (an existing one is refused, exit 2)."""
+    from .scenarios.template import scenario_template, write_template
+
+    if args.out is not None:
+        check_output_file(args.out, "--out")
+        if os.path.lexists(args.out):
+            raise ConfigError("--out", args.out, "a new file (it exists; aeroarm scenario init never replaces one)")
+    text = scenario_template(args.platform, args.out)
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    try:
+        write_template(args.out, text)
+    except FileExistsError:  # made between the check and the write
+        raise ConfigError("--out", args.out, "a new file (it exists; aeroarm scenario init never replaces one)") from None
+    print(f"wrote {args.out}")
+    return 0
+
+
 def _add_reference_commands(sub) -> None:
     """``schema``, ``scenario init`` and ``gains show``: what a new user reads and starts from."""
     sc = sub.add_parser("schema", help="print the JSON Schema of the platform or scenario file (for editors)")
     sc.add_argument("kind", choices=["platform", "scenario"])
     sc.add_argument("--out", default=None, help="write it to this file instead of printing it")
     sc.set_defaults(func=_cmd_schema)
+
+    si = sub.add_parser("scenario", help="start a scenario file (the library: aeroarm scenarios)")
+    si_sub = si.add_subparsers(dest="scenario_command", required=True)
+    init = si_sub.add_parser("init", help="write a commented scenario that aeroarm run accepts as it is")
+    init.add_argument("--platform", default="hexa", help="a preset (octo, hexa) or a platform file (default: hexa)")
+    init.add_argument("--out", default=None, help="the new scenario file (default: print it)")
+    init.set_defaults(func=_cmd_scenario_init)
 
 
 def build_parser() -> argparse.ArgumentParser:
