@@ -235,3 +235,108 @@ def test_scenario_init_names_a_platform_file_relative_to_the_scenario(tmp_path, 
     monkeypatch.chdir(tmp_path / "plat")  # elsewhere: the path is read against the scenario's folder
     b = load_and_build(tmp_path / "scen" / "s.yaml")
     assert b.platform.arm is not None and b.platform.n_joints == 3
+
+
+# -- aeroarm gains show ------------------------------------------------------------------------------------
+
+
+def _rows(text: str, form: str) -> dict[str, list[str]]:
+    """The table rows of one gains form in ``gains show`` output: ``{key: cells}``."""
+    block = text.split(f"  {form}", 1)[1]
+    lines = block.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.strip().startswith("key "))
+    rows = {}
+    for line in lines[start + 2:]:
+        if not line.startswith("    ") or not line.strip():
+            break
+        cells = [c for c in line.strip().split("  ") if c.strip()]
+        rows[cells[0].strip()] = [c.strip() for c in cells[1:]]
+    return rows
+
+
+def test_gains_show_lists_every_key_of_every_controller_with_units_and_defaults(capsys):
+    from aeroarm.controllers.gains_info import schema_forms
+    from aeroarm.controllers.registry import ARM_CONTROLLERS, UAV_CONTROLLERS, gains_schema
+
+    for side, names in (("uav", UAV_CONTROLLERS), ("arm", ARM_CONTROLLERS)):
+        for name in names:
+            assert main(["gains", "show", f"{side}.{name}"]) == 0
+            out = capsys.readouterr().out
+            assert out.startswith(f"{name}: {'UAV' if side == 'uav' else 'arm'} controller"), out[:80]
+            schema = gains_schema(side, name)
+            if schema is None:
+                assert "no gains" in out
+                continue
+            for form in schema_forms(schema):
+                rows = _rows(out, form.__name__)
+                assert set(rows) == set(form.model_fields), (name, form.__name__)
+                rule = form.__doc__.split("\n", 1)[0].replace("``", "")
+                assert rule in out  # the rule: the schema's docstring
+    assert main(["gains", "show", "ndobc"]) == 0
+    rows = _rows(capsys.readouterr().out, "NDOBCGains")
+    assert rows["k1"][:2] == ["1/s", "4"] and rows["k2"][:2] == ["N s/m", "-"]
+    assert "k2_over_m" in rows["k2"][2]  # the rule of a derived default
+    assert main(["gains", "show", "asmc"]) == 0  # a name of both sides: both
+    out = capsys.readouterr().out
+    assert "asmc: UAV controller" in out and "asmc: arm controller" in out
+    assert "ASMCPoles (the default form)" in out and "ArmASMCGains (the other form)" in out
+
+
+def test_gains_show_refuses_an_unknown_controller_listing_the_names(capsys):
+    assert main(["gains", "show", "lqr"]) == 2
+    err = capsys.readouterr().err
+    assert "controller: got 'lqr'" in err and "ndobc" in err and "computed_torque" in err
+    assert "Traceback" not in err and err.count("\n") == 1
+    assert main(["gains", "show", "ndobc", "--platform", "nope"]) == 2
+    assert "nope" in capsys.readouterr().err
+
+
+def _light_platform(tmp_path, mass: float, arm: bool = True) -> str:
+    data = yaml.safe_load((PRESET_DIR / "octo_s1000.yaml").read_text())
+    data["uav"]["mass"] = mass
+    if not arm:
+        data.pop("arm")
+    f = tmp_path / f"octo_{mass:g}{'' if arm else '_no_arm'}.yaml"
+    f.write_text(yaml.safe_dump(data))
+    return str(f)
+
+
+def test_gains_show_prints_the_values_the_controllers_derive_for_the_platform(tmp_path, capsys):
+    from aeroarm.controllers.gains_info import derived_values, fmt, schema_forms
+    from aeroarm.controllers.registry import ARM_CONTROLLERS, UAV_CONTROLLERS, build_controller, gains_schema
+    from aeroarm.models.platform import Platform
+
+    heavy, light = "octo", _light_platform(tmp_path, 3.0)
+    tables = {}
+    for p in (heavy, light):
+        assert main(["gains", "show", "ndobc", "--platform", p]) == 0
+        out = capsys.readouterr().out
+        assert f"for {p} (dt 0.001 s)" in out
+        tables[p] = _rows(out, "NDOBCGains")
+    # k2's default is a rule of the nominal mass: the column follows the platform
+    assert tables[heavy]["k2"][2] != tables[light]["k2"][2]
+    ndobc = build_controller("ndobc", "open_loop", platform=Platform.from_file(light), dt=0.001).uav
+    assert tables[light]["k2"][2] == fmt(ndobc.P.k2) and tables[light]["K_R"][2] == fmt(ndobc.P.K_R)
+    # every key whose default is derived (None) gets the value the controller uses, on both presets
+    unused = {"numeric_tau", "k_m", "Delta_m_hat0"}  # 3 dt when omega_d is numeric; k_m only with observer: paper
+    for preset in ("octo", "hexa"):
+        plat = Platform.from_file(preset)
+        for side, names in (("uav", UAV_CONTROLLERS), ("arm", ARM_CONTROLLERS)):
+            for name in names:
+                schema = gains_schema(side, name)
+                if schema is None:
+                    continue
+                values = derived_values(side, name, plat, 0.001)
+                for form in schema_forms(schema):
+                    for key, info in form.model_fields.items():
+                        if key in unused:
+                            continue
+                        if info.is_required() or info.default is None:
+                            assert values.get(key) is not None, (preset, side, name, form.__name__, key)
+    assert main(["gains", "show", "asmc", "--platform", "octo"]) == 0  # the explicit gains from the pole rule
+    out = capsys.readouterr().out
+    asmc = build_controller("asmc", "open_loop", platform=Platform.from_file("octo"), dt=0.001).uav
+    assert _rows(out, "ASMCGains (the other form)")["k_v"][2] == fmt(asmc.gains.k_v)
+    no_arm = _light_platform(tmp_path, 7.0, arm=False)
+    assert main(["gains", "show", "ndob", "--platform", no_arm]) == 0
+    assert "(no arm)" in capsys.readouterr().out

@@ -165,6 +165,14 @@ def _cmd_scenario_init(args) -> int:
     return 0
 
 
+def _cmd_gains(args) -> int:
+    """``aeroarm gains show CONTROLLER [--platform P]``: gain names, units, defaults, the rule, the values."""
+    from .controllers.gains_info import show
+
+    sys.stdout.write(show(args.controller, args.platform))
+    return 0
+
+
 def _add_reference_commands(sub) -> None:
     """``schema``, ``scenario init`` and ``gains show``: what a new user reads and starts from."""
     sc = sub.add_parser("schema", help="print the JSON Schema of the platform or scenario file (for editors)")
@@ -178,6 +186,15 @@ def _add_reference_commands(sub) -> None:
     init.add_argument("--platform", default="hexa", help="a preset (octo, hexa) or a platform file (default: hexa)")
     init.add_argument("--out", default=None, help="the new scenario file (default: print it)")
     init.set_defaults(func=_cmd_scenario_init)
+
+    gn = sub.add_parser("gains", help="a controller's gains: names, units, defaults and the rule that makes them")
+    gn_sub = gn.add_subparsers(dest="gains_command", required=True)
+    gs = gn_sub.add_parser("show", help="the gains of one controller (asmc: the UAV's and the arm's)")
+    gs.add_argument("controller", help="a controller name: ndobc, asmc, geometric, pid, ndob, computed_torque, "
+                                       "pd_gravity, open_loop (uav.asmc or arm.asmc for one side)")
+    gs.add_argument("--platform", default=None,
+                    help="a preset or platform file: also print the values the controller derives for it")
+    gs.set_defaults(func=_cmd_gains)
 
 
 def build_parser() -> argparse.ArgumentParser:

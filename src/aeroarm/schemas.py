@@ -97,7 +97,7 @@ def field_notes(model: type[BaseModel]) -> dict[str, str]:
 
 
 _UNIT_WORDS = {"m", "s", "kg", "N", "rad", "deg", "Hz", "Pa"}
-_UNIT_TOKEN = re.compile(r"^[A-Za-z0-9/^*.-]+$")
+_UNIT_TOKEN = re.compile(r"^[A-Za-z0-9/^*.()-]+$")
 
 
 def _is_unit_token(tok: str) -> bool:
@@ -107,13 +107,13 @@ def _is_unit_token(tok: str) -> bool:
 
 def split_unit(note: str) -> tuple[str, str]:
     """``(unit, rest)`` of a note that starts with a unit written in SI symbols (``m s kg N rad deg Hz
-    Pa``, numbers, ``/ ^ * .``) and ended by a comma, a semicolon, a bracket or the note's end:
-    ``"N s/m; None -> k2_over_m * m"`` -> ``("N s/m", "None -> k2_over_m * m")``; ``("", note)`` when the
-    note does not start with one (``"damping ratio per axis"``)."""
-    m = re.match(r"\s*([^,;(]*)(.*)$", note, re.S)
+    Pa``, numbers, ``/ ^ * . ( )``) and ended by a comma, a semicolon, `` (`` or the note's end:
+    ``"N s/m; None -> k2_over_m * m"`` -> ``("N s/m", "None -> k2_over_m * m")``, ``"N/(m s)"`` a unit;
+    ``("", note)`` when the note does not start with one (``"damping ratio per axis"``)."""
+    m = re.match(r"\s*(.*?)(?=[,;]| \(|$)(.*)$", note, re.S)
     head, tail = m.group(1), m.group(2)
     tokens = head.split()
-    if tokens and all(_is_unit_token(t) for t in tokens):
+    if tokens and all(_is_unit_token(t) for t in tokens) and head.count("(") == head.count(")"):
         return " ".join(tokens), tail.lstrip(",;").strip()
     return "", note.strip()
 

@@ -38,7 +38,7 @@ class ASMCOptions(Strict):
     attitude_outer: Literal["consistent", "paper"] = "consistent"  # A.5; "paper" = eq. (48) literally
     thrust_mode: Literal["projection", "norm"] = "projection"  # A.2: f = A^T R e3, or |A|
     filter_wn: Positive = 40.0  # rad/s, command filters on Phi_d and w_d (A.5)
-    filter_zeta: Positive = 1.0
+    filter_zeta: Positive = 1.0  # damping ratio of the command filters
     bound_p: PosVec3 = (30.0, 30.0, 30.0)  # N, |Delta_hat_p,i| (Table D adapt.bounds)
     bound_o: PosVec3 = (5.0, 5.0, 5.0)  # N m, |Delta_hat_o,i|
     projection: bool = True  # A.3 option (default on)
@@ -50,7 +50,7 @@ class ASMCOptions(Strict):
     k_s_o: NonNegVec3 = (0.0, 0.0, 0.0)  # N m
     eps_o: Positive = 0.1  # rad/s
     az_min_ratio: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.3  # A_z >= ratio * m g (A.2 clamp)
-    tilt_max_deg: Annotated[float, Field(gt=0.0, lt=90.0)] = 35.0  # angle(A, e3) (A.2 clamp)
+    tilt_max_deg: Annotated[float, Field(gt=0.0, lt=90.0)] = 35.0  # deg, angle(A, e3) (A.2 clamp)
 
 
 class ASMCGains(ASMCOptions):
@@ -61,15 +61,15 @@ class ASMCGains(ASMCOptions):
     lambda_o [1/s], k_po [N m s], k_i [N m], gamma_o [N m]: attitude loop (49)-(53).
     """
 
-    lambda_p: PosVec3
-    k_v: PosVec3
-    k_p: PosVec3
-    gamma_p: PosVec3
-    k_phi: PosVec3
-    lambda_o: PosVec3
-    k_po: PosVec3
-    k_i: PosVec3
-    gamma_o: PosVec3
+    lambda_p: PosVec3  # 1/s
+    k_v: PosVec3  # N s/m
+    k_p: PosVec3  # N/m
+    gamma_p: PosVec3  # N/(m s)
+    k_phi: PosVec3  # 1/s
+    lambda_o: PosVec3  # 1/s
+    k_po: PosVec3  # N m s
+    k_i: PosVec3  # N m
+    gamma_o: PosVec3  # N m
 
 
 def _check_slope(pole: float, lam: float, what: str) -> None:
@@ -88,11 +88,11 @@ class ASMCPoles(ASMCOptions):
     outer attitude gain [1/s] (keep ``k_phi >= 3 pos_pole``). :meth:`gains` evaluates the rules.
     """
 
-    pos_pole: Positive = 5.0
-    pos_lambda: Positive = 3.0
-    att_pole: Positive = 25.0
-    att_lambda: Positive = 15.0
-    k_phi: PosVec3 = (15.0, 15.0, 5.0)
+    pos_pole: Positive = 5.0  # 1/s, triple pole of the position loop
+    pos_lambda: Positive = 3.0  # 1/s, Lambda_p
+    att_pole: Positive = 25.0  # 1/s, triple pole of the attitude loop
+    att_lambda: Positive = 15.0  # 1/s, Lambda_o
+    k_phi: PosVec3 = (15.0, 15.0, 5.0)  # 1/s, outer attitude gain
 
     @model_validator(mode="after")
     def _slopes(self):

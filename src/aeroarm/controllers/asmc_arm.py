@@ -34,8 +34,8 @@ class ArmASMCOptions(Strict):
 
     gravity: Literal["attitude", "level"] = "attitude"  # G^ with the measured UAV attitude, or level (spec B)
     bound: PosVec = 2.0  # N m, |Delta_hat_m,i| (Table D adapt.bounds)
-    projection: bool = True
-    freeze_on_saturation: bool = True
+    projection: bool = True  # bound |Delta_hat_m,i| by projection
+    freeze_on_saturation: bool = True  # hold the adaptation on the joints clipped last period
     k_s: NonNegVec = 0.0  # N m, boundary-layer gain (0 = paper)
     eps: Positive = 0.1  # rad/s, boundary-layer width
 
@@ -44,10 +44,10 @@ class ArmASMCGains(ArmASMCOptions):
     """Explicit arm ASMC gains, per joint (one value for all, or one each):
     ``lambda_q`` [1/s], ``k_v`` [N m s], ``k_p`` [N m], ``gamma`` [N m]."""
 
-    lambda_q: PosVec
-    k_v: PosVec
-    k_p: PosVec
-    gamma: PosVec
+    lambda_q: PosVec  # 1/s
+    k_v: PosVec  # N m s
+    k_p: PosVec  # N m
+    gamma: PosVec  # N m
 
 
 class ArmASMCPoles(ArmASMCOptions):
@@ -55,8 +55,8 @@ class ArmASMCPoles(ArmASMCOptions):
     ``K_vq = H_ii (3p - lambda)``, ``Gamma_q = H_ii p^3 / lambda``, ``K_pq = 3 H_ii p^2 - Gamma_q`` with
     ``H_ii = diag H(q_home)`` of the controller's nominal model."""
 
-    pole: Positive = 12.0
-    lambda_q: Positive = 10.0
+    pole: Positive = 12.0  # 1/s, triple pole
+    lambda_q: Positive = 10.0  # 1/s, slope Lambda_q
 
     @model_validator(mode="after")
     def _slope(self):

@@ -59,11 +59,11 @@ class NDOBArmGains(Strict):
     p_q: PositiveFloat = 12.0  # 1/s, pole of the rule for gamma_v, gamma_p
     gamma_v: Optional[GainN] = None  # N m s/rad
     gamma_p: Optional[GainN] = None  # N m/rad
-    observer: Literal["nominal_inertia", "paper"] = "nominal_inertia"
+    observer: Literal["nominal_inertia", "paper"] = "nominal_inertia"  # X^-1 = omega_o H(q_nom), or diag(k_m)
     omega_o: PositiveFloat = 40.0  # rad/s, observer bandwidth (nominal_inertia; and the k_m rule)
     k_m: Optional[GainN] = None  # N m s/rad, paper's X^-1 = diag(k_m); None -> omega_o diag H(q_nom)
     q_nom: Optional[list[float]] = None  # rad, where H0 = H(q_nom) is taken; None -> the arm's q_home
-    gravity: Gravity = "attitude"
+    gravity: Gravity = "attitude"  # G with the measured UAV attitude, or a level base
     Delta_m_hat0: Optional[list[float]] = None  # N m, initial estimate; None -> 0
 
 
