@@ -119,7 +119,8 @@ def test_scenario_schema_checks_an_inline_platform_and_the_chosen_controllers_ga
         other = "geometric" if side == "uav" else "computed_torque"
         assert gains_schema(side, other) is not gains_schema(side, name)
     good = [("uav", "ndobc", {"k1": 3.0, "K_R": [1, 1, 1], "K_omega": [1, 1, 1]}), ("uav", "asmc", {}),
-            ("uav", "asmc", {"pos_pole": 4.0}), ("arm", "asmc", {"pole": 10.0}), ("arm", "ndob", {"p_q": 10.0})]
+            ("uav", "asmc", {"pos_pole": 4.0}), ("arm", "asmc", {"pole": 10.0}),
+            ("arm", "ndob", {"p_q": 10.0})]
     for side, name, gains in good:
         validate_gains(gains_schema(side, name), gains, f"controller.{side}_gains")
         assert not list(v.iter_errors({"controller": {side: name, f"{side}_gains": gains}})), (side, name)
@@ -318,7 +319,7 @@ def test_gains_show_prints_the_values_the_controllers_derive_for_the_platform(tm
     ndobc = build_controller("ndobc", "open_loop", platform=Platform.from_file(light), dt=0.001).uav
     assert tables[light]["k2"][2] == fmt(ndobc.P.k2) and tables[light]["K_R"][2] == fmt(ndobc.P.K_R)
     # every key whose default is derived (None) gets the value the controller uses, on both presets
-    unused = {"numeric_tau", "k_m", "Delta_m_hat0"}  # 3 dt when omega_d is numeric; k_m only with observer: paper
+    unused = {"numeric_tau", "k_m"}  # used only with omega_d: numeric, observer: paper
     for preset in ("octo", "hexa"):
         plat = Platform.from_file(preset)
         for side, names in (("uav", UAV_CONTROLLERS), ("arm", ARM_CONTROLLERS)):
@@ -340,3 +341,19 @@ def test_gains_show_prints_the_values_the_controllers_derive_for_the_platform(tm
     no_arm = _light_platform(tmp_path, 7.0, arm=False)
     assert main(["gains", "show", "ndob", "--platform", no_arm]) == 0
     assert "(no arm)" in capsys.readouterr().out
+
+
+def test_gains_show_still_prints_the_table_when_the_platform_refuses_the_defaults(monkeypatch, capsys):
+    import aeroarm.controllers.gains_info as gi
+
+    def refuse(side, name, platform, dt):
+        raise ConfigError("gains.c", 1.0, "c < 0.0679 (D.4 bound)")
+
+    monkeypatch.setattr(gi, "derived_values", refuse)
+    assert main(["gains", "show", "ndobc", "--platform", "octo"]) == 2
+    cap = capsys.readouterr()
+    rows = _rows(cap.out, "NDOBCGains")
+    assert rows["k1"][:3] == ["1/s", "4", "refused"]
+    assert "its default gains are refused on octo: gains.c: got 1.0" in cap.out
+    assert cap.err == ("aeroarm: error: ndobc with its default gains on octo: gains.c: got 1.0, "
+                       "expected c < 0.0679 (D.4 bound)\n")

@@ -1,5 +1,5 @@
-"""Command line: ``aeroarm run | check | model export | scenarios | reproduce | report``. Thin: parse,
-call, print.
+"""Command line: ``aeroarm run | check | model export | scenarios | reproduce | report | schema | scenario
+init | gains show``. Thin: parse, call, print.
 
 Exit codes (README, "Command line"): 0 done; 1 a run ended early with a status (diverged, tilt limit,
 ...); 2 bad input, one line naming the field, the value and what was expected; 3 an internal error
@@ -166,10 +166,14 @@ def _cmd_scenario_init(args) -> int:
 
 
 def _cmd_gains(args) -> int:
-    """``aeroarm gains show CONTROLLER [--platform P]``: gain names, units, defaults, the rule, the values."""
+    """``aeroarm gains show CONTROLLER [--platform P]``: gain names, units, defaults, the rule, the values;
+    exit 2 (after the tables) when the platform refuses a controller's default gains."""
     from .controllers.gains_info import show
 
-    sys.stdout.write(show(args.controller, args.platform))
+    text, refused = show(args.controller, args.platform)
+    sys.stdout.write(text)
+    if refused:
+        raise refused[0]
     return 0
 
 

@@ -57,8 +57,11 @@ def _num(x: Any) -> str:
 
 
 def _bounds(s: dict) -> str:
-    lo = ("(", s["exclusiveMinimum"]) if "exclusiveMinimum" in s else ("[", s["minimum"]) if "minimum" in s else None
-    hi = (")", s["exclusiveMaximum"]) if "exclusiveMaximum" in s else ("]", s["maximum"]) if "maximum" in s else None
+    lo = hi = None
+    if "exclusiveMinimum" in s or "minimum" in s:
+        lo = ("(", s["exclusiveMinimum"]) if "exclusiveMinimum" in s else ("[", s["minimum"])
+    if "exclusiveMaximum" in s or "maximum" in s:
+        hi = (")", s["exclusiveMaximum"]) if "exclusiveMaximum" in s else ("]", s["maximum"])
     if lo and hi:
         return f" in {lo[0]}{_num(lo[1])}, {_num(hi[1])}{hi[0]}"
     if lo:
@@ -144,7 +147,8 @@ def default_text(prop: dict, defs: dict) -> str:
 
 
 def _rst_to_md(text: str) -> str:
-    text = re.sub(r":(?:class|func|meth|mod|data|attr):`~?([^`]+)`", lambda m: f"`{m.group(1).split('.')[-1]}`", text)
+    role = r":(?:class|func|meth|mod|data|attr):`~?([^`]+)`"
+    text = re.sub(role, lambda m: f"`{m.group(1).split('.')[-1]}`", text)
     return text.replace("``", "`")
 
 
@@ -195,7 +199,8 @@ def _where(path: str) -> str:
 
 
 def _section(name: str, where: list[str], body: dict, defs: dict) -> list[str]:
-    out = [f'<a id="{_anchor(name)}"></a>', f"### {name}", "", f"At: {', '.join(_where(w) for w in where)}.", ""]
+    at = ", ".join(_where(w) for w in where)
+    out = [f'<a id="{_anchor(name)}"></a>', f"### {name}", "", f"At: {at}.", ""]
     if body.get("description"):
         out += [_rst_to_md(body["description"]), ""]
     props = body.get("properties")
@@ -203,8 +208,8 @@ def _section(name: str, where: list[str], body: dict, defs: dict) -> list[str]:
         out += ["| Key | Type | Default | Unit | Description |", "| --- | --- | --- | --- | --- |"]
         for key, prop in props.items():
             unit, note = split_unit(prop.get("description", ""))
-            out.append(f"| `{key}` | {_cell(type_text(prop))} | {_cell(default_text(prop, defs))} | {_cell(unit)} "
-                       f"| {_cell(note)} |")
+            cells = [f"`{key}`", type_text(prop), default_text(prop, defs), unit, note]
+            out.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     else:
         out.append(f"One of: {_cell(type_text(body))}.")
     return out + [""]
@@ -231,13 +236,15 @@ def render() -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m aeroarm.docs_reference", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(PAGE), help=f"the page to write (default: {PAGE})")
-    ap.add_argument("--check", action="store_true", help="write nothing; exit 1 if the page differs from the code")
+    ap.add_argument("--check", action="store_true",
+                    help="write nothing; exit 1 if the page differs from the code")
     args = ap.parse_args(argv)
     text = render()
     out = Path(args.out)
     if args.check:
         same = out.is_file() and out.read_text(encoding="utf-8") == text
-        print(f"{out}: {'up to date' if same else 'differs from the code: run python -m aeroarm.docs_reference'}")
+        state = "up to date" if same else "differs from the code: run python -m aeroarm.docs_reference"
+        print(f"{out}: {state}")
         return 0 if same else 1
     from .config import atomic_write_text
 

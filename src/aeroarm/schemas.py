@@ -196,7 +196,8 @@ def scenario_schema() -> dict:
     s = model_schema(ScenarioSpec)
     plat = _as_def(s, "PlatformSpec", model_schema(PlatformSpec))
     s["properties"]["platform"]["anyOf"] = [
-        {"type": "string", "description": "a preset name (octo, hexa) or a platform file, relative to this file"},
+        {"type": "string",
+         "description": "a preset name (octo, hexa) or a platform file, relative to this file"},
         plat,
     ]
     ctrl = s["$defs"]["ControllerSpec"]

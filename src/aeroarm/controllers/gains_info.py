@@ -42,9 +42,9 @@ def _k_m(ctrl):
 #: Where a controller holds the value it uses for a key of its gains (the key's default may be a rule, or
 #: None). A controller keeping its validated gains as ``.gains`` (ASMC after its pole rules) needs none.
 _EFFECTIVE: dict[tuple[str, str], dict[str, Callable[[Any], Any]]] = {
-    ("uav", "ndobc"): {k: _attr(f"P.{a}") for k, a in (("k1", "k1"), ("k2", "k2"), ("K_dp", "K_dp"),
-                                                       ("beta_p", "beta_p"), ("K_R", "K_R"), ("K_omega", "K_w"),
-                                                       ("K_do", "K_do"), ("beta_o", "beta_o"), ("c", "c"))},
+    ("uav", "ndobc"): {k: _attr(f"P.{a}") for k, a in (
+        ("k1", "k1"), ("k2", "k2"), ("K_dp", "K_dp"), ("beta_p", "beta_p"), ("K_R", "K_R"), ("K_omega", "K_w"),
+        ("K_do", "K_do"), ("beta_o", "beta_o"), ("c", "c"))},
     ("uav", "geometric"): {k: _attr(f"P.{a}") for k, a in (("k_x", "kx"), ("k_v", "kv"), ("k_R", "K_R"),
                                                            ("k_Omega", "K_w"))},
     ("arm", "ndob"): {"gamma": _attr("P.gamma"), "gamma_v": _attr("P.gamma_v"), "gamma_p": _attr("P.gamma_p"),
@@ -63,7 +63,8 @@ def resolve_names(name: str) -> list[tuple[str, str]]:
     found = [(s, name) for s, names in _SIDES.items() if name in names]
     if not found:
         known = "; ".join(f"{s}: {', '.join(n)}" for s, n in _SIDES.items())
-        raise ConfigError("controller", name, f"a controller name ({known}; uav.NAME or arm.NAME for one side)")
+        raise ConfigError("controller", name,
+                          f"a controller name ({known}; uav.NAME or arm.NAME for one side)")
     return found
 
 
@@ -106,7 +107,7 @@ def fmt(v: Any) -> str:
         x = float(v)
         return f"{x:.4g}" if math.isfinite(x) else str(x)
     if isinstance(v, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(fmt(x) for x in np.asarray(v, dtype=object).ravel().tolist()) + "]" if len(v) else "[]"
+        return "[" + ", ".join(fmt(x) for x in np.asarray(v, dtype=object).ravel().tolist()) + "]"
     return str(v)
 
 
@@ -121,11 +122,13 @@ def _table(rows: list[list[str]], head: list[str]) -> list[str]:
     widths = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
     widths[-1] = 0  # the note runs on
     line = lambda r: "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip()  # noqa: E731
-    return [line(head), line(["-" * max(len(h), 1) for h in head[:-1]] + ["-" * len(head[-1])])] + [line(r) for r in rows]
+    rule = line(["-" * len(h) for h in head])
+    return [line(head), rule] + [line(r) for r in rows]
 
 
-def show(name: str, platform: str | None = None, dt: float | None = None) -> str:
-    """The text of ``aeroarm gains show NAME [--platform P]``."""
+def show(name: str, platform: str | None = None, dt: float | None = None) -> tuple[str, list[ConfigError]]:
+    """The text of ``aeroarm gains show NAME [--platform P]``, and the errors of the controllers that refuse
+    their default gains on that platform (their tables are printed all the same, marked ``refused``)."""
     from ..models.platform import Platform
     from ..scenarios.schema import SimSpec
     from ..schemas import field_notes, split_unit
@@ -135,6 +138,7 @@ def show(name: str, platform: str | None = None, dt: float | None = None) -> str
     if dt is None:
         dt = 1.0 / SimSpec().ctrl_rate  # the default control period
     out: list[str] = []
+    refused: list[ConfigError] = []
     for side, ctrl_name in pairs:
         schema = gains_schema(side, ctrl_name)
         what = "UAV" if side == "uav" else "arm"
@@ -144,12 +148,14 @@ def show(name: str, platform: str | None = None, dt: float | None = None) -> str
             out += ["  no gains: a scripted command (controller.open_loop: wrench, tau, script or csv)", ""]
             continue
         values = None
+        problem = None
         if plat is not None:
             try:
                 values = derived_values(side, ctrl_name, plat, dt)
-            except ConfigError as exc:
-                raise ConfigError(f"{ctrl_name} with default gains on {platform}: {exc.field}", exc.value,
-                                  exc.expected) from None
+            except ConfigError as exc:  # the defaults do not suit this platform: say so, show the rest
+                problem = ConfigError(f"{ctrl_name} with its default gains on {platform}: {exc.field}", exc.value,
+                                      exc.expected)
+                refused.append(problem)
         forms = schema_forms(schema)
         empty = type(validate_gains(schema, {}, f"controller.{side}_gains"))  # the form empty gains take
         forms.sort(key=lambda f: f is not empty)
@@ -169,18 +175,24 @@ def show(name: str, platform: str | None = None, dt: float | None = None) -> str
             rows = []
             for key, info in form.model_fields.items():
                 unit, note = split_unit(notes.get(key, ""))
-                default = "required" if info.is_required() else fmt(info.get_default(call_default_factory=True))
+                default = ("required" if info.is_required()
+                           else fmt(info.get_default(call_default_factory=True)))
                 row = [key, unit or "-", default]
                 if plat is not None:
-                    if values is None:
+                    if problem is not None:
+                        row.append("refused")
+                    elif values is None:
                         row.append("(no arm)")
                     else:
                         row.append(fmt(values[key]) if key in values else default)
                 row.append(note)
                 rows.append(row)
             out += ["    " + r for r in _table(rows, head)]
-        if plat is not None and values is not None:
+        if problem is not None:
+            out.append(f"  its default gains are refused on {platform}: {problem.field.split(': ', 1)[1]}: "
+                       f"got {problem.value!r}, expected {problem.expected}")
+        elif plat is not None and values is not None:
             out.append(f"  (the values for {platform}: what the controller computes with empty "
                        f"controller.{side}_gains, on the platform's nominal model)")
         out.append("")
-    return "\n".join(out).rstrip() + "\n"
+    return "\n".join(out).rstrip() + "\n", refused

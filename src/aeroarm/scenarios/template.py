@@ -21,13 +21,14 @@ from .schema import InitialSpec, LimitsSpec, SimSpec, UncertaintySpec
 
 
 _WIDTH = 100
+_YAML_WORDS = ("null", "true", "false", "yes", "no", "on", "off", "y", "n", "~")
 
 
 def _yaml_value(v) -> str:
     """A value as YAML flow (JSON is YAML; plain words stay unquoted)."""
     if isinstance(v, tuple):
         v = list(v)
-    if isinstance(v, str) and v.isidentifier() and v not in ("null", "true", "false", "yes", "no", "on", "off"):
+    if isinstance(v, str) and v.isidentifier() and v.lower() not in _YAML_WORDS:
         return v
     return json.dumps(v)
 
@@ -77,9 +78,11 @@ def scenario_template(platform: str = "hexa", out: str | os.PathLike | None = No
         "# Lines commented out below are optional keys, shown at their default (null: derived or none).",
         "",
         f"name: {_yaml_value(name)}",
-        'description: "Hold the start point with NDOBC (UAV)' + (' and the NDOB arm controller"' if has_arm else '"'),
+        "description: " + _yaml_value("Hold the start point with NDOBC (UAV)"
+                                      + (" and the NDOB arm controller" if has_arm else "")),
         "seed: 0  # the random seed: the same file and seed give the same log, bit for bit",
-        f"platform: {_yaml_value(entry)}  # a preset (octo, hexa), a platform file relative to this file, or inline",
+        "# platform: a preset (octo, hexa), a platform file relative to this file, or the platform inline",
+        f"platform: {_yaml_value(entry)}",
         "",
         *_section("sim", SimSpec),
         "",
@@ -104,10 +107,11 @@ def scenario_template(platform: str = "hexa", out: str | os.PathLike | None = No
         ("  arm: ndob  # open_loop, ndob, asmc, computed_torque, pd_gravity" if has_arm
          else "  arm: open_loop  # this platform has no arm"),
         f"  uav_gains: {{}}  # empty: the defaults (aeroarm gains show ndobc --platform {platform})",
-        (f"  arm_gains: {{}}  # empty: the defaults (aeroarm gains show ndob --platform {platform})" if has_arm
-         else "  arm_gains: {}"),
+        ("  arm_gains: {}" + (f"  # empty: the defaults (aeroarm gains show ndob --platform {platform})"
+                               if has_arm else "")),
         "",
-        "# Forces and torques on the platform, each with a type: constant, sinusoid, gust, branch, cutting_load.",
+        "# Forces and torques on the platform, each with a type:",
+        "# constant, sinusoid, gust, branch, cutting_load.",
         "disturbances: []",
         "# disturbances:",
         "#   - type: gust  # a 1-cos gust on the UAV",
