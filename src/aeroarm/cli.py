@@ -1,5 +1,5 @@
-"""Command line: ``aeroarm run | check | model export | scenarios | reproduce | report``. Thin: parse,
-call, print.
+"""Command line: ``aeroarm run | check | model export | scenarios | reproduce | report | schema | scenario
+init | gains show``. Thin: parse, call, print.
 
 Exit codes (README, "Command line"): 0 done; 1 a run ended early with a status (diverged, tilt limit,
 ...); 2 bad input, one line naming the field, the value and what was expected; 3 an internal error
@@ -187,6 +187,81 @@ def _cmd_reproduce(args) -> int:
     return int(main_reproduce(args.out, args.plant, processes=args.processes, duration=args.duration))
 
 
+def _cmd_schema(args) -> int:
+    """``aeroarm schema platform|scenario [--out FILE]``: the JSON Schema, printed or written."""
+    import json
+
+    from .config import atomic_write_text
+    from .schemas import json_schema
+
+    if args.out is not None:
+        check_output_file(args.out, "--out")
+    text = json.dumps(json_schema(args.kind), indent=2) + "\n"
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    atomic_write_text(args.out, text)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_scenario_init(args) -> int:
+    """``aeroarm scenario init [--platform P] [--out FILE]``: a commented scenario, printed or written to a
+    new file (an existing one is refused, exit 2)."""
+    from .scenarios.template import scenario_template, write_template
+
+    if args.out is not None:
+        check_output_file(args.out, "--out")
+        if os.path.lexists(args.out):
+            raise ConfigError("--out", args.out, "a new file (it exists; aeroarm scenario init never replaces one)")
+    text = scenario_template(args.platform, args.out)
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    try:
+        write_template(args.out, text)
+    except FileExistsError:  # made between the check and the write
+        raise ConfigError("--out", args.out, "a new file (it exists; aeroarm scenario init never replaces one)") from None
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_gains(args) -> int:
+    """``aeroarm gains show CONTROLLER [--platform P]``: gain names, units, defaults, the rule, the values;
+    exit 2 (after the tables) when the platform refuses a controller's default gains."""
+    from .controllers.gains_info import show
+
+    text, refused = show(args.controller, args.platform)
+    sys.stdout.write(text)
+    if refused:
+        raise refused[0]
+    return 0
+
+
+def _add_reference_commands(sub) -> None:
+    """``schema``, ``scenario init`` and ``gains show``: what a new user reads and starts from."""
+    sc = sub.add_parser("schema", help="print the JSON Schema of the platform or scenario file (for editors)")
+    sc.add_argument("kind", choices=["platform", "scenario"])
+    sc.add_argument("--out", default=None, help="write it to this file instead of printing it")
+    sc.set_defaults(func=_cmd_schema)
+
+    si = sub.add_parser("scenario", help="start a scenario file (the library: aeroarm scenarios)")
+    si_sub = si.add_subparsers(dest="scenario_command", required=True)
+    init = si_sub.add_parser("init", help="write a commented scenario that aeroarm run accepts as it is")
+    init.add_argument("--platform", default="hexa", help="a preset (octo, hexa) or a platform file (default: hexa)")
+    init.add_argument("--out", default=None, help="the new scenario file (default: print it)")
+    init.set_defaults(func=_cmd_scenario_init)
+
+    gn = sub.add_parser("gains", help="a controller's gains: names, units, defaults and the rule that makes them")
+    gn_sub = gn.add_subparsers(dest="gains_command", required=True)
+    gs = gn_sub.add_parser("show", help="the gains of one controller (asmc: the UAV's and the arm's)")
+    gs.add_argument("controller", help="a controller name: ndobc, asmc, geometric, pid, ndob, computed_torque, "
+                                       "pd_gravity, open_loop (uav.asmc or arm.asmc for one side)")
+    gs.add_argument("--platform", default=None,
+                    help="a preset or platform file: also print the values the controller derives for it")
+    gs.set_defaults(func=_cmd_gains)
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="aeroarm", description="Aerial manipulator modelling, simulation and control.")
     ap.add_argument("--version", action="version", version=f"aeroarm {__version__}")
@@ -234,6 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("name", nargs="?")
     s.set_defaults(func=_cmd_scenarios)
     _add_first_hour_parsers(sub)
+    _add_reference_commands(sub)
     return ap
 
 
