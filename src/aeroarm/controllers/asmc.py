@@ -39,8 +39,12 @@ class ASMCOptions(Strict):
     thrust_mode: Literal["projection", "norm"] = "projection"  # A.2: f = A^T R e3, or |A|
     filter_wn: Positive = 40.0  # rad/s, command filters on Phi_d and w_d (A.5)
     filter_zeta: Positive = 1.0
-    bound_p: PosVec3 = (30.0, 30.0, 30.0)  # N, |Delta_hat_p,i| (Table D adapt.bounds)
-    bound_o: PosVec3 = (5.0, 5.0, 5.0)  # N m, |Delta_hat_o,i|
+    # Projection bounds |Delta_hat_p,i| [N], |Delta_hat_o,i| [N m]; None -> the rule of projection_bounds:
+    # Table D's 30 N and 5 N m, raised to bound_accel_p * m and bound_accel_o * lambda_max(J) on heavier UAVs.
+    bound_p: Optional[PosVec3] = None
+    bound_o: Optional[PosVec3] = None
+    bound_accel_p: Positive = 4.0  # m/s^2, rule for bound_p (4 * 7.5 kg = Table D's 30 N)
+    bound_accel_o: Positive = 8.0  # rad/s^2, rule for bound_o (8 * 0.62 kg m^2 < Table D's 5 N m)
     projection: bool = True  # A.3 option (default on)
     # A.3 / C.3 anti-windup: hold Delta_hat on saturated axes, chi on saturated moment axes (beyond the
     # spec: without it chi winds up and the octorotor flips), Delta_hat_p while a clamp of A acts.
@@ -70,6 +74,22 @@ class ASMCGains(ASMCOptions):
     k_po: PosVec3
     k_i: PosVec3
     gamma_o: PosVec3
+
+
+#: Table D ``adapt.bounds`` of the UAV (force [N], moment [N m]): the floor of the projection-bound rule.
+TABLE_D_BOUND_P, TABLE_D_BOUND_O = 30.0, 5.0
+
+
+def projection_bounds(opts: ASMCOptions, mass: float, J) -> tuple[tuple, tuple]:
+    """``(bound_p, bound_o)``: as given, or the rule ``max(30 N, bound_accel_p m)`` and
+    ``max(5 N m, bound_accel_o lambda_max(J))`` per axis. Table D's bounds hold the paper's disturbed runs
+    (arm weight, 20 % mass error and the sinusoids: about 28 N of the 30) on its 7.5 kg UAV; the disturbance a
+    heavier UAV meets scales with its mass and inertia, so the bound does too (a lighter one keeps Table D's)."""
+    J = np.asarray(J, dtype=float)
+    lam_max = float(np.max(np.linalg.eigvalsh(J))) if J.ndim == 2 else float(np.max(J))
+    bp = opts.bound_p if opts.bound_p is not None else (max(TABLE_D_BOUND_P, opts.bound_accel_p * float(mass)),) * 3
+    bo = opts.bound_o if opts.bound_o is not None else (max(TABLE_D_BOUND_O, opts.bound_accel_o * lam_max),) * 3
+    return tuple(float(x) for x in bp), tuple(float(x) for x in bo)
 
 
 def _check_slope(pole: float, lam: float, what: str) -> None:
@@ -107,6 +127,7 @@ class ASMCPoles(ASMCOptions):
         k_v, k_p, gamma_p = _laws.cubic_pole_gains(np.full(3, float(mass)), self.pos_pole, self.pos_lambda)
         k_po, k_i, gamma_o = _laws.cubic_pole_gains(Jd, self.att_pole, self.att_lambda)
         opts = {k: getattr(self, k) for k in ASMCOptions.model_fields}
+        opts["bound_p"], opts["bound_o"] = projection_bounds(self, mass, J)
         t = lambda a: tuple(float(x) for x in a)  # noqa: E731
         return ASMCGains(lambda_p=(self.pos_lambda,) * 3, k_v=t(k_v), k_p=t(k_p), gamma_p=t(gamma_p),
                          k_phi=self.k_phi, lambda_o=(self.att_lambda,) * 3, k_po=t(k_po), k_i=t(k_i),
@@ -169,6 +190,7 @@ class ASMC:
         self.uav = uav
         self.gains = resolve_gains(gains, uav.mass, uav.J)
         gn = self.gains
+        bound_p, bound_o = projection_bounds(gn, uav.mass, uav.J)
         a = lambda x: np.array(x, dtype=float)  # noqa: E731
         inf3 = np.full(3, np.inf)
         f_max = float(np.sum(np.asarray(uav.T_max) * np.maximum(np.asarray(uav.axes)[:, 2], 0.0)))
@@ -178,10 +200,10 @@ class ASMC:
             thrust_norm=gn.thrust_mode == "norm", paper_outer=gn.attitude_outer == "paper",
             lam_p=a(gn.lambda_p), k_v=a(gn.k_v), k_p=a(gn.k_p), gamma_p=a(gn.gamma_p),
             k_s_p=a(gn.k_s_p) if any(gn.k_s_p) else None,
-            eps_p=float(gn.eps_p), bound_p=a(gn.bound_p) if gn.projection else inf3, k_phi=a(gn.k_phi),
+            eps_p=float(gn.eps_p), bound_p=a(bound_p) if gn.projection else inf3, k_phi=a(gn.k_phi),
             lam_o=a(gn.lambda_o), k_po=a(gn.k_po), k_i=a(gn.k_i), gamma_o=a(gn.gamma_o),
             k_s_o=a(gn.k_s_o) if any(gn.k_s_o) else None,
-            eps_o=float(gn.eps_o), bound_o=a(gn.bound_o) if gn.projection else inf3, wn=float(gn.filter_wn),
+            eps_o=float(gn.eps_o), bound_o=a(bound_o) if gn.projection else inf3, wn=float(gn.filter_wn),
             zeta=float(gn.filter_zeta), dt=self.dt, f_max=f_max, az_min=gn.az_min_ratio * m * float(g),
             tan_tilt_max=math.tan(math.radians(gn.tilt_max_deg)), freeze=bool(gn.freeze_on_saturation),
         )

@@ -11,7 +11,7 @@ The law is :func:`~aeroarm.controllers.laws_asmc.arm_asmc` (pure); :class:`ArmAS
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
 from pydantic import Discriminator, Field, Tag, model_validator
@@ -33,7 +33,9 @@ class ArmASMCOptions(Strict):
     """Options shared by :class:`ArmASMCPoles` and :class:`ArmASMCGains`."""
 
     gravity: Literal["attitude", "level"] = "attitude"  # G^ with the measured UAV attitude, or level (spec B)
-    bound: PosVec = 2.0  # N m, |Delta_hat_m,i| (Table D adapt.bounds)
+    # N m, |Delta_hat_m,i|; None -> max(Table D's 2 N m, bound_accel H_ii) per joint (H_ii = diag H(q_home))
+    bound: Optional[PosVec] = None
+    bound_accel: Positive = 40.0  # rad/s^2, rule for bound (40 * 0.0424 kg m^2 < Table D's 2 N m)
     projection: bool = True
     freeze_on_saturation: bool = True
     k_s: NonNegVec = 0.0  # N m, boundary-layer gain (0 = paper)
@@ -72,6 +74,7 @@ class ArmASMCPoles(ArmASMCOptions):
         k_v, k_p, gamma = _laws.cubic_pole_gains(H_diag, self.pole, self.lambda_q)
         opts = {k: getattr(self, k) for k in ArmASMCOptions.model_fields}
         t = lambda a: tuple(float(x) for x in a)  # noqa: E731
+        opts["bound"] = t(joint_bounds(self, H_diag))
         return ArmASMCGains(lambda_q=self.lambda_q, k_v=t(k_v), k_p=t(k_p), gamma=t(gamma), **opts)
 
 
@@ -90,6 +93,20 @@ ArmASMCGainsSpec = Annotated[
     Union[Annotated[ArmASMCGains, Tag("explicit")], Annotated[ArmASMCPoles, Tag("poles")]],
     Discriminator(_gains_form),
 ]
+
+
+#: Table D ``adapt.bounds`` of a joint [N m]: the floor of the projection-bound rule.
+TABLE_D_BOUND_JOINT = 2.0
+
+
+def joint_bounds(opts: ArmASMCOptions, H_diag) -> np.ndarray:
+    """Projection bound per joint: as given, or ``max(2 N m, bound_accel H_ii)``. Table D's 2 N m covers
+    the paper's arm (disturbance, gravity-model error); the torque a heavier joint needs to reject the same
+    accelerations grows with its inertia, so the bound does too."""
+    H_diag = np.asarray(H_diag, dtype=float)
+    if opts.bound is not None:
+        return _per_joint("bound", opts.bound, H_diag.size)
+    return np.maximum(TABLE_D_BOUND_JOINT, opts.bound_accel * H_diag)
 
 
 def _per_joint(name: str, value, n: int) -> np.ndarray:
@@ -135,7 +152,7 @@ class ArmASMC:
         self.gamma = _per_joint("gamma", gains.gamma, n)
         k_s = _per_joint("k_s", gains.k_s, n)
         self.k_s = k_s if k_s.any() else None
-        self.bound = _per_joint("bound", gains.bound, n) if gains.projection else np.full(n, np.inf)
+        self.bound = joint_bounds(gains, self.H_home_diag) if gains.projection else np.full(n, np.inf)
         self.eps = float(gains.eps)
         self.attitude_gravity = gains.gravity == "attitude"
         self.freeze = bool(gains.freeze_on_saturation)

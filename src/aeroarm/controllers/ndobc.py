@@ -67,7 +67,10 @@ class NDOBCGains(AttitudeGainsMixin):
 
     ``k2`` defaults to ``k2_over_m * m`` (Table D: ``8 m`` = 60 N s/m for 7.5 kg). ``K_R``,
     ``K_omega`` default to ``J omega_n^2`` and ``2 zeta omega_n J`` (Table D: [144, 144, 39.7] N m/rad,
-    [12.96, 12.96, 8.93] N m s/rad). Per-axis closed-loop poles of the fully actuated position loop:
+    [12.96, 12.96, 8.93] N m s/rad). ``c`` defaults to ``lambda_min(J) / c_time`` (Table D: 1.0 kg m^2/s):
+    with the attitude gains proportional to ``J``, the D.4 bound on ``c`` is proportional to ``J`` too,
+    so the rule keeps ``c`` at the same fraction of its bound (0.38 for the paper's ``J``) on any UAV.
+    Per-axis closed-loop poles of the fully actuated position loop:
     ``-k1`` and the roots of ``s^2 + (k2/m + K_dp) s + (k2 K_dp + beta_p)/m`` (D.1).
     """
 
@@ -80,7 +83,8 @@ class NDOBCGains(AttitudeGainsMixin):
     K_omega: Optional[Gain3] = None  # N m s/rad
     K_do: Gain3 = 40.0  # 1/s, attitude observer gain (paper k_o)
     beta_o: NonNeg3 = 1.0  # N m/rad, cross-term weight (0: pure Chen NDOB)
-    c: NonNegativeFloat = 1.0  # kg m^2/s, paper k_3 (D.4 bound checked at construction)
+    c: Optional[NonNegativeFloat] = None  # kg m^2/s, paper k_3 (D.4 bound checked); None -> lambda_min(J) / c_time
+    c_time: PositiveFloat = 0.36  # s, rule for c: c J^-1 = 1/c_time on the lightest axis (Table D: 0.36/0.36 = 1)
     omega_d: OmegaMode = "analytic"  # desired body rate: analytic (D.2 steps 1-4), numeric, ff
     numeric_tau: Optional[PositiveFloat] = None  # s, filter time constant of `numeric`; None -> 3 dt
     tilt_max_deg: Annotated[float, Field(gt=0.0, lt=90.0)] = 35.0  # deg, clip of the tilt of A
@@ -249,11 +253,18 @@ class NDOBC(_UAVController):
                                   f"dt * {name} <= {EULER_MAX} for forward Euler (dt = {dt:g} s, so "
                                   f"{name} <= {EULER_MAX / dt:g} 1/s)")
         beta_o = _vec3(gains.beta_o)
+        lam_min = float(np.linalg.eigvalsh(J)[0])
+        c = float(gains.c) if gains.c is not None else lam_min / gains.c_time  # rule: c J^-1 ~ 1/c_time
         if np.any(beta_o > 0.0):
             cb = c_bound(K_R, K_w, J)
-            if gains.c >= cb:
-                raise ConfigError("gains.c", gains.c,
-                                  f"c < {cb:.4g} (D.4 bound with the smallest K_R, K_omega)")
+            if c >= cb:
+                if gains.c is not None:
+                    raise ConfigError("gains.c", gains.c,
+                                      f"c < {cb:.4g} kg m^2/s (D.4 bound with the smallest K_R, K_omega; "
+                                      f"leave c out for the rule lambda_min(J) / c_time = {lam_min / gains.c_time:.4g})")
+                raise ConfigError("gains.c_time", gains.c_time,
+                                  f"c_time > {lam_min / cb:.4g} s, so that c = lambda_min(J) / c_time stays below "
+                                  f"the D.4 bound {cb:.4g} kg m^2/s")
         self.gains = gains
         self.dt = dt
         self.fully_actuated = bool(uav.fully_actuated)
@@ -261,7 +272,7 @@ class NDOBC(_UAVController):
         self.P = laws.UAVParams(
             m=m, g=g, J=J, J_inv=np.linalg.inv(J), k1=k1, k2=k2, kx=k1 * k2, kv=m * k1 + k2,
             K_dp=K_dp, beta_p=_vec3(gains.beta_p), K_R=K_R, K_w=K_w, K_do=K_do, beta_o=beta_o,
-            c=float(gains.c),
+            c=c,
             Dp0=np.array(gains.Delta_p_hat0, dtype=float), Do0=np.array(gains.Delta_o_hat0, dtype=float),
             dt=dt, fully_actuated=self.fully_actuated, observers=True, omega_mode=_OMEGA[gains.omega_d],
             tan_tilt=math.tan(math.radians(gains.tilt_max_deg)), Az_min=AZ_MIN_FRACTION * m * g,

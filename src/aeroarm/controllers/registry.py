@@ -50,6 +50,16 @@ def validate_gains(schema: Any, data: dict, field: str):
         raise ConfigError(f"{field}.{sub}" if sub else field, exc.value, exc.expected) from None
 
 
+def construct(cls, model, gains, field: str, **kw):
+    """``cls(model, gains, **kw)``; an error about a gain names it as the scenario file does
+    (``gains.c`` of the constructor becomes ``controller.uav_gains.c`` for ``field = "controller.uav_gains"``)."""
+    try:
+        return cls(model, gains, **kw)
+    except ConfigError as exc:
+        sub = exc.field[len("gains"):].lstrip(".") if exc.field.startswith("gains") else exc.field
+        raise ConfigError(f"{field}.{sub}" if sub else field, exc.value, exc.expected) from None
+
+
 class _OpenLoopUAV:
     """The UAV half of an open-loop script."""
 
@@ -84,7 +94,7 @@ def build_controller(uav_name: str, arm_name: str, *, platform, dt: float, uav_g
     else:
         cls, schema = _uav_entries()[uav_name]
         gains = validate_gains(schema, uav_gains, "controller.uav_gains")
-        uav = cls(platform, gains, dt=dt, g=platform.g)
+        uav = construct(cls, platform, gains, "controller.uav_gains", dt=dt, g=platform.g)
     arm = None
     if platform.arm is not None:
         if arm_name == "open_loop":
@@ -92,5 +102,5 @@ def build_controller(uav_name: str, arm_name: str, *, platform, dt: float, uav_g
         else:
             cls, schema = _arm_entries()[arm_name]
             gains = validate_gains(schema, arm_gains, "controller.arm_gains")
-            arm = cls(platform.arm, gains, dt=dt)
+            arm = construct(cls, platform.arm, gains, "controller.arm_gains", dt=dt)
     return DecoupledController(uav, arm)

@@ -54,4 +54,7 @@ def platform_summary(p: Platform) -> str:
             lines.append("      " + np.array2string(row, precision=5, separator=', ', suppress_small=True))
         lines.append(f"    G(q_home) [N m] = {np.array2string(a.G(q), precision=4, separator=', ')}")
         lines.append(f"    tau_max [N m] = {np.array2string(a.tau_max, precision=2, separator=', ')}")
+    from ..controllers.gain_report import default_gains_lines
+
+    lines += default_gains_lines(p)
     return "\n".join(lines)
