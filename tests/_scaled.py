@@ -142,3 +142,25 @@ def tracking_errors(r, n: int) -> tuple[float, np.ndarray]:
     e = np.sqrt(sum((r[f"p_{c}"] - r[f"ref_p_{c}"]) ** 2 for c in "xyz"))
     eq = np.column_stack([r[f"q_{i}"] - r[f"ref_q_{i}"] for i in range(1, n + 1)])
     return float(np.mean(e)), np.degrees(np.mean(np.abs(eq), axis=0))
+
+
+def table_d_verbatim(uav: str, arm: str, n: int) -> tuple[dict, dict]:
+    """The mis-scaled rule: Table D's gains as numbers (the rules evaluated on the paper's 7.5 kg UAV and its
+    arm's ``H_ii``, joint values cycled over ``n`` joints), given explicitly, whatever the platform."""
+    from aeroarm.controllers.asmc import ASMCPoles
+    from aeroarm.controllers.asmc_arm import ArmASMCPoles
+    from aeroarm.models.platform import PRESET_DIR
+
+    paper = Platform.from_file(PRESET_DIR / "octo_s1000.yaml")
+    Hd = _cycle(np.diag(paper.arm.H(paper.arm.q_home)), n)
+    if uav == "asmc":
+        ug = ASMCPoles().gains(PAPER_MASS, np.diag(PAPER_J)).model_dump(mode="json")
+    else:
+        J = np.array(PAPER_J)
+        wn, z = np.array([20.0, 20.0, 8.0]), 0.9
+        ug = {"k2": 8.0 * PAPER_MASS, "K_R": (J * wn**2).tolist(), "K_omega": (2 * z * wn * J).tolist(), "c": 1.0}
+    if arm == "asmc":
+        ag = ArmASMCPoles().gains(np.array(Hd)).model_dump(mode="json")
+    else:
+        ag = {"gamma_v": [26.0 * h for h in Hd], "gamma_p": [259.2 * h for h in Hd]}
+    return ug, ag

@@ -125,7 +125,7 @@ def test_gains_spec_chooses_poles_or_explicit():
 
 
 def test_gains_refuse_bad_input(hexa):
-    with pytest.raises(ValueError, match="k_v: expected one value or 3 values"):
+    with pytest.raises(ValueError, match=r"gains\.k_v: got \[1\.0, 1\.0\], expected one value or 3 values"):
         ArmASMC(hexa.arm, dt=DT, gains=ArmASMCGains(lambda_q=8.0, k_v=(1.0, 1.0), k_p=10.0, gamma=5.0))
     with pytest.raises(ValidationError, match="lambda_q"):
         ArmASMCPoles(pole=12.0, lambda_q=40.0)

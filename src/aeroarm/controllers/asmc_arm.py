@@ -18,6 +18,7 @@ from pydantic import Discriminator, Field, Tag, model_validator
 
 from .. import _jit
 from ..config import Strict
+from ..errors import ConfigError
 from ..references.base import Reference
 from . import laws_asmc as _laws
 from .base import check_dt
@@ -114,7 +115,7 @@ def _per_joint(name: str, value, n: int) -> np.ndarray:
     if a.size == 1:
         return np.full(n, float(a[0]))
     if a.size != n:
-        raise ValueError(f"{name}: expected one value or {n} values (one per joint), got {a.size}")
+        raise ConfigError(f"gains.{name}", a.tolist(), f"one value or {n} values (one per joint), not {a.size}")
     return a.copy()
 
 
