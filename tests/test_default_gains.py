@@ -151,3 +151,18 @@ def test_explicit_arm_gains_of_the_wrong_length_name_their_field(platforms):
                                           r"value or 4 values"):
         load_and_build({"platform": f, "controller": {"uav": "asmc", "arm": "asmc", "arm_gains": {
             "lambda_q": 8.0, "k_v": [1.0, 2.0], "k_p": 1.0, "gamma": 1.0}}})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("uav", ["geometric", "pid"])
+def test_baseline_uav_controllers_give_the_same_closed_loop_on_both_platforms(platforms, uav):
+    # The baselines have no disturbance estimate (Lee's geometric controller) or a slow integrator (the PID's
+    # (s + 3)^3), so they cannot hold 2 cm under the Table D disturbances (about 10 cm and 6 cm); but their
+    # defaults scale too: the same disturbance-to-weight ratio gives the same error on 1.5 kg and on 25 kg.
+    e = {}
+    for u in ("quad", "octo25"):
+        d = disturbed_helix(platforms[(u, 2)], uav, "ndob", 10.0)
+        r = run_built(load_and_build(d))
+        assert r.status == "completed"
+        e[u], _ = tracking_errors(r, 2)
+    assert e["quad"] == pytest.approx(e["octo25"], rel=0.05), e

@@ -17,6 +17,11 @@ from ..errors import ConfigError
 CHECK_DT = 0.001
 
 
+def _build(cls, *args, **kw):
+    """``cls(*args, **kw)`` running the Python law: building a controller for its gains compiles no kernel."""
+    return type(cls.__name__, (cls,), {"compiled": False})(*args, **kw)
+
+
 def _fmt(x, unit: str = "") -> str:
     a = np.atleast_1d(np.asarray(x, dtype=float))
     s = f"{a[0]:.4g}" if np.allclose(a, a[0], rtol=1e-9, atol=0.0) else "[" + ", ".join(f"{v:.4g}" for v in a) + "]"
@@ -60,7 +65,7 @@ def _uav_lines(platform) -> list[str]:
 
     for name, build in (("ndobc", NDOBC), ("geometric", Geometric), ("asmc", ASMC), ("pid", PID)):
         try:
-            c = build(platform, None, dt=CHECK_DT, g=platform.g)
+            c = _build(build, platform, None, dt=CHECK_DT, g=platform.g)
         except ConfigError as exc:
             out.append(f"    {name}: refused with its defaults: {exc}")
             continue
@@ -108,7 +113,7 @@ def _arm_lines(arm) -> list[str]:
     for name, build in (("ndob", NDOBArm), ("asmc", ArmASMC), ("computed_torque", ComputedTorque),
                         ("pd_gravity", PDGravity)):
         try:
-            c = build(arm, None, dt=CHECK_DT)
+            c = _build(build, arm, None, dt=CHECK_DT)
         except ConfigError as exc:
             out.append(f"    {name}: refused with its defaults: {exc}")
             continue
