@@ -199,33 +199,26 @@ def _R_of_quat(x, y, z, w):
 def rk4_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, work, rows, qs):
     """One RK4 step (Runge-Kutta-Munthe-Kaas, the module docstring) of ``M(q) v_dot + b = Q`` on the
     flat model, ``Q`` held: :func:`~aeroarm.dynamics.algorithms.aba` at four stages. ``work``:
-    :func:`~aeroarm.dynamics.algorithms.aba_work`; ``rows`` (9, nv) and ``qs`` (nq,) scratch.
+    :func:`~aeroarm.dynamics.algorithms.aba_work`; ``rows`` (10, nv) and ``qs`` (nq,) scratch.
     A free flyer must be joint 0 (its twist is ``v[0:6]``, where ``dexp^-1`` applies)."""
     n = v.shape[0]
     ff = 1.0 if (ji.shape[0] > 0 and ji[0, _TYPE] == _FF) else 0.0
-    a1, a2, a3, a4, vs, th, k2, k3, k4 = (rows[0], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6],
-                                          rows[7], rows[8])
-    hh = 0.5 * h
-    aba(ji, jf, q, v, Q, gravity, a1, work)  # stage 1
+    # rows: a1 .. a4, then k1 = v, k2, k3, k4, then the stage velocity vs and increment th
+    a_at, k_at, vs, th = 0, 4, rows[8], rows[9]
     for i in range(n):
-        vs[i] = v[i] + hh * a1[i]
-        th[i] = hh * v[i]
-    _integrate_flat(ji, q, th, qs)
-    aba(ji, jf, qs, vs, Q, gravity, a2, work)  # stage 2: q exp(h/2 v), v + h/2 a1
-    _increment_into(th, vs, ff, k2)
-    for i in range(n):
-        vs[i] = v[i] + hh * a2[i]
-        th[i] = hh * k2[i]
-    _integrate_flat(ji, q, th, qs)
-    aba(ji, jf, qs, vs, Q, gravity, a3, work)  # stage 3
-    _increment_into(th, vs, ff, k3)
-    for i in range(n):
-        vs[i] = v[i] + h * a3[i]
-        th[i] = h * k3[i]
-    _integrate_flat(ji, q, th, qs)
-    aba(ji, jf, qs, vs, Q, gravity, a4, work)  # stage 4
-    _increment_into(th, vs, ff, k4)
+        rows[k_at, i] = v[i]
+    aba(ji, jf, q, v, Q, gravity, rows[a_at], work)  # stage 1
+    for st in range(3):  # stages 2, 3, 4: q exp(c h k_st), v + c h a_st, with c = 1/2, 1/2, 1
+        ch = (0.5 * h) if st < 2 else h
+        for i in range(n):
+            vs[i] = v[i] + ch * rows[a_at + st, i]
+            th[i] = ch * rows[k_at + st, i]
+        _integrate_flat(ji, q, th, qs)
+        aba(ji, jf, qs, vs, Q, gravity, rows[a_at + st + 1], work)
+        _increment_into(th, vs, ff, rows[k_at + st + 1])  # k = dexp^-1_th vs
     h6 = h / 6.0
+    a1, a2, a3, a4 = rows[0], rows[1], rows[2], rows[3]
+    k2, k3, k4 = rows[5], rows[6], rows[7]
     for i in range(n):
         th[i] = h6 * (v[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         v_new[i] = v[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
@@ -248,7 +241,7 @@ def euler_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, work, rows, qs):
 @kernel("Imvvvmfbb")
 def RK4_FLAT(ji, jf, q, v, Q, gravity, h, q_new, v_new):
     """:func:`rk4_flat` into ``q_new``, ``v_new`` (its scratch allocated here)."""
-    rk4_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, aba_work(ji.shape[0]), np.empty((9, v.shape[0])),
+    rk4_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, aba_work(ji.shape[0]), np.empty((10, v.shape[0])),
              np.empty(q.shape[0]))
 
 
