@@ -22,15 +22,46 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, validate_default=True)
 
 
+#: Bounds on what one YAML file may hold. An alias (``*name``) stands for the whole value of its
+#: anchor (``&name``), so nine lines of aliases of aliases ("billion laughs") stand for 9^9 values
+#: that validation, error messages and the resolved-scenario writer would each expand. Values are
+#: counted as expanded (a scalar, list or mapping is one; a mapping's keys count too); a long
+#: open-loop script belongs in a CSV file (``controller.open_loop.csv``).
+YAML_MAX_VALUES = 1_000_000
+#: Nesting of lists and mappings (aliases expanded); the schemas need about 8 levels.
+YAML_MAX_DEPTH = 64
+#: Digits of an integer (a float overflows at 309; Python refuses to read more than 4300).
+YAML_MAX_INT_DIGITS = 1000
+
+
 class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     """A YAML loader that refuses a key given twice in one mapping (on libyaml's parser when PyYAML
-    has it: several times faster on the resolved scenarios that every run and report reads)."""
+    has it: several times faster on the resolved scenarios that every run and report reads), and
+    turns a scalar that its tag cannot read (``2001-99-99``, ``!!float abc``) into a ConfigError."""
+
+    def construct_object(self, node, deep=False):
+        if node.tag == "tag:yaml.org,2002:int" and len(str(node.value)) > YAML_MAX_INT_DIGITS:
+            raise ConfigError(f"line {node.start_mark.line + 1}", f"an integer of {len(node.value)} characters",
+                              f"a number of at most {YAML_MAX_INT_DIGITS} digits")
+        try:
+            return super().construct_object(node, deep=deep)
+        except ConfigError:
+            raise
+        except (ValueError, TypeError, OverflowError) as exc:
+            kind = str(node.tag).rsplit(":", 1)[-1]
+            raise ConfigError(f"line {node.start_mark.line + 1}", node.value if isinstance(node, yaml.ScalarNode)
+                              else kind, f"a valid YAML {kind} ({str(exc)[:80]})") from None
 
 
 def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
     seen: dict = {}
     for key_node, value_node in node.value:
         key = loader.construct_object(key_node, deep=deep)
+        try:
+            hash(key)
+        except TypeError:
+            raise ConfigError(f"line {key_node.start_mark.line + 1}", f"a {type(key).__name__} as a key",
+                              "a plain key (a name)") from None
         if key in seen:
             raise ConfigError(f"line {key_node.start_mark.line + 1}: {key}", "a second value", "each key once")
         seen[key] = loader.construct_object(value_node, deep=deep)
@@ -40,8 +71,71 @@ def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: b
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
+class _Refused(Exception):
+    """A composed YAML node over one of the bounds; ``path`` is filled in on the way out."""
+
+    def __init__(self, node, value: str, expected: str):
+        self.node, self.value, self.expected, self.path = node, value, expected, []
+
+
+def _check_bounds(root) -> None:
+    """Refuse a composed document whose values, aliases expanded, exceed :data:`YAML_MAX_VALUES` or
+    nest deeper than :data:`YAML_MAX_DEPTH`, or that holds an alias inside its own anchor (a value
+    that contains itself). Each node is measured once (shared nodes are memoised), so the check
+    costs the size of the file, not of its expansion."""
+    measured: dict[int, tuple[int, int]] = {}  # id(node) -> (values, height) of its expansion
+    open_nodes: set[int] = set()
+
+    def walk(node, depth: int) -> tuple[int, int]:
+        key = id(node)
+        if key in open_nodes:
+            raise _Refused(node, "an alias inside the value of its own anchor",
+                           "aliases (*name) of values that do not contain them")
+        if depth > YAML_MAX_DEPTH:
+            raise _Refused(node, f"values nested more than {YAML_MAX_DEPTH} levels deep",
+                           f"at most {YAML_MAX_DEPTH} levels of lists and mappings")
+        if key not in measured:
+            open_nodes.add(key)
+            values, height = 1, 0
+            if isinstance(node, yaml.SequenceNode):
+                children = enumerate(node.value)
+            elif isinstance(node, yaml.MappingNode):
+                children = ((k.value if type(k) is yaml.ScalarNode else "?", c)
+                            for pair in node.value for k, c in ((pair[0], pair[0]), (pair[0], pair[1])))
+            else:
+                children = ()
+            for label, child in children:
+                if type(child) is yaml.ScalarNode:  # most nodes: counted here, without a call
+                    values += 1
+                    height = height or 1
+                    continue
+                try:
+                    n, h = walk(child, depth + 1)
+                except _Refused as exc:
+                    exc.path.append(label)
+                    raise
+                values += n
+                height = max(height, h + 1)
+                if values > YAML_MAX_VALUES:
+                    break
+            open_nodes.discard(key)
+            measured[key] = (values, height)
+        values, height = measured[key]
+        if depth + height > YAML_MAX_DEPTH:
+            raise _Refused(node, f"values nested more than {YAML_MAX_DEPTH} levels deep (aliases expanded)",
+                           f"at most {YAML_MAX_DEPTH} levels of lists and mappings")
+        if values > YAML_MAX_VALUES:
+            raise _Refused(node, f"more than {YAML_MAX_VALUES} values once its aliases (*name) are expanded",
+                           f"at most {YAML_MAX_VALUES} values in one file (a long open-loop script: "
+                           "controller.open_loop.csv)")
+        return values, height
+
+    walk(root, 0)
+
+
 def read_yaml(path: str | os.PathLike) -> Any:
-    """Parse a YAML file; a missing or unparsable file is a :class:`ConfigError`."""
+    """Parse a YAML file; a missing, unparsable or oversized file (:data:`YAML_MAX_VALUES`,
+    :data:`YAML_MAX_DEPTH`, aliases expanded) is a :class:`ConfigError` naming the file."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(str(p), "no such file", "an existing YAML file")
@@ -49,13 +143,26 @@ def read_yaml(path: str | os.PathLike) -> Any:
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(str(p), type(exc).__name__, "a readable UTF-8 text file") from None
+    loader = _UniqueKeyLoader(text)
     try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_bounds(node)
+        return loader.construct_document(node)
+    except _Refused as exc:
+        where = _loc(tuple(reversed(exc.path))) if exc.path else "(top level)"
+        raise ConfigError(f"{p.name}: {where} (line {exc.node.start_mark.line + 1})", exc.value,
+                          exc.expected) from None
+    except ConfigError as exc:
+        raise ConfigError(f"{p.name}: {exc.field}", exc.value, exc.expected) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1})" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise ConfigError(f"{p.name}{where}", problem, "valid YAML") from None
+    finally:
+        loader.dispose()
 
 
 def _loc(loc: tuple) -> str:

@@ -1,0 +1,104 @@
+"""What one YAML file may stand for is bounded (aliases expanded), and every error message is bounded:
+a "billion laughs" file is refused at once with exit 2, never expanded by validation, by a message or
+by the resolved-scenario writer."""
+
+import subprocess
+import sys
+import time
+
+import pytest
+
+from aeroarm.cli import main
+from aeroarm.config import YAML_MAX_DEPTH, YAML_MAX_VALUES, read_yaml
+from aeroarm.errors import ConfigError, short_repr
+
+
+def laughs(levels: int = 9, indent: str = "    ") -> str:
+    """``levels`` lines of nine aliases each: the last anchor stands for 9^levels strings."""
+    lines = [f'{indent}a0: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    lines += [f"{indent}a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, levels)]
+    return "\n".join(lines) + "\n"
+
+
+def _scenario(uav: str, gains: str) -> str:
+    return f"name: laughs\nsim: {{duration: 0.02}}\ncontroller:\n  uav: {uav}\n  uav_gains:\n{gains}"
+
+
+@pytest.mark.parametrize("uav,gains", [
+    ("ndobc", laughs() + "    c: *a8\n"),  # a known gain given 9^9 strings: its message used to build the whole repr
+    ("open_loop", laughs()),  # never validated: the resolved-scenario writer used to expand it (3.4 GB)
+])
+def test_billion_laughs_is_refused_at_once(tmp_path, uav, gains):
+    f = tmp_path / "laughs.yaml"
+    f.write_text(_scenario(uav, gains))
+    out = tmp_path / "run"
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "aeroarm.cli", "run", str(f), "--out", str(out)],
+                       capture_output=True, text=True, timeout=60)
+    wall = time.perf_counter() - t0
+    assert p.returncode == 2, (p.returncode, p.stderr[-2000:])
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr[-2000:]
+    assert lines[0].startswith("aeroarm: error: laughs.yaml: controller.uav_gains.a"), lines[0]
+    assert f"more than {YAML_MAX_VALUES} values once its aliases (*name) are expanded" in lines[0]
+    assert len(lines[0]) < 400 and not out.exists()
+    assert wall < 30, wall  # the import and the check; it used to take minutes
+
+
+def test_a_huge_value_in_a_message_is_not_built_whole():
+    # ConfigError of a value standing for 9^9 items, in a subprocess (the old code takes minutes).
+    code = ("from aeroarm.errors import ConfigError\nx = ['lol'] * 9\nfor _ in range(8): x = [x] * 9\n"
+            "print(len(str(ConfigError('controller.uav_gains.c', x, 'a valid number'))))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
+    assert p.returncode == 0 and int(p.stdout) < 300, (p.stdout, p.stderr[-2000:])
+
+
+def test_short_repr_is_repr_when_short_and_bounded_otherwise():
+    class Obj:
+        def __repr__(self):
+            return "Obj()"
+
+    for v in (1, -3, 2.5, float("nan"), "abc", b"x", None, True, [], [1, "a"], (), (1,), (1, 2), {}, {"a": [1, (2,)]},
+              set(), {3}, frozenset(), frozenset({4}), Obj(), list(range(30)), "x" * 500, list(range(1000))):
+        r = repr(v)
+        assert short_repr(v) == (r if len(r) <= 120 else r[:117] + "..."), v
+    a = [1]
+    a.append(a)
+    assert short_repr(a) == repr(a) == "[1, [...]]"
+    assert short_repr(10 ** 100000) == "<an integer of about 100000 digits>"  # repr would raise ValueError
+    e = ConfigError("k" * 10000, "v" * 10000, "e" * 10000)
+    assert len(str(e)) < 1000 and str(e).startswith("kkk") and "..." in str(e)
+
+
+@pytest.mark.parametrize("text,needles", [
+    ("a: &a [*a]\n", ["a[0] (line 1)", "an alias inside the value of its own anchor"]),
+    ("a: " + "[" * 100 + "]" * 100 + "\n", [f"values nested more than {YAML_MAX_DEPTH} levels deep"]),
+    # nesting through aliases: each anchor one level deeper than the last
+    ("".join(f"a{i}: &a{i} [*a{i - 1}]\n" if i else "a0: &a0 [1]\n" for i in range(80)),
+     [f"values nested more than {YAML_MAX_DEPTH} levels deep (aliases expanded)"]),
+    ("? [1, 2]\n: 3\n", ["line 1", "a list as a key", "a plain key"]),
+    ("seed: 1" + "0" * 5000 + "\n", ["line 1", "an integer of 5001 characters", "at most 1000 digits"]),
+    ("name: 2001-99-99\n", ["line 1", "'2001-99-99'", "a valid YAML timestamp (month must be in 1..12)"]),
+    ("seed: !!float abc\n", ["line 1", "'abc'", "a valid YAML float"]),
+    ("seed: !!int abc\n", ["line 1", "'abc'", "a valid YAML int"]),
+])
+def test_yaml_that_cannot_be_read_as_data_is_a_clean_error(tmp_path, capsys, text, needles):
+    f = tmp_path / "s.yaml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as exc:
+        read_yaml(f)
+    assert str(exc.value).startswith("s.yaml: ")
+    code = main(["run", str(f), "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    for n in needles:
+        assert n in err, (n, err)
+
+
+def test_a_plain_file_within_the_bounds_loads_as_before(tmp_path):
+    # Aliases that stay within the bounds keep working (one gain table shared by two scenarios' keys).
+    f = tmp_path / "ok.yaml"
+    f.write_text("x: &v [1, 2, 3]\ny: *v\nz: {a: *v}\n" + laughs(5, indent=""))
+    d = read_yaml(f)
+    assert d["x"] == d["y"] == d["z"]["a"] == [1, 2, 3] and len(d["a4"]) == 9
+    assert read_yaml(f) == d
