@@ -52,7 +52,7 @@ def _check_inertia(value, *, allow_zero: bool = False):
     if ev[0] + ev[1] < ev[2] - tol:
         raise ValueError(
             "principal moments that satisfy the triangle inequality (I1 + I2 >= I3), "
-            f"got principal moments {np.round(ev, 9).tolist()}"
+            f"got principal moments {[float(f'{x:.9g}') for x in ev]}"
         )
     return value
 
@@ -184,7 +184,9 @@ UAV_INERTIA_MIN_RATIO = 1e-6
 class UAVSpec(Strict):
     """The multirotor alone (paper m_q, J_q): mass [kg], inertia about its CoM [kg m^2], rotors."""
 
-    mass: Positive
+    # kg; at least 1 g (the lightest multirotors weigh tens of grams): a mass of 1e-300 kg made the
+    # controllers' thrust vector m (a + g e3) underflow to zero and divide by it
+    mass: Annotated[float, Field(ge=1e-3, allow_inf_nan=False)]
     inertia: InertiaSpec
     rotors: RotorsSpec
     lateral_force_max: Optional[Positive] = None
@@ -323,6 +325,8 @@ class PlatformSpec(Strict):
     """A platform: the multirotor and (optionally) its arm."""
 
     name: str = "platform"
-    g: Positive = 9.81
+    # m/s^2: from 0.1 (below the Moon's 1.62) to 100 (four times Jupiter's 24.8); a g of 5e-324 made the
+    # controllers divide by a thrust that underflows to zero
+    g: Annotated[float, Field(ge=0.1, le=100.0, allow_inf_nan=False)] = 9.81
     uav: UAVSpec
     arm: Optional[ArmSpec] = None

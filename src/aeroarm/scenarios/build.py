@@ -262,8 +262,25 @@ def _joint_limits(platform: Platform, mode: str) -> dict:
             "qd_max": tuple(arm.rate_limits().tolist()), "joint_units": tuple(units)}
 
 
+def _check_time_scale(field: str, values, least: float, what: str) -> None:
+    """A reference period or duration shorter than ``least`` [s] is refused: the controller could not
+    sample it, and one of 1e-300 s made 2 pi / T infinite (a NaN reference in a completed run)."""
+    for i, v in enumerate(np.atleast_1d(np.asarray(values, float))):
+        if not v >= least:
+            where = f"{field}[{i}]" if np.ndim(values) else field
+            raise ConfigError(where, float(v), f"at least {least:g} s ({what})")
+
+
 def _build_reference(spec: ScenarioSpec, platform: Platform, initial: PlantState):
     r = spec.reference
+    T_c = 1.0 / spec.sim.ctrl_rate  # s, the control period
+    if r.type == "helix":
+        _check_time_scale("reference.period", r.period, 2 * T_c, "two control periods: a shorter one cannot be sampled")
+        if r.arm_period is not None:
+            _check_time_scale("reference.arm_period", r.arm_period, 2 * T_c,
+                              "two control periods: a shorter one cannot be sampled")
+    if r.type == "quintic":
+        _check_time_scale("reference.duration", r.duration, T_c, "one control period")
     n = platform.n_joints
     q_home = platform.arm.q_home if n else np.zeros(0)
     psi = math.radians(r.psi_deg)

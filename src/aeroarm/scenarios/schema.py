@@ -6,6 +6,7 @@ initial state, reference, controller and disturbances, and a seed.
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import Field, model_validator
@@ -41,14 +42,15 @@ class SimSpec(Strict):
     def _rates(self):
         for key in ("ctrl_rate", "log_rate"):
             rate = getattr(self, key)
-            ratio = 1.0 / (rate * self.dt)
-            if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            product = rate * self.dt  # (a tiny rate underflows it to 0, a huge one overflows the ratio)
+            ratio = 1.0 / product if product > 0.0 else math.inf
+            if not math.isfinite(ratio) or ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
                 raise ValueError(
                     f"{key} = {rate:g} Hz such that 1/({key} * dt) is a whole number of plant steps "
                     f"(dt = {self.dt:g} s gives {ratio:.6g})"
                 )
         n = self.duration / self.dt
-        if abs(n - round(n)) > 1e-6:
+        if not math.isfinite(n) or abs(n - round(n)) > 1e-6:
             raise ValueError(f"duration a whole number of plant steps dt = {self.dt:g} s, got {self.duration:g} s")
         return self
 
@@ -116,7 +118,7 @@ class OpenLoopSpec(Strict):
 
     wrench: Union[Literal["hover", "zero"], Annotated[list[Finite], Field(min_length=6, max_length=6)]] = "hover"
     tau: Union[Literal["gravity", "zero"], list[Finite]] = "gravity"
-    script: Optional[list[list[Finite]]] = None  # rows t, f_x, f_y, f_z, M_x, M_y, M_z, tau_1..n
+    script: Optional[Annotated[list[list[Finite]], Field(min_length=1)]] = None  # rows t, f_x, f_y, f_z, M_x, M_y, M_z, tau_1..n
     csv: Optional[str] = None  # same columns, with a header row
 
     @model_validator(mode="after")
