@@ -400,7 +400,7 @@ def _nothing(d):
 # stderr, or a completed run with a NaN reference).
 @pytest.mark.parametrize("platform_edit,scenario_edit,uav,needles", [
     (_set(["g"], 5e-324), _nothing, "pid", ["g: got 5e-324", "greater than or equal to 0.1"]),  # ZeroDivisionError
-    (_set(["uav", "mass"], 1e-300), _nothing, "ndobc", ["uav.mass: got 1e-300", "greater than or equal to 0.001"]),
+    (_set(["uav", "mass"], 1e-300), _nothing, "ndobc", ["uav.mass: got 1e-300", "a UAV mass of at least 0.001 kg (1 g)"]),
     (_set(["uav", "inertia"], [0.36, 0.36, 1e308]), _nothing, "ndobc", ["uav.inertia", "triangle inequality"]),  # warning
     (_nothing, _set(["sim", "log_rate"], 1e-320), "ndobc", ["log_rate", "gives inf"]),  # ZeroDivisionError
     (_nothing, _set(["sim", "dt"], 5e-324), "ndobc", ["sim:", "gives inf"]),  # OverflowError

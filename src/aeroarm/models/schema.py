@@ -181,15 +181,25 @@ RotorsSpec = Annotated[
 UAV_INERTIA_MIN_RATIO = 1e-6
 
 
+#: The lightest UAV accepted [kg]: 1 g (the lightest multirotors weigh tens of grams). A mass of
+#: 1e-300 kg made the controllers' thrust vector m (a + g e3) underflow to zero and divide by it.
+UAV_MASS_MIN = 1e-3
+
+
 class UAVSpec(Strict):
     """The multirotor alone (paper m_q, J_q): mass [kg], inertia about its CoM [kg m^2], rotors."""
 
-    # kg; at least 1 g (the lightest multirotors weigh tens of grams): a mass of 1e-300 kg made the
-    # controllers' thrust vector m (a + g e3) underflow to zero and divide by it
-    mass: Annotated[float, Field(ge=1e-3, allow_inf_nan=False)]
+    mass: Positive  # kg, at least UAV_MASS_MIN
     inertia: InertiaSpec
     rotors: RotorsSpec
     lateral_force_max: Optional[Positive] = None
+
+    @field_validator("mass")
+    @classmethod
+    def _mass(cls, v):
+        if v < UAV_MASS_MIN:
+            raise ValueError(f"a UAV mass of at least {UAV_MASS_MIN:g} kg (1 g)")
+        return v
 
     @field_validator("inertia")
     @classmethod
