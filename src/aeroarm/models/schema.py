@@ -52,7 +52,7 @@ def _check_inertia(value, *, allow_zero: bool = False):
     if ev[0] + ev[1] < ev[2] - tol:
         raise ValueError(
             "principal moments that satisfy the triangle inequality (I1 + I2 >= I3), "
-            f"got principal moments {np.round(ev, 9).tolist()}"
+            f"got principal moments {[float(f'{x:.9g}') for x in ev]}"
         )
     return value
 
@@ -183,13 +183,25 @@ RotorsSpec = Annotated[
 UAV_INERTIA_MIN_RATIO = 1e-6
 
 
+#: The lightest UAV accepted [kg]: 1 g (the lightest multirotors weigh tens of grams). A mass of
+#: 1e-300 kg made the controllers' thrust vector m (a + g e3) underflow to zero and divide by it.
+UAV_MASS_MIN = 1e-3
+
+
 class UAVSpec(Strict):
     """The multirotor alone (paper m_q, J_q): mass [kg], inertia about its CoM [kg m^2], rotors."""
 
-    mass: Positive  # kg, the UAV alone (with the motors on link 0, not the arm's links)
+    mass: Positive  # kg, the UAV alone (with the motors on link 0, not the arm's links); at least UAV_MASS_MIN
     inertia: InertiaSpec  # kg m^2, about the CoM: a scalar, 3 principal moments or a 3x3 matrix
     rotors: RotorsSpec  # a list of rotors, or {ring: ...}
     lateral_force_max: Optional[Positive] = None  # N; read but not used by any model or controller yet
+
+    @field_validator("mass")
+    @classmethod
+    def _mass(cls, v):
+        if v < UAV_MASS_MIN:
+            raise ValueError(f"a UAV mass of at least {UAV_MASS_MIN:g} kg (1 g)")
+        return v
 
     @field_validator("inertia")
     @classmethod
@@ -326,6 +338,8 @@ class PlatformSpec(Strict):
     """A platform: the multirotor and (optionally) its arm."""
 
     name: str = "platform"
-    g: Positive = 9.81  # m/s^2, gravity
+    # m/s^2, gravity: from 0.1 (below the Moon's 1.62) to 100 (four times Jupiter's 24.8); a g of 5e-324 made the
+    # controllers divide by a thrust that underflows to zero
+    g: Annotated[float, Field(ge=0.1, le=100.0, allow_inf_nan=False)] = 9.81
     uav: UAVSpec
     arm: Optional[ArmSpec] = None  # None: a UAV without an arm
