@@ -301,7 +301,7 @@ def judge_bad_input(code: int, err: str, warned: list, what: str) -> None:
     assert "Traceback" not in err, err
     lines = err.strip().splitlines()
     # One line per bad field (a file's errors are all reported at once), each a clean error line.
-    assert 1 <= len(lines) <= 51 and all(ln.startswith("aeroarm: error: ") or ln.startswith("... and ")
+    assert lines and len(lines) <= 51 and all(ln.startswith("aeroarm: error: ") or ln.startswith("... and ")
                                          for ln in lines), (what, err)
     assert not warned, (what, warned)  # the CLI would print each warning: a line that is not an error
 

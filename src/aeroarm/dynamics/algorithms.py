@@ -198,6 +198,19 @@ def world_placements(ji, Rl, pl, oR, op):
 
 
 @jitable
+def _kinematics(ji, jf, q):
+    """The local and the world placements of every joint at ``q``: ``(Rl, pl, oR, op)``."""
+    nj = ji.shape[0]
+    Rl = np.empty((nj, 3, 3))
+    pl = np.empty((nj, 3))
+    placements(ji, jf, q, Rl, pl)
+    oR = np.empty((nj, 3, 3))
+    op = np.empty((nj, 3))
+    world_placements(ji, Rl, pl, oR, op)
+    return Rl, pl, oR, op
+
+
+@jitable
 def _add_subspace(ji, jf, i, x, out, oi):
     """``out[oi] += S_i x[iv : iv + nv]`` (a joint's motion from its rates)."""
     iv = ji[i, _IV]
@@ -537,12 +550,7 @@ def frame_kinematics(ji, jf, fjoint, ff, q, v, frame, p_W, v_W, J):
     (world axes) and ``J`` (6, nv) its Jacobian in Pinocchio's LOCAL_WORLD_ALIGNED convention
     (linear velocity of the frame origin and angular velocity, world axes)."""
     nj = ji.shape[0]
-    Rl = np.empty((nj, 3, 3))
-    pl = np.empty((nj, 3))
-    placements(ji, jf, q, Rl, pl)
-    oR = np.empty((nj, 3, 3))
-    op = np.empty((nj, 3))
-    world_placements(ji, Rl, pl, oR, op)
+    Rl, pl, oR, op = _kinematics(ji, jf, q)
     jnt = fjoint[frame]
     pf = np.empty(3)
     for r in range(3):
@@ -620,12 +628,7 @@ def coriolis_matrix(ji, jf, q, v, C):
     ancestors in world coordinates and those of ``dJ_i/dt`` are ``v_j x S_j`` (docs/models.md)."""
     nj = ji.shape[0]
     nv = C.shape[0]
-    Rl = np.empty((nj, 3, 3))
-    pl = np.empty((nj, 3))
-    placements(ji, jf, q, Rl, pl)
-    oR = np.empty((nj, 3, 3))
-    op = np.empty((nj, 3))
-    world_placements(ji, Rl, pl, oR, op)
+    Rl, pl, oR, op = _kinematics(ji, jf, q)
     # world-frame subspaces S^W (a row per column of J), their rates dS^W = v_j x S^W, body velocities v^W,
     # inertias I^W
     SWt = np.zeros((nv, 6))
