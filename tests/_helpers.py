@@ -32,3 +32,13 @@ def flip_argument(module, monkeypatch, name, index):
         return orig(*args)
 
     monkeypatch.setattr(module, name, wrong)
+
+
+def set_at(path, value):
+    """An edit of a nested mapping: ``d[path[0]]...[path[-1]] = value`` (for mutated platform files)."""
+    def edit(d):
+        node = d
+        for k in path[:-1]:
+            node = node[k]
+        node[path[-1]] = value
+    return edit

@@ -12,6 +12,7 @@ from aeroarm.cli import main
 from aeroarm.models.platform import PRESET_DIR
 
 from ._urdf import joint, link, robot, serial_urdf, urdf_platform
+from ._helpers import set_at as _set
 
 OCTO = yaml.safe_load((PRESET_DIR / "octo_s1000.yaml").read_text())
 
@@ -20,15 +21,6 @@ def platform_with(edit):
     d = copy.deepcopy(OCTO)
     edit(d)
     return d
-
-
-def _set(path, value):
-    def edit(d):
-        node = d
-        for k in path[:-1]:
-            node = node[k]
-        node[path[-1]] = value
-    return edit
 
 
 def _del(path):

@@ -48,6 +48,8 @@ from aeroarm.models.schema import PlatformSpec
 from aeroarm.scenarios.schema import ScenarioSpec
 from aeroarm.simulation.result import COMPLETED, STATUSES, SimResult
 
+from ._helpers import set_at as _set
+
 FAST_EXAMPLES = 120
 SLOW_EXAMPLES = 1500
 WATCHDOG_S = 120  # an example that takes longer hangs (one takes 0.1-0.5 s; the machine may be loaded)
@@ -383,15 +385,6 @@ def test_the_generator_reaches_every_outcome():
             codes["check"].add(cli(["check", str(d / "platform.yaml")])[0])
             codes["run"].add(cli(["run", str(d / "scenario.yaml"), "--out", str(d / "run")])[0])
     assert {0, 2} <= codes["run"] and {0, 2} <= codes["check"], codes
-
-
-def _set(path, value):
-    def edit(d):
-        node = d
-        for k in path[:-1]:
-            node = node[k]
-        node[path[-1]] = value
-    return edit
 
 
 def _nothing(d):
