@@ -119,20 +119,22 @@ def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     return np.array([[1.0, 0.0, -st], [0.0, cf, sf * ct], [0.0, -sf, cf * ct]])
 
 
-def quat_to_R(q_xyzw: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a quaternion ``(x, y, z, w)``; the quaternion is normalised first."""
-    x, y, z, w = q_xyzw.tolist() if type(q_xyzw) is np.ndarray else map(float, q_xyzw)
+@jitable
+def rot_of_quat(x, y, z, w):
+    """The rotation of the quaternion ``(x, y, z, w)`` as three rows of floats, normalised first."""
     n = x * x + y * y + z * z + w * w
     if n != 1.0:
         s = 1.0 / math.sqrt(n)
         x, y, z, w = x * s, y * s, z * s, w * s
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+            (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+            (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
+
+
+def quat_to_R(q_xyzw: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a quaternion ``(x, y, z, w)``; the quaternion is normalised first."""
+    x, y, z, w = q_xyzw.tolist() if type(q_xyzw) is np.ndarray else map(float, q_xyzw)
+    return np.array(rot_of_quat(x, y, z, w))
 
 
 @jitable

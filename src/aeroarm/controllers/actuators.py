@@ -13,7 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _jit
+from .._jit import jitable, kernel
 from ..models.platform import Platform
+from .allocation import allocate_into
 from .base import Command
 
 
@@ -31,53 +34,129 @@ class Applied:
     joint_saturated: np.ndarray
 
 
+@jitable
+def lateral_unallocated(fully_actuated, f, applied, unalloc, axis_sat, saturated):
+    """An under-actuated layout makes no lateral body force: a commanded one is logged as unallocated
+    (``f[:2] - applied[:2]``) and its axes flagged. Returns the saturation flag."""
+    if not fully_actuated and (f[0] != 0.0 or f[1] != 0.0):
+        for k in range(2):
+            unalloc[k] = f[k] - applied[k]
+            axis_sat[k] = f[k] != 0.0
+        return True
+    return saturated
+
+
+@jitable
+def actuate_into(rotors, fully_actuated, f_max, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi,
+                 res_floor, w_ref, f, M, tau, app_f, app_M, app_tau, T, unalloc, axis_sat, joint_sat):
+    """One command ``(f, M, tau)`` through the actuators into ``app_f, app_M, app_tau``, the thrusts ``T``
+    (NaN in ``ideal_wrench`` mode), the unallocated wrench and the saturation flags (the module
+    docstring). ``rotors``: allocate (:func:`~aeroarm.controllers.allocation.allocate_into`, its arrays
+    as :class:`~aeroarm.controllers.allocation.Allocator` holds them); else the ideal wrench. Returns
+    ``(saturated, settled)``; ``settled`` False: the allocation's active set did not settle, nothing is
+    written but the joints, and the caller solves with :meth:`Allocator.solve`."""
+    for i in range(tau.shape[0]):  # joint torques clipped to +-tau_max, both modes
+        x = tau[i]
+        joint_sat[i] = abs(x) > tau_max[i]
+        app_tau[i] = min(max(x, -tau_max[i]), tau_max[i]) if joint_sat[i] else x
+    if rotors:
+        w_d = np.empty(6)
+        for k in range(3):
+            w_d[k] = f[k]
+            w_d[3 + k] = M[k]
+        sat, _, settled = allocate_into(B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref,
+                                        w_d, T, unalloc, axis_sat)
+        if not settled:
+            return False, False
+        w = B @ T
+        for k in range(3):
+            app_f[k] = w[k]
+            app_M[k] = w[3 + k]
+        return lateral_unallocated(fully_actuated, f, w, unalloc, axis_sat, sat), True
+    for k in range(6):
+        unalloc[k] = 0.0
+        axis_sat[k] = False
+    for k in range(3):
+        app_f[k] = f[k]
+        app_M[k] = M[k]
+    for i in range(T.shape[0]):
+        T[i] = np.nan
+    if not fully_actuated and (f[0] != 0.0 or f[1] != 0.0):
+        for k in range(2):  # no lateral body force without tilted rotors: what is dropped is logged
+            unalloc[k] = f[k]
+            axis_sat[k] = f[k] != 0.0
+            app_f[k] = 0.0
+    fz = min(max(f[2], 0.0), f_max)
+    if fz != f[2]:
+        unalloc[2] = f[2] - fz
+        axis_sat[2] = True
+        app_f[2] = fz
+    sat = False
+    for k in range(6):
+        sat = sat or axis_sat[k]
+    return sat, True
+
+
+@kernel("fffvmmimvmvvvvvvvvvvvbbbbbb")
+def ACTUATE(rotors, fully_actuated, f_max, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi,
+            res_floor, w_ref, f, M, tau, app_f, app_M, app_tau, T, unalloc, flags):
+    """:func:`actuate_into`; ``flags``: the six axis flags, the n joint flags, then saturated and settled."""
+    n = tau.shape[0]
+    axis_sat = np.zeros(6, dtype=np.bool_)
+    joint_sat = np.zeros(n, dtype=np.bool_)
+    sat, settled = actuate_into(rotors != 0.0, fully_actuated != 0.0, f_max, tau_max, B, Br, rows, K, k0, A, sqrtW,
+                                b_reg, T_min, T_max, lo, hi, res_floor, w_ref, f, M, tau, app_f, app_M, app_tau, T,
+                                unalloc, axis_sat, joint_sat)
+    for k in range(6):
+        flags[k] = 1.0 if axis_sat[k] else 0.0
+    for i in range(n):
+        flags[6 + i] = 1.0 if joint_sat[i] else 0.0
+    flags[6 + n] = 1.0 if sat else 0.0
+    flags[7 + n] = 1.0 if settled else 0.0
+
+
 class Actuators:
-    """Turns a :class:`Command` into the wrench and torques the plant receives."""
+    """Turns a :class:`Command` into the wrench and torques the plant receives: :func:`actuate_into`,
+    as Python or as the kernel :data:`ACTUATE` (``compiled``)."""
 
     def __init__(self, platform: Platform, mode: str = "rotors", *, compiled: bool = False):
         if mode not in ("rotors", "ideal_wrench"):
             raise ValueError(f"actuator_model: got {mode!r}, expected 'rotors' or 'ideal_wrench'")
         self.mode = mode
         self.uav = platform.uav
+        self.compiled = bool(compiled) and _jit.ENABLED
         self.allocator = platform.allocator(compiled=compiled) if mode == "rotors" else None
         n = platform.n_joints
-        self.tau_max = platform.arm.tau_max if platform.arm is not None else np.zeros(0)
-        self._nan_thrusts = np.full(self.uav.n_rotors, np.nan)
+        self.tau_max = np.asarray(platform.arm.tau_max, dtype=float) if platform.arm is not None else np.zeros(0)
         self.f_max = float(np.sum(self.uav.T_max * np.maximum(self.uav.axes[:, 2], 0.0)))
-        self._zero6 = np.zeros(6, dtype=bool)
         self.n = n
-        self._tau_max_list = self.tau_max.tolist()
-        self._no_joint_sat = np.zeros(n, dtype=bool)
-        self._no_joint_sat.setflags(write=False)
+        m = self.uav.n_rotors
+        if self.allocator is not None:
+            self.alloc_args = self.allocator._args
+        else:  # (not read in ideal_wrench mode; typed placeholders for the kernel)
+            z1, z2 = np.zeros(1), np.zeros((1, 1))
+            self.alloc_args = (np.zeros((6, m)), z2, np.zeros(1, dtype=np.int64), z2, z1, z2, z1, z1, z1, z1, z1, z1,
+                               z1, np.ones(6))
+        self._flags = np.zeros(8 + n)
 
     def apply(self, cmd: Command) -> Applied:
-        # Most periods clip no joint: that case is decided on floats and shares one all-False array.
-        if any(abs(x) > m for x, m in zip(cmd.tau.tolist(), self._tau_max_list)):
-            joint_sat = np.abs(cmd.tau) > self.tau_max
-            tau = np.minimum(np.maximum(cmd.tau, -self.tau_max), self.tau_max)
+        n, m = self.n, self.uav.n_rotors
+        f, M, tau = (np.asarray(x, dtype=float) for x in (cmd.f_B, cmd.M_B, cmd.tau))
+        app_f, app_M, app_tau, T, unalloc = np.empty(3), np.empty(3), np.empty(n), np.empty(m), np.empty(6)
+        rotors, fully = self.mode == "rotors", bool(self.uav.fully_actuated)
+        if self.compiled:
+            fl = self._flags
+            ACTUATE.get()(float(rotors), float(fully), self.f_max, self.tau_max, *self.alloc_args, f, M, tau,
+                          app_f, app_M, app_tau, T, unalloc, fl)
+            axis_sat, joint_sat = fl[:6] != 0.0, fl[6:6 + n] != 0.0
+            sat, settled = fl[6 + n] != 0.0, fl[7 + n] != 0.0
         else:
-            joint_sat, tau = self._no_joint_sat, cmd.tau
-        if self.mode == "rotors":
-            sol = self.allocator.solve(np.concatenate([cmd.f_B, cmd.M_B]))
-            w = sol.applied
-            unalloc, sat, axis_sat = sol.unallocated, sol.saturated, sol.axis_saturated
-            if not self.uav.fully_actuated and (cmd.f_B[0] != 0.0 or cmd.f_B[1] != 0.0):
-                # A lateral force is not among the commanded rows of an under-actuated layout: log it.
-                unalloc, axis_sat = unalloc.copy(), axis_sat.copy()
-                unalloc[:2] = cmd.f_B[:2] - w[:2]
-                axis_sat[:2] = cmd.f_B[:2] != 0.0
-                sat = True
-            return Applied(w[:3], w[3:], tau, sol.thrusts, unalloc, sat, axis_sat, joint_sat)
-        f = cmd.f_B.copy()
-        unalloc = np.zeros(6)
-        axis_sat = self._zero6.copy()
-        if not self.uav.fully_actuated and (f[0] != 0.0 or f[1] != 0.0):
-            unalloc[:2] = f[:2]  # no lateral body force without tilted rotors: what is dropped is logged
-            axis_sat[:2] = f[:2] != 0.0
-            f[:2] = 0.0
-        fz = min(max(f[2], 0.0), self.f_max)
-        if fz != f[2]:
-            unalloc[2] = f[2] - fz
-            axis_sat[2] = True
-            f[2] = fz
-        return Applied(f, cmd.M_B.copy(), tau, self._nan_thrusts, unalloc, bool(axis_sat.any()), axis_sat, joint_sat)
+            axis_sat, joint_sat = np.zeros(6, dtype=bool), np.zeros(n, dtype=bool)
+            sat, settled = actuate_into(rotors, fully, self.f_max, self.tau_max, *self.alloc_args, f, M, tau,
+                                        app_f, app_M, app_tau, T, unalloc, axis_sat, joint_sat)
+        if not settled:  # the allocator's own fallback (SciPy's BVLS), then the same lateral check
+            sol = self.allocator.solve(np.concatenate([f, M]))
+            T, unalloc, axis_sat = sol.thrusts, sol.unallocated.copy(), sol.axis_saturated.copy()
+            app_f, app_M = sol.applied[:3].copy(), sol.applied[3:].copy()
+            sat = lateral_unallocated(fully, f, sol.applied, unalloc, axis_sat, sol.saturated)
+        return Applied(app_f, app_M, app_tau, T, unalloc, bool(sat), axis_sat, joint_sat)

@@ -703,6 +703,7 @@ def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, t
     return tau, S_new, ArmOut(tau, Dm_hat, e, ed, s)
 
 
+@jitable
 def computed_torque_law(K_p, K_v, H, C, G, q, qd, q_d, qd_d, qdd_d):
     """Computed torque: ``H (qdd_d - K_v ed - K_p e) + C qd + G``.
 
@@ -712,6 +713,7 @@ def computed_torque_law(K_p, K_v, H, C, G, q, qd, q_d, qd_d, qdd_d):
     return H @ (qdd_d - K_v * ed - K_p * e) + C @ qd + G, e, ed
 
 
+@jitable
 def pd_gravity_law(K_p, K_v, G, q, qd, q_d, qd_d):
     """PD plus gravity compensation: ``-K_p e - K_v ed + G(q)``."""
     e = q - q_d

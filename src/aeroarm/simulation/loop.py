@@ -9,6 +9,7 @@ The run ends with a status (:mod:`aeroarm.simulation.result`) and a message.
 
 from __future__ import annotations
 
+import functools
 import gc
 import math
 from dataclasses import dataclass
@@ -18,7 +19,8 @@ import numpy as np
 from ..controllers.actuators import Actuators
 from ..controllers.base import Measurement
 from ..disturbances.base import DisturbanceContext, DisturbanceWrench
-from .._jit import kernel
+from .._jit import jitable, kernel
+from ..layout import Layout
 from ..geometry import euler_zyx_of, quat_of
 from ..plants.base import PlantInput, PlantState
 from .result import (COMPLETED, DIVERGED, GROUND_STRIKE, INTERRUPTED, JOINT_LIMIT, STATE_BOUND, TILT_LIMIT,
@@ -71,46 +73,108 @@ def _joint_limit_message(i: int, q: float, qd: float, limits: Limits) -> str:
     return (f"joint {i + 1} rate {qd * k:.6g} {unit}/s, past its qd_max {limits.qd_max[i] * k:.6g} {unit}/s")
 
 
+#: The codes of :func:`state_code`, in its order of checks, and the status each one ends a run with.
+STATE_OK, STATE_NAN, STATE_TILT, STATE_GROUND, STATE_P, STATE_V, STATE_W, STATE_QD, STATE_JOINT = range(9)
+STATE_STATUS = (None, DIVERGED, TILT_LIMIT, GROUND_STRIKE, STATE_BOUND, STATE_BOUND, STATE_BOUND, STATE_BOUND,
+                JOINT_LIMIT)
+#: The packed thresholds of :func:`state_code` (:meth:`Limits` as floats: :func:`limits_packed`).
+LIMITS = Layout(name="limits", cos_tilt=(), has_ground="bool", ground_z=(), position_bound=(), velocity_bound=(),
+                rate_bound=(), joint_rate_bound=(), end_at_joint_limit="bool")
+
+
+def limits_packed(limits: Limits) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``limits`` as :func:`state_code` reads it: the :data:`LIMITS` record, then the per-joint lower,
+    upper and rate limits (empty when the arm's limits are not checked)."""
+    rec = LIMITS.pack((math.cos(math.radians(limits.tilt_max_deg)), limits.ground_z is not None,
+                       0.0 if limits.ground_z is None else limits.ground_z, limits.position_bound,
+                       limits.velocity_bound, limits.rate_bound, limits.joint_rate_bound, limits.joint_limits == "end"))
+    return (rec, np.array(limits.q_lower, dtype=float), np.array(limits.q_upper, dtype=float),
+            np.array(limits.qd_max, dtype=float))
+
+
+@jitable
+def state_code(p, v, w, q, qd, c33, lim, q_lo, q_hi, qd_max, joint_flags):
+    """Which check of the run's state fails first (:data:`STATE_OK` if none): a non-finite state, the
+    tilt (``c33 = R[2, 2]``), the ground, ``|p|``, ``|v|``, ``|w|``, the joint rates, the arm's limits
+    (this one only ends the run when ``lim`` says so). ``p, v, w`` (3), ``q, qd`` (n): floats (arrays or
+    lists); ``lim`` the :data:`LIMITS` record; a joint past its limit sets ``joint_flags[i] = 1.0``."""
+    n = len(q)
+    tot = p[0] + p[1] + p[2] + v[0] + v[1] + v[2] + w[0] + w[1] + w[2] + c33
+    for i in range(n):
+        tot += q[i] + qd[i]
+    if not math.isfinite(tot):
+        return STATE_NAN
+    if c33 < lim[_L_COS]:
+        return STATE_TILT
+    if lim[_L_HAS_GROUND] != 0.0 and p[2] < lim[_L_GROUND]:
+        return STATE_GROUND
+    if p[0] * p[0] + p[1] * p[1] + p[2] * p[2] > lim[_L_P] * lim[_L_P]:
+        return STATE_P
+    if v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > lim[_L_V] * lim[_L_V]:
+        return STATE_V
+    if w[0] * w[0] + w[1] * w[1] + w[2] * w[2] > lim[_L_W] * lim[_L_W]:
+        return STATE_W
+    for i in range(n):
+        if abs(qd[i]) > lim[_L_QD]:
+            return STATE_QD
+    past = False
+    for i in range(len(q_hi)):
+        if q[i] > q_hi[i] + JOINT_LIMIT_TOL or q[i] < q_lo[i] - JOINT_LIMIT_TOL or abs(qd[i]) > qd_max[i] + JOINT_RATE_TOL:
+            joint_flags[i] = 1.0
+            past = True
+    if past and lim[_L_END] != 0.0:
+        return STATE_JOINT
+    return STATE_OK
+
+
+_L_COS, _L_HAS_GROUND, _L_GROUND, _L_P, _L_V, _L_W, _L_QD, _L_END = (
+    LIMITS.offset(k) for k in ("cos_tilt", "has_ground", "ground_z", "position_bound", "velocity_bound", "rate_bound",
+                               "joint_rate_bound", "end_at_joint_limit"))
+
+
+@functools.lru_cache(maxsize=32)
+def _limits_floats(limits: Limits) -> tuple[list, ...]:
+    """:func:`limits_packed` as lists of floats (what :func:`check_state` reads every step), once per limits."""
+    return tuple(a.tolist() for a in limits_packed(limits))
+
+
+def state_message(code: int, p, v, w, q, qd, c33: float, limits: Limits) -> str:
+    """The message of a failed check :func:`state_code` returned ``code`` for (its status is
+    ``STATE_STATUS[code]``)."""
+    if code == STATE_NAN:
+        return "state is not finite (NaN or inf)"
+    if code == STATE_TILT:
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, c33))))
+        return f"tilt {tilt:.1f} deg exceeds tilt_max_deg {limits.tilt_max_deg:g}"
+    if code == STATE_GROUND:
+        return f"UAV height {p[2]:.3f} m below ground_z {limits.ground_z:g} m"
+    if code in (STATE_P, STATE_V, STATE_W):
+        name, x, bound = {STATE_P: ("|p|", p, limits.position_bound), STATE_V: ("|v|", v, limits.velocity_bound),
+                          STATE_W: ("|w|", w, limits.rate_bound)}[code]
+        return f"{name} = {math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]):.3g} exceeds its bound {bound:g}"
+    if code == STATE_QD:
+        return f"max |qd| = {max(map(abs, qd)):.3g} exceeds joint_rate_bound {limits.joint_rate_bound:g}"
+    lo, hi, vmax = limits.q_lower, limits.q_upper, limits.qd_max
+    first = next(i for i in range(len(q)) if q[i] > hi[i] + JOINT_LIMIT_TOL or q[i] < lo[i] - JOINT_LIMIT_TOL
+                 or abs(qd[i]) > vmax[i] + JOINT_RATE_TOL)
+    return _joint_limit_message(first, q[first], qd[first], limits)
+
+
 def check_state(s: PlantState, limits: Limits, joint_flags: list | None = None) -> tuple[str, str] | None:
-    """The status and message if ``s`` ends the run, else ``None`` (cheap: runs every step, on floats).
+    """The status and message if ``s`` ends the run, else ``None`` (:func:`state_code` on the state's
+    floats, then :func:`state_message`).
 
     A joint past its position limit or ``qd_max`` sets ``joint_flags[i] = 1.0`` (when given) and, with
     ``limits.joint_limits == "end"``, ends the run with status ``joint_limit``.
     """
-    p0, p1, p2 = s.p_W.tolist()
-    v0, v1, v2 = s.v_W.tolist()
-    w0, w1, w2 = s.w_B.tolist()
-    q, qd = s.q.tolist(), s.qd.tolist()
+    packed = _limits_floats(limits)
+    p, v, w, q, qd = s.p_W.tolist(), s.v_W.tolist(), s.w_B.tolist(), s.q.tolist(), s.qd.tolist()
     c = float(s.R_WB[2, 2])
-    if not math.isfinite(p0 + p1 + p2 + v0 + v1 + v2 + w0 + w1 + w2 + sum(q) + sum(qd) + c):
-        return DIVERGED, "state is not finite (NaN or inf)"
-    if c < math.cos(math.radians(limits.tilt_max_deg)):
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, c))))
-        return TILT_LIMIT, f"tilt {tilt:.1f} deg exceeds tilt_max_deg {limits.tilt_max_deg:g}"
-    if limits.ground_z is not None and p2 < limits.ground_z:
-        return GROUND_STRIKE, f"UAV height {p2:.3f} m below ground_z {limits.ground_z:g} m"
-    for name, mag2, bound in (("|p|", p0 * p0 + p1 * p1 + p2 * p2, limits.position_bound),
-                              ("|v|", v0 * v0 + v1 * v1 + v2 * v2, limits.velocity_bound),
-                              ("|w|", w0 * w0 + w1 * w1 + w2 * w2, limits.rate_bound)):
-        if mag2 > bound * bound:
-            return STATE_BOUND, f"{name} = {math.sqrt(mag2):.3g} exceeds its bound {bound:g}"
-    if qd:
-        top = max(map(abs, qd))
-        if top > limits.joint_rate_bound:
-            return STATE_BOUND, f"max |qd| = {top:.3g} exceeds joint_rate_bound {limits.joint_rate_bound:g}"
-    if limits.q_upper:
-        lo, hi, vmax = limits.q_lower, limits.q_upper, limits.qd_max
-        first = None
-        for i in range(len(q)):
-            qi, vi = q[i], qd[i]
-            if qi > hi[i] + JOINT_LIMIT_TOL or qi < lo[i] - JOINT_LIMIT_TOL or abs(vi) > vmax[i] + JOINT_RATE_TOL:
-                if joint_flags is not None:
-                    joint_flags[i] = 1.0
-                if first is None:
-                    first = i
-        if first is not None and limits.joint_limits == "end":
-            return JOINT_LIMIT, _joint_limit_message(first, q[first], qd[first], limits)
-    return None
+    flags = joint_flags if joint_flags is not None else [0.0] * len(q)
+    code = state_code(p, v, w, q, qd, c, *packed, flags)
+    if code == STATE_OK:
+        return None
+    return STATE_STATUS[code], state_message(code, p, v, w, q, qd, c, limits)
 
 
 #: First log column of the attitude as a quaternion (x, y, z, w), then roll, pitch, yaw (after t, ref_psi,
