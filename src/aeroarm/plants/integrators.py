@@ -267,6 +267,7 @@ class FlatStepper:
         ji = self.flat.joint_int
         if any(int(t) == FREE_FLYER for t in ji[1:, JOINT_INT.type]):
             raise ValueError("FlatStepper: a free flyer must be the first joint of the model")
+        self.integrator = integrator
         self._fn = FLAT_INTEGRATORS[integrator].get()
         self._ji = ji
         self._jf = self.flat.joint_float
