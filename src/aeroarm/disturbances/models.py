@@ -24,9 +24,8 @@ from typing import Literal, Optional, Sequence
 
 import numpy as np
 
-from .. import _jit
-from .._jit import kernel
 from ..errors import ConfigError
+from . import packed as _pk
 from .base import DisturbanceBase, DisturbanceContext, DisturbanceWrench
 
 Target = Literal["uav_force", "uav_moment", "joint", "ee_force"]
@@ -56,6 +55,19 @@ THETA_MAX_DEFAULT = math.radians(80.0)
 L_MIN = 1.0e-9
 
 _TWO_PI = 2.0 * math.pi
+
+_NO_STATE = np.zeros(0)  # the state of a stateless disturbance
+
+
+def _add_one(kind: int, p: np.ndarray, state: np.ndarray, t: float, ctx: DisturbanceContext,
+             out: DisturbanceWrench) -> int:
+    """One disturbance's wrench at ``t`` added into ``out`` by :func:`aeroarm.disturbances.packed.add_one`
+    (compiled when the kernels are on): the source the packed engine runs. Returns its code."""
+    status = np.zeros(1)
+    _pk.ADD_ONE.call(_pk.ADD_ONE.get(), (kind, p, state, float(t), ctx.p_W, ctx.R_WB, ctx.v_W, ctx.w_B, ctx.q,
+                                         ctx.qd, ctx.p_ee_W, ctx.v_ee_W, out.force_W, out.moment_B, out.joint,
+                                         out.F_ee_W, out.tau_ee_W, status))
+    return int(status[0])
 
 
 def _target_field(target: str) -> str:
@@ -132,15 +144,30 @@ class Constant(DisturbanceBase):
                 self._parts.append((field_name, s * _vec(value, field_name, size)))
         if not self._parts:
             raise ConfigError("Constant", None, "at least one of force_W, moment_B, joint, F_ee_W")
+        parts = dict(self._parts)
+        joint_value = parts.get("joint")
+        self._joint_k = 0 if joint_value is None else joint_value.shape[0]
+        self._p = _pk.CONSTANT_PARAMS.pack(
+            _pk.ConstantParams(self.t_start, self.t_stop, self._joint_k, parts.get("force_W"), parts.get("moment_B"),
+                               parts.get("F_ee_W"), joint_value), self._joint_k)
+
+    def _check_joints(self, n: int) -> None:
+        if self._joint_k not in (0, 1, n):
+            raise ConfigError(f"{self.name}.joint", dict(self._parts)["joint"].tolist(),
+                              f"{n} values (one per joint) or one value (added to each)")
+
+    def packed(self, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+        """Parameters and state for :func:`~aeroarm.disturbances.packed.add_packed` (``n_joints`` checked)."""
+        self._check_joints(n_joints)
+        return self._p.copy(), np.zeros(0)
 
     def reset(self, rng: np.random.Generator) -> None:
         """Nothing to restore (stateless)."""
 
     def add_to(self, t: float, ctx: DisturbanceContext, out: DisturbanceWrench) -> None:
-        if self.t_start <= t < self.t_stop:
-            for field_name, value in self._parts:
-                target = getattr(out, field_name)
-                target += value
+        if self._joint_k > 1:
+            self._check_joints(out.joint.shape[0])
+        _add_one(_pk.CONSTANT, self._p, _NO_STATE, t, ctx, out)
 
 
 class Sinusoid(DisturbanceBase):
@@ -188,8 +215,21 @@ class Sinusoid(DisturbanceBase):
         self._has_offset = bool(np.any(self.offset))
         self.t_start, self.t_stop = _window(t_start, t_stop)
         self.name = name or f"sinusoid_{target}"
-        self._awp = list(zip(self.amplitude.tolist(), self.omega.tolist(), self.phase.tolist()))
-        self._offset_list = self.offset.tolist()
+        self._p = _pk.SINUSOID_PARAMS.pack(
+            _pk.SinusoidParams(self.t_start, self.t_stop, _pk.TARGET_CODES[self._field], self._has_offset, k,
+                               self.amplitude, self.omega, self.phase, self.offset), k)
+
+    def _check_size(self, n: int) -> None:
+        k = self.amplitude.shape[0]
+        if k not in (1, n):
+            raise ConfigError(f"{self.name}.amplitude", self.amplitude.tolist(),
+                              f"{n} values (one per joint) or one value (added to each)")
+
+    def packed(self, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+        """Parameters and state for :func:`~aeroarm.disturbances.packed.add_packed` (``n_joints`` checked)."""
+        if self._field == "joint":
+            self._check_size(n_joints)
+        return self._p.copy(), np.zeros(0)
 
     @classmethod
     def table_d(cls, target: Target, *, scale: float = 1.0, name: Optional[str] = None) -> "Sinusoid":
@@ -207,28 +247,9 @@ class Sinusoid(DisturbanceBase):
         """Nothing to restore (stateless)."""
 
     def add_to(self, t: float, ctx: DisturbanceContext, out: DisturbanceWrench) -> None:
-        if not (self.t_start <= t < self.t_stop):
-            return
-        if _jit.ENABLED:  # the same sums in a kernel, added in place
-            _ADD_SINES.get()(getattr(out, self._field), self.amplitude, self.omega, self.phase, self.offset,
-                             1.0 if self._has_offset else 0.0, t)
-            return
-        # On floats (math.sin per axis: a few axes, each far cheaper than a NumPy call).
-        vals = [a * math.sin(w * t + p) for a, w, p in self._awp]
-        if self._has_offset:
-            vals = [x + c for x, c in zip(vals, self._offset_list)]
-        target = getattr(out, self._field)
-        target += vals
-
-
-@kernel("bvvvvff")
-def _ADD_SINES(target, amplitude, omega, phase, offset, has_offset, t):
-    """``target_i += A_i sin(w_i t + phi_i) (+ c_i)``: :meth:`Sinusoid.add_to`, in place."""
-    for i in range(amplitude.shape[0]):
-        x = amplitude[i] * math.sin(omega[i] * t + phase[i])
-        if has_offset != 0.0:
-            x = x + offset[i]
-        target[i] = target[i] + x
+        if self._field == "joint" and self.amplitude.shape[0] > 1:
+            self._check_size(out.joint.shape[0])
+        _add_one(_pk.SINUSOID, self._p, _NO_STATE, t, ctx, out)
 
 
 def table_d_sinusoids(*, scale: float = 1.0) -> list[Sinusoid]:
