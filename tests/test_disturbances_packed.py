@@ -13,7 +13,7 @@ import pytest
 from aeroarm import _jit
 from aeroarm.disturbances import packed as pk
 from aeroarm.disturbances.base import DisturbanceContext, DisturbanceWrench
-from aeroarm.disturbances.models import Constant, Sinusoid, table_d_sinusoids
+from aeroarm.disturbances.models import Constant, CuttingLoad, Gust, Sinusoid, table_d_sinusoids
 from aeroarm.errors import ConfigError
 
 N = 3
@@ -110,6 +110,24 @@ def sinusoids():
         Sinusoid("joint", [0.3], [2.0], [1.0], offset=[0.1], t_start=0.2)]
 
 
+def gusts():
+    return [Gust(10.0, (2.0, 1.0, 0.0), t_start=0.5, duration=1.0, scale=0.8),
+            Gust(3.0, (0.0, 0.0, -1.0), t_start=1.0, duration=0.25, target="ee_force")]
+
+
+def cutting_loads():
+    return [CuttingLoad((6.0, 0.0, 0.0), t_start=0.5, t_stop=1.5, onset=0.5),
+            CuttingLoad((0.0, -2.0, 1.0), t_start=0.25, t_stop=None, onset=0.0, scale=2.0, target="uav_force")]
+
+
+def mixed():
+    return [constants()[0], gusts()[0], sinusoids()[0], cutting_loads()[0], constants()[1], gusts()[1],
+            cutting_loads()[1], sinusoids()[-1]]
+
+
+MIXED_EVENTS = (0.2, 0.25, 0.5, 1.0, 1.25, 1.5, 2.0)
+
+
 def test_zero_disturbances_pack_to_empty_valid_arrays():
     P = pk.pack_disturbances([], N)
     assert P.kinds.shape == (0,) and P.p_off.tolist() == [0] and P.s_off.tolist() == [0]
@@ -124,7 +142,10 @@ def test_zero_disturbances_pack_to_empty_valid_arrays():
 
 
 @pytest.mark.parametrize("make,events", [(constants, (0.25, 0.5, 1.0, 1.5, 2.0)),
-                                         (sinusoids, (0.2, 0.5, 1.75))])
+                                         (sinusoids, (0.2, 0.5, 1.75)),
+                                         (gusts, (0.5, 1.0, 1.25, 1.5)),
+                                         (cutting_loads, (0.25, 0.5, 1.0, 1.5)),
+                                         (mixed, MIXED_EVENTS)])
 def test_packed_equals_add_to_along_a_trajectory(make, events):
     ds = make()
     rows = run_three(ds, contexts(crossing(*events)))
@@ -163,6 +184,25 @@ def test_add_to_is_the_formula_it_replaced():
                   for a, f, p, o in zip((1.0, 2.0, 3.0), (0.5, 1.5, 0.0), (0.1, 0.2, 0.3), (0.5, 0.0, -0.5))]
         assert w.moment_B.tolist() == expect
         assert not np.any(w.F_ee_W) and not np.any(w.tau_ee_W)
+
+
+def test_gust_and_cutting_load_add_to_is_the_formula_it_replaced():
+    g = Gust(10.0, (2.0, 1.0, 0.0), t_start=0.5, duration=1.0, scale=0.8)
+    cl = CuttingLoad((6.0, 0.0, -3.0), t_start=0.5, t_stop=1.5, onset=0.5, scale=1.5)
+    step = CuttingLoad((1.0, 2.0, 3.0), t_start=0.25, t_stop=None, onset=0.0, target="uav_force")
+    n_g = np.array([2.0, 1.0, 0.0]) / math.sqrt(5.0)
+    for ctx in contexts(crossing(0.25, 0.5, 1.0, 1.5)):
+        t = ctx.t
+        w = DisturbanceWrench(N)
+        for d in (g, cl, step):
+            d.add_to(t, ctx, w)
+        s = t - 0.5
+        c = 1.0 - math.cos(2.0 * math.pi * s / 1.0) if 0.0 <= s <= 1.0 else 0.0
+        F_step = [1.0, 2.0, 3.0] if t >= 0.25 else [0.0] * 3
+        assert w.force_W.tolist() == [x + c * h for x, h in zip(F_step, 0.5 * 8.0 * n_g)]
+        a = min(1.0, (t - 0.5) / 0.5) if 0.5 <= t < 1.5 else 0.0
+        assert w.F_ee_W.tolist() == [a * x for x in (9.0, 0.0, -4.5)]
+        assert g.magnitude(t) == 0.5 * 8.0 * c and cl.factor(t) == a
 
 
 def test_a_wrong_packed_parameter_is_caught():

@@ -303,27 +303,21 @@ class Gust(DisturbanceBase):
             raise ConfigError("t_start", t_start, "a finite time [s]")
         self.T_g = T
         self.name = name
+        self._p = _pk.GUST_PARAMS.pack(_pk.GustParams(_pk.TARGET_CODES[self._field], self.t_g, T, self.half_force))
 
     def magnitude(self, t: float) -> float:
         """``(F/2)(1 - cos(2 pi (t - t_g)/T_g))`` inside the gust, else 0 [N]."""
-        s = t - self.t_g
-        if s < 0.0 or s > self.T_g:
-            return 0.0
-        return 0.5 * self.peak_force * (1.0 - math.cos(_TWO_PI * s / self.T_g))
+        return 0.5 * self.peak_force * _pk.gust_shape(t, self.t_g, self.T_g)
+
+    def packed(self, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+        """Parameters and state for :func:`~aeroarm.disturbances.packed.add_packed`."""
+        return self._p.copy(), np.zeros(0)
 
     def reset(self, rng: np.random.Generator) -> None:
         """Nothing to restore (stateless)."""
 
     def add_to(self, t: float, ctx: DisturbanceContext, out: DisturbanceWrench) -> None:
-        s = t - self.t_g
-        if s < 0.0 or s > self.T_g:
-            return
-        c = 1.0 - math.cos(_TWO_PI * s / self.T_g)
-        target = getattr(out, self._field)
-        h = self.half_force
-        target[0] += c * h[0]
-        target[1] += c * h[1]
-        target[2] += c * h[2]
+        _add_one(_pk.GUST, self._p, _NO_STATE, t, ctx, out)
 
 
 class CuttingLoad(DisturbanceBase):
@@ -360,27 +354,22 @@ class CuttingLoad(DisturbanceBase):
         if not (math.isfinite(self.onset) and self.onset >= 0.0):
             raise ConfigError("onset", onset, "a ramp duration >= 0 [s]")
         self.name = name
+        self._p = _pk.CUTTING_LOAD_PARAMS.pack(
+            _pk.CuttingLoadParams(_pk.TARGET_CODES[self._field], self.t_start, self.t_stop, self.onset, self.force))
 
     def factor(self, t: float) -> float:
         """Ramp factor in [0, 1] at ``t``."""
-        if not (self.t_start <= t < self.t_stop):
-            return 0.0
-        if self.onset == 0.0:
-            return 1.0
-        return min(1.0, (t - self.t_start) / self.onset)
+        return _pk.cutting_factor(t, self.t_start, self.t_stop, self.onset)
+
+    def packed(self, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+        """Parameters and state for :func:`~aeroarm.disturbances.packed.add_packed`."""
+        return self._p.copy(), np.zeros(0)
 
     def reset(self, rng: np.random.Generator) -> None:
         """Nothing to restore (stateless)."""
 
     def add_to(self, t: float, ctx: DisturbanceContext, out: DisturbanceWrench) -> None:
-        a = self.factor(t)
-        if a == 0.0:
-            return
-        target = getattr(out, self._field)
-        F = self.force
-        target[0] += a * F[0]
-        target[1] += a * F[1]
-        target[2] += a * F[2]
+        _add_one(_pk.CUTTING_LOAD, self._p, _NO_STATE, t, ctx, out)
 
 
 # --------------------------------------------------------------------------------------------

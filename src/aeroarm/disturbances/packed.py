@@ -32,6 +32,8 @@ KINDS = {"Constant": CONSTANT, "Sinusoid": SINUSOID, "Gust": GUST, "CuttingLoad"
 #: Target codes of a one-target kind: the parts of the wrench, as in ``TARGET_FIELDS`` of the models.
 TARGET_CODES = {"force_W": 0, "moment_B": 1, "joint": 2, "F_ee_W": 3}
 
+_TWO_PI = 2.0 * math.pi
+
 #: The sections of ``out`` (:func:`add_packed`) for ``n`` joints: field -> slice.
 def out_slices(n: int) -> dict[str, slice]:
     return {"force_W": slice(0, 3), "moment_B": slice(3, 6), "joint": slice(6, 6 + n),
@@ -134,6 +136,85 @@ def sinusoid_add(p, t, target):
         target[i] = target[i] + x
 
 
+# -- Gust ------------------------------------------------------------------------------------------
+class GustParams(NamedTuple):
+    """:class:`~aeroarm.disturbances.models.Gust`: the "1 - cos" gust of Table D ``hover.gust``."""
+
+    target: int  # :data:`TARGET_CODES` (force_W or F_ee_W)
+    t_g: float  # start [s]
+    T_g: float  # duration [s], > 0
+    half_force: tuple  # (3,) (F/2) n_g, inertial [N]
+
+
+GUST_PARAMS = Layout(GustParams, name="gust_params", target="int", t_g=(), T_g=(), half_force=3)
+_read_gust = GUST_PARAMS.reader()
+_TARGET_GUST = GUST_PARAMS.offset("target")
+
+
+@jitable
+def gust_shape(t, t_g, T_g):
+    """``1 - cos(2 pi (t - t_g) / T_g)`` for ``t_g <= t <= t_g + T_g``, else 0 (spec Part 2 Table D
+    ``hover.gust``)."""
+    s = t - t_g
+    if s < 0.0 or s > T_g:
+        return 0.0
+    return 1.0 - math.cos(_TWO_PI * s / T_g)
+
+
+@jitable
+def gust_add(p, t, target):
+    """:meth:`Gust.add_to`: ``target += (F/2)(1 - cos(2 pi (t - t_g)/T_g)) n_g`` inside the gust."""
+    P = _read_gust(p, 0)
+    if t - P.t_g < 0.0 or t - P.t_g > P.T_g:
+        return
+    c = gust_shape(t, P.t_g, P.T_g)
+    h = P.half_force
+    target[0] = target[0] + c * h[0]
+    target[1] = target[1] + c * h[1]
+    target[2] = target[2] + c * h[2]
+
+
+# -- CuttingLoad ------------------------------------------------------------------------------------
+class CuttingLoadParams(NamedTuple):
+    """:class:`~aeroarm.disturbances.models.CuttingLoad`: a force with a linear onset, then released."""
+
+    target: int  # :data:`TARGET_CODES` (F_ee_W or force_W)
+    t_start: float  # [s]
+    t_stop: float  # [s] (inf: never released)
+    onset: float  # ramp duration [s], >= 0
+    force: tuple  # (3,) s F0, inertial [N]
+
+
+CUTTING_LOAD_PARAMS = Layout(CuttingLoadParams, name="cutting_load_params", target="int", t_start=(), t_stop=(),
+                             onset=(), force=3)
+_read_cutting_load = CUTTING_LOAD_PARAMS.reader()
+_TARGET_CUTTING_LOAD = CUTTING_LOAD_PARAMS.offset("target")
+
+
+@jitable
+def cutting_factor(t, t_start, t_stop, onset):
+    """The ramp factor in [0, 1]: ``min(1, (t - t_start)/onset)`` on ``[t_start, t_stop)`` (1 for a
+    step, ``onset = 0``), else 0 (Table D ``hover.branch``)."""
+    if not (t_start <= t < t_stop):
+        return 0.0
+    if onset == 0.0:
+        return 1.0
+    return min(1.0, (t - t_start) / onset)
+
+
+@jitable
+def cutting_load_add(p, t, target):
+    """:meth:`CuttingLoad.add_to`: ``target += a(t) F`` (``a`` of :func:`cutting_factor`), nothing when 0."""
+    P = _read_cutting_load(p, 0)
+    a = cutting_factor(t, P.t_start, P.t_stop, P.onset)
+    if a == 0.0:
+        return
+    F = P.force
+    target[0] = target[0] + a * F[0]
+    target[1] = target[1] + a * F[1]
+    target[2] = target[2] + a * F[2]
+
+
 # -- one disturbance, and all of them ----------------------------------------------------------------
 @jitable
 def add_one(kind, p, s, t, p_W, R_WB, v_W, w_B, q, qd, p_ee, v_ee, f, m, j, F, tau):
@@ -145,6 +226,12 @@ def add_one(kind, p, s, t, p_W, R_WB, v_W, w_B, q, qd, p_ee, v_ee, f, m, j, F, t
         return 0
     if kind == SINUSOID:
         sinusoid_add(p, t, _target(int(p[_TARGET_SINUSOID]), f, m, j, F))
+        return 0
+    if kind == GUST:
+        gust_add(p, t, _target(int(p[_TARGET_GUST]), f, m, j, F))
+        return 0
+    if kind == CUTTING_LOAD:
+        cutting_load_add(p, t, _target(int(p[_TARGET_CUTTING_LOAD]), f, m, j, F))
         return 0
     return -1
 
