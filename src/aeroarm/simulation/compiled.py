@@ -38,6 +38,7 @@ from ..controllers.actuators import actuate_into, lateral_unallocated
 from ..dynamics.algorithms import coriolis_matrix, crba, frame_kinematics, rnea, aba_work
 from ..dynamics.flat import FRAME_FLOAT, JOINT_FLOAT, JOINT_INT, flatten
 from ..disturbances.packed import add_packed as _add_disturbances
+from ..disturbances.packed import packed_error
 from ..errors import ConfigError
 from ..geometry import euler_zyx_of, quat_of, rot_of_quat
 from ..layout import Layout
@@ -89,8 +90,9 @@ HELD = Layout(name="held", cmd_f=3, cmd_M=3, cmd_tau="n", app_f=3, app_M=3, app_
               axis_sat=6, joint_sat="n", has_cmd=())
 #: The run's counters (floats in the run state): the next step, rows written, the status code, and why a chunk
 #: returned (0: rows or the end, 1: an allocation for Python).
-COUNTERS = Layout(name="counters", k=(), rows=(), code=(), pause=(), done=())
-_K, _ROWS, _CODE, _PAUSE, _DONE = (COUNTERS.offset(k) for k in ("k", "rows", "code", "pause", "done"))
+COUNTERS = Layout(name="counters", k=(), rows=(), code=(), pause=(), done=(), dist_status=(), ee=3)
+_K, _ROWS, _CODE, _PAUSE, _DONE, _DIST, _EE = (COUNTERS.offset(k) for k in ("k", "rows", "code", "pause", "done",
+                                                                           "dist_status", "ee"))
 PAUSE_NONE, PAUSE_ALLOCATION = 0, 1
 #: The status code of a completed run (beside :data:`~aeroarm.simulation.loop.STATE_STATUS`'s).
 CODE_RUNNING, CODE_COMPLETED = -1, -2
@@ -468,8 +470,15 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
                 from_ee_p, from_ee_v = p_ee, v_ee
             else:
                 from_ee_p, from_ee_v = p_W, v_W
-            _add_disturbances(dkinds, dpoff, dparams, dsoff, dstate, t, p_W, R, v_W, w_B, q[7:], v[6:], from_ee_p,
-                              from_ee_v, dw)
+            bad_d = _add_disturbances(dkinds, dpoff, dparams, dsoff, dstate, t, p_W, R, v_W, w_B, q[7:], v[6:],
+                                      from_ee_p, from_ee_v, dw)
+            if bad_d != 0:  # a disturbance that cannot be evaluated here: Python raises its error
+                run[_DIST] = bad_d
+                for kk in range(3):
+                    run[_EE + kk] = from_ee_p[kk]
+                run[_K] = k
+                run[_DONE] = 1.0
+                return
         if k % cfg.log_every == 0 or k == cfg.n_steps:
             if not have_ee:
                 ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve)
@@ -694,6 +703,8 @@ def simulate_compiled(plant, controller, reference, *, actuators, initial, sim: 
     except KeyboardInterrupt as exc:
         t_int = run[_K] * sim.dt
         status, message = INTERRUPTED, f"t = {t_int:.3f} s: {str(exc) or 'interrupted (SIGINT)'}"
+    if run[_DIST] != 0:  # what the disturbance's add_to raises on the Python engine
+        raise packed_error(list(disturbances), int(run[_DIST]), run[_EE:_EE + 3].copy())
     k = int(run[_K])
     t = k * sim.dt
     code = int(run[_CODE])
