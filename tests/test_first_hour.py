@@ -231,8 +231,39 @@ def test_arm_gains_on_a_platform_without_an_arm_are_refused(tmp_path, capsys):
                                  "controller": {"uav": "asmc", "arm": "ndob", "arm_gains": {"omega_o": 30.0}}}))
     code, _, err = run_cli(["run", str(f), "--out", str(tmp_path / "o")], capsys)
     assert code == 2
-    assert error_lines(err) == ["aeroarm: error: s.yaml: controller.arm_gains.omega_o: got 30.0, expected no arm "
+    assert error_lines(err) == [NO_ARM_CONTROLLER.format(arm="ndob"),
+                                "aeroarm: error: s.yaml: controller.arm_gains.omega_o: got 30.0, expected no arm "
                                 "gains: the platform has no arm"]
+
+
+NO_ARM_CONTROLLER = ("aeroarm: error: s.yaml: controller.arm: got '{arm}', expected no arm controller: the platform "
+                     "has no arm (leave controller.arm out, or give a platform with an arm)")
+
+
+@pytest.mark.parametrize("arm", ["ndob", "asmc", "computed_torque", "pd_gravity"])
+@pytest.mark.parametrize("command", ["run", "check"])
+def test_an_arm_controller_on_a_platform_without_an_arm_is_refused(arm, command, tmp_path, capsys):
+    # it used to be ignored silently: the run went on with the UAV controller alone
+    plat = copy.deepcopy(OCTO)
+    del plat["arm"]
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"sim": {"duration": 0.01}, "platform": plat,
+                                 "controller": {"uav": "asmc", "arm": arm}}))
+    out = tmp_path / "o"
+    code, stdout, err = run_cli([command, str(f)] + (["--out", str(out)] if command == "run" else []), capsys)
+    assert code == 2
+    assert error_lines(err) == [NO_ARM_CONTROLLER.format(arm=arm)]
+    assert stdout == "" and sorted(p.name for p in tmp_path.iterdir()) == ["s.yaml"]  # nothing written
+
+
+def test_an_open_loop_arm_on_a_platform_without_an_arm_is_accepted(tmp_path, capsys):
+    plat = copy.deepcopy(OCTO)
+    del plat["arm"]
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"sim": {"duration": 0.01}, "platform": plat,
+                                 "controller": {"uav": "asmc", "arm": "open_loop"}}))
+    code, _, err = run_cli(["check", str(f)], capsys)
+    assert code == 0, err
 
 
 def test_unknown_gains_are_checked_against_the_chosen_controller(tmp_path, capsys):

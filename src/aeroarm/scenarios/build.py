@@ -424,9 +424,15 @@ def scaled_platform(platform: Platform, unc) -> Platform:
 def build(spec: ScenarioSpec, base: Path) -> Built:
     platform = load_platform(spec, base)
     n = platform.n_joints
-    if not n and spec.controller.arm_gains:  # an arm controller's gains with no arm: refused, not ignored
-        raise config_errors([ConfigError(f"controller.arm_gains.{k}", v, "no arm gains: the platform has no arm")
-                             for k, v in spec.controller.arm_gains.items()])
+    if not n:  # an arm controller or its gains with no arm: refused, not ignored
+        errors = [ConfigError(f"controller.arm_gains.{k}", v, "no arm gains: the platform has no arm")
+                  for k, v in spec.controller.arm_gains.items()]
+        if spec.controller.arm != "open_loop":
+            errors.insert(0, ConfigError("controller.arm", spec.controller.arm,
+                                         "no arm controller: the platform has no arm (leave controller.arm out, "
+                                         "or give a platform with an arm)"))
+        if errors:
+            raise config_errors(errors)
     sim = spec.sim
     truth = scaled_platform(platform, spec.uncertainty)
     try:
