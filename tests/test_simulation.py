@@ -274,3 +274,77 @@ def test_the_log_carries_its_column_groups_and_the_report_reads_them(tmp_path):
     # A controller column named like a loop column is still the controller's (no name matching).
     back.meta["log_groups"]["controller"] = groups["controller"] + ["q_1"]
     assert "q_1" in controller_columns(back)
+
+
+class FailingLaw:
+    """Hovers on a nominal thrust, then at ``t_fail`` does arithmetic that fails: a float division by
+    zero, a solve with a singular matrix (an arm inertia gone singular), or a division under numpy's
+    floating-point traps."""
+
+    name = "failing+law"
+
+    def __init__(self, kind, t_fail=0.05):
+        self.kind, self.t_fail = kind, t_fail
+
+    def reset(self):
+        pass
+
+    def update(self, t, meas, ref):
+        if t >= self.t_fail - 1e-12:
+            if self.kind == "zero_division":
+                1.0 / (t - t)
+            elif self.kind == "singular":
+                np.linalg.solve(np.zeros((3, 3)), np.ones(3))
+            else:
+                with np.errstate(all="raise"):
+                    np.float64(1.0) / np.float64(0.0)
+        return Command(np.array([0.0, 0.0, 80.0]), np.zeros(3), np.zeros(3))
+
+    def log_values(self):
+        return {}
+
+
+@pytest.mark.parametrize("kind,error", [("zero_division", "float division by zero (ZeroDivisionError)"),
+                                        ("singular", "Singular matrix (LinAlgError)"),
+                                        ("fp_trap", "divide by zero encountered in scalar divide (FloatingPointError)")])
+def test_a_numerical_failure_in_a_control_law_ends_the_run_with_a_status(kind, error, hexa):
+    from aeroarm.simulation.result import CONTROLLER_ERROR, STATUSES
+
+    plant = CoupledPlant(hexa)
+    init = PlantState(np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), hexa.arm.q_home.copy(), np.zeros(3))
+    res = simulate(plant, FailingLaw(kind), Hold(np.zeros(3), JointHold(hexa.arm.q_home)),
+                   actuators=Actuators(hexa, "ideal_wrench"), initial=init, sim=SimConfig(duration=1.0, log_rate=100))
+    assert res.status == CONTROLLER_ERROR and CONTROLLER_ERROR in STATUSES
+    assert res.message == f"t = 0.050 s: controller failing+law: {error}"
+    assert res.t_end == pytest.approx(0.05)
+    assert res.t.tolist() == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04])  # the rows logged until then kept
+    assert np.all(np.isfinite(res["p_z"]))
+
+
+def test_a_controller_error_in_a_cli_run_writes_the_run_folder_and_exits_1(tmp_path, capsys, monkeypatch):
+    # A law of the real controllers that divides by zero at t = 0.1 s (as an extreme gain or state would):
+    # the run used to end with exit 3 and a traceback, its log lost.
+    from aeroarm.controllers.composite import DecoupledController
+
+    update = DecoupledController.update
+
+    def failing(self, t, meas, ref):
+        cmd = update(self, t, meas, ref)
+        if t >= 0.1 - 1e-12:
+            return float(cmd.f_B[2]) / 0.0
+        return cmd
+
+    monkeypatch.setattr(DecoupledController, "update", failing)
+    out = tmp_path / "o"
+    code = main(["run", "helix_full_ndobc", "--out", str(out), "--set", "sim.duration=0.3",
+                 "--set", "sim.log_rate=100"])
+    std = capsys.readouterr()
+    message = "t = 0.100 s: controller ndobc+ndob: float division by zero (ZeroDivisionError)"
+    assert code == 1 and "Traceback" not in std.err and "internal error" not in std.err, std.err
+    assert std.out.startswith(f"helix_full_ndobc: controller_error ({message})")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "controller_error" and summary["message"] == message
+    r = SimResult.load_parquet(out / "log.parquet")
+    assert r.status == "controller_error" and r.message == message
+    assert r.t.tolist() == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]  # the folder in place, no .partial left

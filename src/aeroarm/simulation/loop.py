@@ -21,8 +21,8 @@ from ..disturbances.base import DisturbanceContext, DisturbanceWrench
 from .._jit import kernel
 from ..geometry import euler_zyx_of, quat_of
 from ..plants.base import PlantInput, PlantState
-from .result import (COMPLETED, DIVERGED, GROUND_STRIKE, INTERRUPTED, JOINT_LIMIT, STATE_BOUND, TILT_LIMIT,
-                     SimResult)
+from .result import (COMPLETED, CONTROLLER_ERROR, CONTROLLER_NUMERICAL_ERRORS, DIVERGED, GROUND_STRIKE, INTERRUPTED,
+                     JOINT_LIMIT, STATE_BOUND, TILT_LIMIT, SimResult, controller_error_message)
 
 
 @dataclass(frozen=True)
@@ -293,7 +293,12 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
                                    axis_sat, joint_sat)
                 if bad is None:
                     ref = reference(t)
-                    cmd = controller.update(t, meas, ref)
+                    try:
+                        cmd = controller.update(t, meas, ref)
+                    except CONTROLLER_NUMERICAL_ERRORS as exc:  # ends the run with a status; the log so far kept
+                        status = CONTROLLER_ERROR
+                        message = f"t = {t:.3f} s: {controller_error_message(controller, exc)}"
+                        break
                     app = actuators.apply(cmd)
                     applied_f, applied_M, applied_tau = app.f_B, app.M_B, app.tau
                     axis_sat, joint_sat = app.axis_saturated, app.joint_saturated

@@ -20,9 +20,27 @@ TILT_LIMIT = "tilt_limit"
 GROUND_STRIKE = "ground_strike"
 STATE_BOUND = "state_bound"
 JOINT_LIMIT = "joint_limit"  # a joint past its position limit or qd_max, with sim.joint_limits = end
+CONTROLLER_ERROR = "controller_error"  # a numerical failure in a control law (CONTROLLER_NUMERICAL_ERRORS)
 INTERRUPTED = "interrupted"  # Ctrl-C or SIGTERM: the run stopped where it was, its log kept
 INCOMPLETE = "incomplete"  # written while the run goes; left so by a run killed outright (SIGKILL)
-STATUSES = (COMPLETED, DIVERGED, TILT_LIMIT, GROUND_STRIKE, STATE_BOUND, JOINT_LIMIT, INTERRUPTED, INCOMPLETE)
+STATUSES = (COMPLETED, DIVERGED, TILT_LIMIT, GROUND_STRIKE, STATE_BOUND, JOINT_LIMIT, CONTROLLER_ERROR,
+            INTERRUPTED, INCOMPLETE)
+
+#: What a control law's arithmetic raises on a state or gain it cannot handle (a division by zero, a
+#: singular matrix in a solve, a floating-point trap under ``numpy.seterr(all="raise")``): the run ends
+#: with status ``controller_error``, not a traceback. Any other exception in a law is a bug and is raised.
+CONTROLLER_NUMERICAL_ERRORS = (ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError)
+
+
+def controller_error_message(controller, exc: BaseException) -> str:
+    """``controller ndobc+ndob: float division by zero (ZeroDivisionError)``: the controller by its
+    name (``uav+arm``), the exception by its message and type."""
+    name = getattr(controller, "name", None) or type(controller).__name__
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    if len(text) > 200:
+        text = text[:197] + "..."
+    kind = type(exc).__name__
+    return f"controller {name}: {text} ({kind})" if text else f"controller {name}: {kind}"
 
 
 @dataclass
