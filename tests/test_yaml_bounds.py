@@ -102,3 +102,44 @@ def test_a_plain_file_within_the_bounds_loads_as_before(tmp_path):
     d = read_yaml(f)
     assert d["x"] == d["y"] == d["z"]["a"] == [1, 2, 3] and len(d["a4"]) == 9
     assert read_yaml(f) == d
+
+
+def flow_laughs(levels: int = 9) -> str:
+    """:func:`laughs` on one line (a ``--set`` value): the last anchor stands for 9^levels strings."""
+    items = ["&a0 [lol, lol, lol, lol, lol, lol, lol, lol, lol]"]
+    items += [f"&a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, levels)]
+    return "[" + ", ".join(items) + "]"
+
+
+@pytest.mark.parametrize("key,value,needles", [
+    ("controller.uav_gains.c", flow_laughs(),
+     [f"expected at most {YAML_MAX_VALUES} values in one --set value",
+      f"(it has more than {YAML_MAX_VALUES} values once its aliases (*name) are expanded)"]),
+    ("reference", "[" * 100 + "]" * 100,
+     [f"expected at most {YAML_MAX_DEPTH} levels of lists and mappings (it has values nested more than "
+      f"{YAML_MAX_DEPTH} levels deep)"]),
+    ("reference", "[" * 5000 + "]" * 5000, ["expected a valid YAML value (exceeded maximum nesting depth)"]),
+    ("reference", "[&x [*x]]", ["expected aliases (*name) of values that do not contain them"]),
+    ("seed", "1" + "0" * 5000, ["expected a number of at most 1000 digits (it has an integer of 5001 characters)"]),
+    ("reference", "{type: hold, type: helix}", ["expected each key once (it has a second value for type)"]),
+    ("reference", "{type: *undefined}", ["expected a valid YAML value (found undefined alias)"]),
+], ids=["laughs", "deep", "deeper_than_libyaml", "self_alias", "huge_int", "key_twice", "undefined_alias"])
+def test_a_set_value_is_loaded_with_the_bounds_of_a_file(key, value, needles, tmp_path, capsys):
+    # --set values were read by yaml.safe_load: no bounds (a traceback for 5000 levels or 5000 digits),
+    # a key given twice silently the last one (the run went on with reference.type helix).
+    out = tmp_path / "run"
+    code = main(["run", "hover_open_loop", "--out", str(out), "--set", f"{key}={value}"])
+    std = capsys.readouterr()
+    lines = std.err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "Traceback" not in std.err, std.err[-2000:]
+    assert lines[0].startswith(f"aeroarm: error: --set: got '{key}={value[:20]}"), lines[0]
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    assert len(lines[0]) < 500 and std.out == "" and not out.exists()
+
+
+def test_a_set_value_that_is_not_yaml_is_still_its_text():
+    from aeroarm.scenarios.build import load_scenario
+
+    spec, _ = load_scenario("hover_open_loop", ["description=a: b: c", "name=x &y", "reference.position=[1, 2, 3]"])
+    assert spec.description == "a: b: c" and spec.name == "x &y" and spec.reference.position == [1.0, 2.0, 3.0]

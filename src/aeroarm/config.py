@@ -11,7 +11,7 @@ from typing import Annotated, Any, TypeVar, Union, get_args, get_origin
 import yaml
 from pydantic import BaseModel, ConfigDict, Tag, ValidationError
 
-from .errors import ConfigError, config_errors
+from .errors import ConfigError, config_errors, short_repr
 
 T = TypeVar("T", bound=BaseModel)
 
@@ -78,11 +78,11 @@ class _Refused(Exception):
         self.node, self.value, self.expected, self.path = node, value, expected, []
 
 
-def _check_bounds(root) -> None:
+def _check_bounds(root, unit: str = "one file") -> None:
     """Refuse a composed document whose values, aliases expanded, exceed :data:`YAML_MAX_VALUES` or
     nest deeper than :data:`YAML_MAX_DEPTH`, or that holds an alias inside its own anchor (a value
     that contains itself). Each node is measured once (shared nodes are memoised), so the check
-    costs the size of the file, not of its expansion."""
+    costs the size of the file, not of its expansion. ``unit`` names what is bounded in the message."""
     measured: dict[int, tuple[int, int]] = {}  # id(node) -> (values, height) of its expansion
     open_nodes: set[int] = set()
 
@@ -126,7 +126,7 @@ def _check_bounds(root) -> None:
                            f"at most {YAML_MAX_DEPTH} levels of lists and mappings")
         if values > YAML_MAX_VALUES:
             raise _Refused(node, f"more than {YAML_MAX_VALUES} values once its aliases (*name) are expanded",
-                           f"at most {YAML_MAX_VALUES} values in one file (a long open-loop script: "
+                           f"at most {YAML_MAX_VALUES} values in {unit} (a long open-loop script: "
                            "controller.open_loop.csv)")
         return values, height
 
@@ -143,13 +143,8 @@ def read_yaml(path: str | os.PathLike) -> Any:
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(str(p), type(exc).__name__, "a readable UTF-8 text file") from None
-    loader = _UniqueKeyLoader(text)
     try:
-        node = loader.get_single_node()
-        if node is None:
-            return None
-        _check_bounds(node)
-        return loader.construct_document(node)
+        return _load_bounded(text)
     except _Refused as exc:
         where = _loc(tuple(reversed(exc.path))) if exc.path else "(top level)"
         raise ConfigError(f"{p.name}: {where} (line {exc.node.start_mark.line + 1})", exc.value,
@@ -161,8 +156,49 @@ def read_yaml(path: str | os.PathLike) -> Any:
         where = f" (line {mark.line + 1})" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise ConfigError(f"{p.name}{where}", problem, "valid YAML") from None
+
+
+def _load_bounded(text: str, unit: str = "one file") -> Any:
+    """The one document of ``text``, composed, checked against the bounds (:func:`_check_bounds`) and
+    only then constructed. Raises :class:`_Refused` (a bound), :class:`ConfigError` (a key given twice,
+    a scalar its tag cannot read; field ``line N``) or :class:`yaml.YAMLError` (not YAML)."""
+    loader = _UniqueKeyLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_bounds(node, unit)
+        return loader.construct_document(node)
     finally:
         loader.dispose()
+
+
+#: First characters of a value written as YAML structure or syntax (a flow list or mapping, an anchor,
+#: an alias, a tag, a quoted or block scalar): such a value that does not parse is refused, not read as text.
+_YAML_SYNTAX_START = tuple("[{&*!|>\"'")
+
+
+def parse_yaml_value(text: str, field: str, shown: str) -> Any:
+    """A YAML value given on the command line (``--set KEY=VALUE``), loaded as :func:`read_yaml` loads
+    a file: the same bounds (:data:`YAML_MAX_VALUES`, :data:`YAML_MAX_DEPTH`, aliases expanded; an alias
+    inside its own anchor), each key once, integers of at most :data:`YAML_MAX_INT_DIGITS` digits. What
+    breaks them is a :class:`ConfigError` naming ``field`` and the option as written (``shown``).
+
+    Text that is not YAML is the string itself (``--set description=a: b: c``), unless it is written
+    as YAML structure (starts with ``[``, ``{``, an anchor, alias, tag or quote): that is refused."""
+    try:
+        return _load_bounded(text, f"one {field} value")
+    except _Refused as exc:
+        raise ConfigError(field, shown, f"{exc.expected} (it has {exc.value})") from None
+    except ConfigError as exc:  # a key given twice, a scalar its tag cannot read (field "line N[: key]")
+        key = exc.field.split(": ", 1)[1] if ": " in exc.field else ""
+        got = exc.value if isinstance(exc.value, str) else short_repr(exc.value)
+        raise ConfigError(field, shown, f"{exc.expected} (it has {got}{f' for {key}' if key else ''})") from None
+    except yaml.YAMLError as exc:
+        if not text.lstrip().startswith(_YAML_SYNTAX_START):
+            return text
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(field, shown, f"a valid YAML value ({problem})") from None
 
 
 def _loc(loc: tuple) -> str:

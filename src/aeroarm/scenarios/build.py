@@ -15,7 +15,7 @@ import numpy as np
 import yaml
 
 from .. import __version__, _jit
-from ..config import read_yaml, tagged_member_keys, validate
+from ..config import parse_yaml_value, read_yaml, tagged_member_keys, validate
 from ..controllers.actuators import Actuators
 from ..controllers.open_loop import OpenLoop, read_script_csv
 from ..controllers.registry import build_controller
@@ -39,12 +39,10 @@ LIBRARY_DIR = Path(__file__).resolve().parent / "library"
 
 
 # -- loading ----------------------------------------------------------------------------------------
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: YAML scalar or list (``2``, ``coupled``, ``[1, 2, 3]``)."""
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError:
-        return text
+def parse_value(text: str, item: str | None = None) -> Any:
+    """A ``--set`` value: YAML scalar or list (``2``, ``coupled``, ``[1, 2, 3]``), loaded with the bounds
+    of a scenario file (:func:`~aeroarm.config.parse_yaml_value`); ``item`` is the override as written."""
+    return parse_yaml_value(text, "--set", text if item is None else item)
 
 
 @dataclass(frozen=True)
@@ -100,7 +98,7 @@ def apply_overrides(data: dict, overrides: list[str | Unset], *, base: Path | No
                 node[part] = read_yaml(_platform_file(node[part], base))
             node = node[part]
         last = parts[-1]
-        value = parse_value(raw)
+        value = parse_value(raw, item)
         dropped = _switched_type_drops(data, parts, node, value)
         _refuse_lost(done, [tuple(parts)], f"--set {item}")
         _refuse_lost(done, [tuple(parts[:-1]) + (k,) for k in dropped], f"--set {item}", removes=True)
