@@ -212,6 +212,27 @@ def test_coriolis_identities(rng):
     assert np.abs((M1 - M2) / (2 * h) - (C + C.T)).max() < 1e-6 * max(1.0, np.abs(C).max())
 
 
+@pytest.mark.parametrize("free_flyer", [False, True])
+@pytest.mark.parametrize("n", [1, 3, 6])
+def test_joint_space_terms_in_one_pass_equal_pinocchio(n, free_flyer, rng):
+    # M, C and g of joint_space_terms (what the arm controllers read each step) against Pinocchio's CRBA,
+    # Coriolis matrix and gravity torques (RNEA at rest), in a gravity of any direction.
+    model = random_model(rng, n, free_flyer=free_flyer, branching=n == 6)
+    flat = flatten(model)
+    data = model.createData()
+    for _ in range(3):
+        q, v, _, _ = random_state(model, rng)
+        g_W = rng.normal(size=3) * 5.0
+        model.gravity = pin.Motion(g_W, np.zeros(3))
+        M, C, g = np.empty((model.nv, model.nv)), np.empty((model.nv, model.nv)), np.empty((1, model.nv))
+        A.JOINT_SPACE_TERMS(flat.joint_int, flat.joint_float, q, v, g_W, M, C, g)
+        Mp = pin.crba(model, data, q)
+        Mp = np.triu(Mp) + np.triu(Mp, 1).T
+        assert close(M, Mp)
+        assert close(C, pin.computeCoriolisMatrix(model, data, q, v))
+        assert close(g[0], pin.computeGeneralizedGravity(model, data, q))
+
+
 def test_unsupported_joint_is_refused_by_name():
     m = pin.Model()
     m.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "wrist")

@@ -146,7 +146,8 @@ class Kernel:
     itself when the kernels are off. The kernel returns nothing; it writes into its buffers.
     """
 
-    def __init__(self, fn, kinds: str):
+    def __init__(self, fn, kinds: str, nogil: bool = False):
+        self.nogil = bool(nogil)  # release the GIL while it runs (threads run kernels in parallel)
         if set(kinds) - set(_KINDS):
             raise ValueError(f"kernel {fn.__name__}: kinds {kinds!r}, expected letters of {sorted(_KINDS)}")
         self.py_func = fn
@@ -169,7 +170,7 @@ class Kernel:
             try:
                 with warnings.catch_warnings():  # '@' on arrays of any layout: a 3 x 3 product, not a concern
                     warnings.simplefilter("ignore", numba.NumbaPerformanceWarning)
-                    self._compiled = numba.njit(sig, cache=True)(self.py_func)
+                    self._compiled = numba.njit(sig, cache=True, nogil=self.nogil)(self.py_func)
             finally:
                 numba.config.CACHE_DIR = old
         return self._compiled
@@ -199,7 +200,7 @@ _REGISTRY: dict[str, Kernel] = {}
 KERNEL_MODULES = ("aeroarm.controllers.laws_ndob", "aeroarm.controllers.laws_asmc", "aeroarm.plants.integrators",
                   "aeroarm.simulation.loop", "aeroarm.disturbances.models", "aeroarm.references.library",
                   "aeroarm.dynamics.algorithms", "aeroarm.controllers.allocation",
-                  "aeroarm.controllers.actuators")
+                  "aeroarm.controllers.actuators", "aeroarm.simulation.compiled")
 
 
 def kernels() -> dict[str, Kernel]:
@@ -226,9 +227,10 @@ def compile_all(processes: int = 2) -> dict[str, float]:
         return dict(zip(names, pool.map(_compile_one, names)))
 
 
-def kernel(kinds: str):
-    """Decorator: ``@kernel("bbvvf...")`` makes a :class:`Kernel` of the function."""
-    return lambda fn: Kernel(fn, kinds)
+def kernel(kinds: str, *, nogil: bool = False):
+    """Decorator: ``@kernel("bbvvf...")`` makes a :class:`Kernel` of the function (``nogil``: it releases
+    the GIL while it runs)."""
+    return lambda fn: Kernel(fn, kinds, nogil)
 
 
 def some(x):

@@ -625,7 +625,19 @@ def coriolis_matrix(ji, jf, q, v, C):
     ``dM/dt = C + C^T``. In world coordinates (Echeandia and Wensing, 2021, eq. 21):
     ``C = sum_i J_i^T (I_i dJ_i/dt + B_i J_i)`` with ``B_i = 1/2 (v_i x* I_i - I_i v_i x + (I_i v_i) xbar)``,
     where ``(f xbar) m = m x* f``; the columns of ``J_i`` are the subspaces of joint ``i``'s
-    ancestors in world coordinates and those of ``dJ_i/dt`` are ``v_j x S_j`` (docs/models.md)."""
+    ancestors in world coordinates and those of ``dJ_i/dt`` are ``v_j x S_j`` (docs/models.md).
+    (:func:`joint_space_terms`, its ``M`` and ``g`` left aside.)"""
+    nv = C.shape[0]
+    joint_space_terms(ji, jf, q, v, np.zeros(3), np.empty((nv, nv)), C, np.empty(nv))
+
+
+@jitable
+def joint_space_terms(ji, jf, q, v, g_W, M, C, g):
+    """The joint-space inertia ``M``, the Coriolis matrix ``C`` (:func:`coriolis_matrix`) and the
+    gravity torques ``g`` of a tree in a uniform gravity ``g_W`` (3,), in one pass over the world-frame
+    Jacobians: ``M = sum_i J_i^T I_i J_i``, ``g = sum_i J_i^T I_i [-g_W; 0]`` (the force that holds
+    body ``i`` against gravity; docs/models.md). What an arm controller needs at each step, at about
+    the cost of ``C`` alone (the tests hold ``M`` to CRBA and ``g`` to RNEA)."""
     nj = ji.shape[0]
     nv = C.shape[0]
     Rl, pl, oR, op = _kinematics(ji, jf, q)
@@ -656,6 +668,14 @@ def coriolis_matrix(ji, jf, q, v, C):
         _inertia_of(jf, i, Iloc)
         inertia_to_parent(oR, op, i, Iloc, IW, i, T)
     C[:, :] = 0.0
+    M[:, :] = 0.0
+    for r in range(nv):
+        g[r] = 0.0
+    ag = np.zeros(6)  # the acceleration that holds a body against gravity: [-g_W; 0]
+    for r in range(3):
+        ag[r] = -g_W[r]
+    IJ = np.zeros((6, nv))
+    fg = np.empty(6)
     B = np.empty((6, 6))
     sc = np.zeros((5, 6))  # rows: I e_k, e_k, two products, I v
     Mi = np.zeros((6, nv))
@@ -684,21 +704,32 @@ def coriolis_matrix(ji, jf, q, v, C):
             for cc in range(ji[j, _NVJ]):
                 anc[ji[j, _IV] + cc] = True
             j = ji[j, _PARENT]
-        for c in range(nv):  # M_i = I dJ + B J on the ancestor columns
+        for c in range(nv):  # M_i = I dJ + B J and I J on the ancestor columns
             if anc[c]:
                 for r in range(6):
                     s = 0.0
+                    s2 = 0.0
                     for m in range(6):
                         s += IW[i, r, m] * dSWt[c, m] + B[r, m] * SWt[c, m]
+                        s2 += IW[i, r, m] * SWt[c, m]
                     Mi[r, c] = s
+                    IJ[r, c] = s2
+        _mat6_vec(IW[i], ag, fg)
         for r in range(nv):
             if anc[r]:
+                s = 0.0
+                for m in range(6):
+                    s += SWt[r, m] * fg[m]
+                g[r] += s
                 for c in range(nv):
                     if anc[c]:
                         s = 0.0
+                        s2 = 0.0
                         for m in range(6):
                             s += SWt[r, m] * Mi[m, c]
+                            s2 += SWt[r, m] * IJ[m, c]
                         C[r, c] += s
+                        M[r, c] += s2
 
 
 # -- kernels for Python callers (the tests; the plants call aba from their own kernels) ---------------
@@ -724,6 +755,12 @@ def CRBA(ji, jf, q, M):
 def CORIOLIS(ji, jf, q, v, C):
     """:func:`coriolis_matrix` into ``C``."""
     coriolis_matrix(ji, jf, q, v, C)
+
+
+@kernel("Imvvvwww")
+def JOINT_SPACE_TERMS(ji, jf, q, v, g_W, M, C, g):
+    """:func:`joint_space_terms` into ``M``, ``C``, ``g`` (``g`` as a (1, nv) array)."""
+    joint_space_terms(ji, jf, q, v, g_W, M, C, g[0])
 
 
 @kernel("Imimvvnbbw")

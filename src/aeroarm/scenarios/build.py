@@ -30,6 +30,7 @@ from ..plants.base import PlantState
 from ..plants.coupled import CoupledPlant
 from ..plants.decoupled import DecoupledPlant
 from ..references.library import Helix, Hold, JointHold, JointSine, Quintic
+from ..simulation.compiled import check_supported, simulate_compiled
 from ..simulation.loop import Limits, SimConfig, simulate
 from ..simulation.result import SimResult
 from ..simulation.rundir import RunFolderWriter, partial_result
@@ -456,6 +457,8 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
     lim = spec.limits
     limits = Limits(lim.tilt_max_deg, lim.ground_z, lim.position_bound, lim.velocity_bound, lim.rate_bound,
                     lim.joint_rate_bound, **_joint_limits(truth, sim.joint_limits))
+    if engine == "compiled":  # a component the compiled loop does not have: refused now, nothing run or written
+        check_supported(plant, controller, reference, disturbances)
     return Built(spec, platform, plant, controller, reference, Actuators(truth, sim.actuator_model, compiled=engine == "compiled"),
                  disturbances, initial, simcfg, limits, base, truth)
 
@@ -573,9 +576,10 @@ def resolved_dict(spec: ScenarioSpec, platform: Platform) -> dict:
 
 def run_built(b: Built, on_rows=None) -> SimResult:
     """Run a built scenario; ``on_rows`` is the streaming hook of :func:`~aeroarm.simulation.loop.simulate`."""
-    res = simulate(b.plant, b.controller, b.reference, actuators=b.actuators, initial=b.initial, sim=b.sim,
-                   limits=b.limits, disturbances=b.disturbances, rng=np.random.default_rng(b.spec.seed),
-                   meta=_meta(b), on_rows=on_rows)
+    run = simulate_compiled if b.plant.engine == "compiled" else simulate  # the whole loop in a kernel, or Python
+    res = run(b.plant, b.controller, b.reference, actuators=b.actuators, initial=b.initial, sim=b.sim,
+              limits=b.limits, disturbances=b.disturbances, rng=np.random.default_rng(b.spec.seed), meta=_meta(b),
+              on_rows=on_rows)
     add_ee_target(res, b.platform)
     return res
 
@@ -661,7 +665,21 @@ def summarize(res: SimResult, wall: float, b: Built) -> dict:
 
     put("position_error_mean_m", lambda: np.mean(e_pos()))
     put("position_error_max_m", lambda: np.max(e_pos()))
+    put("position_error_p95_m", lambda: np.percentile(e_pos(), 95))
     put("tilt_max_deg", lambda: np.max(tilt_deg()))
+
+    def e_att():  # the angle of R_d^T R [deg]: R_d the controller's desired attitude, else the reference's
+        keys = [f"uav_rpy_d_{i}" for i in (1, 2, 3)]
+        rpy_d = [c[k] for k in keys] if all(k in c for k in keys) else [c["ref_roll"], c["ref_pitch"], c["ref_yaw"]]
+        q = np.stack([c["quat_w"], c["quat_x"], c["quat_y"], c["quat_z"]], axis=1)
+        h = [0.5 * a for a in rpy_d]  # the ZYX quaternion of the desired roll, pitch, yaw
+        cr, sr, cp, sp, cy, sy = np.cos(h[0]), np.sin(h[0]), np.cos(h[1]), np.sin(h[1]), np.cos(h[2]), np.sin(h[2])
+        qd = np.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                       cr * cp * sy - sr * sp * cy], axis=1)
+        return np.degrees(2.0 * np.arccos(np.clip(np.abs(np.sum(q * qd, axis=1)), 0.0, 1.0)))
+
+    put("attitude_error_mean_deg", lambda: np.mean(e_att()))
+    put("attitude_error_max_deg", lambda: np.max(e_att()))
     put("saturated_fraction", lambda: np.mean(c["saturated"]))
     rotors = b.spec.sim.actuator_model == "rotors"
     put("max_rotor_thrust_N", lambda: np.max([np.max(c[k]) for k in c if k.startswith("T_")]),
@@ -673,6 +691,10 @@ def summarize(res: SimResult, wall: float, b: Built) -> dict:
     no_target = None if "ref_ee_x" in c else "the log has no ref_ee_* columns (a run without logged samples)"
     put("ee_error_mean_m", lambda: np.mean(e_ee()), no_target)
     put("ee_error_max_m", lambda: np.max(e_ee()), no_target)
+    put("ee_error_p95_m", lambda: np.percentile(e_ee(), 95), no_target)
+    n_j = b.platform.n_joints
+    put("max_joint_torque_Nm", lambda: np.max([np.max(np.abs(c[f"app_tau_{i + 1}"])) for i in range(n_j)]),
+        None if n_j else "the platform has no arm")
     # per joint: logged samples with joint_limit_i = 1 (past a position limit or qd_max since the last one)
     metrics["joint_limit_samples"] = [int(np.count_nonzero(c.get(f"joint_limit_{i + 1}", ())))
                                       for i in range(b.platform.n_joints)]

@@ -35,7 +35,7 @@ from .. import _jit
 from .._jit import jitable, kernel
 from ..controllers import laws_asmc, laws_ndob
 from ..controllers.actuators import actuate_into, lateral_unallocated
-from ..dynamics.algorithms import coriolis_matrix, crba, frame_kinematics, rnea, aba_work
+from ..dynamics.algorithms import aba_work, frame_kinematics, joint_space_terms
 from ..dynamics.flat import FRAME_FLOAT, JOINT_FLOAT, JOINT_INT, flatten
 from ..disturbances.packed import add_packed as _add_disturbances
 from ..disturbances.packed import packed_error
@@ -45,7 +45,8 @@ from ..layout import Layout
 from ..plants.integrators import euler_flat, rk4_flat
 from .loop import (STATE_OK, STATE_JOINT, STATE_STATUS, Limits, SimConfig, limits_packed, log_columns,
                    state_code, state_message)
-from .result import COMPLETED, INTERRUPTED, JOINT_LIMIT, SimResult
+from .result import (COMPLETED, CONTROLLER_ERROR, CONTROLLER_NUMERICAL_ERRORS, INTERRUPTED, JOINT_LIMIT, SimResult,
+                     controller_error_message)
 
 # -- what the kernel is told: the component kinds and the run's numbers --------------------------------------
 PLANT_COUPLED, PLANT_DECOUPLED = 0, 1
@@ -90,9 +91,9 @@ HELD = Layout(name="held", cmd_f=3, cmd_M=3, cmd_tau="n", app_f=3, app_M=3, app_
               axis_sat=6, joint_sat="n", has_cmd=())
 #: The run's counters (floats in the run state): the next step, rows written, the status code, and why a chunk
 #: returned (0: rows or the end, 1: an allocation for Python).
-COUNTERS = Layout(name="counters", k=(), rows=(), code=(), pause=(), done=(), dist_status=(), ee=3)
-_K, _ROWS, _CODE, _PAUSE, _DONE, _DIST, _EE = (COUNTERS.offset(k) for k in ("k", "rows", "code", "pause", "done",
-                                                                           "dist_status", "ee"))
+COUNTERS = Layout(name="counters", k=(), rows=(), code=(), pause=(), done=(), dist_status=(), ee=3, in_control=())
+_K, _ROWS, _CODE, _PAUSE, _DONE, _DIST, _EE, _IN_CONTROL = (
+    COUNTERS.offset(k) for k in ("k", "rows", "code", "pause", "done", "dist_status", "ee", "in_control"))
 PAUSE_NONE, PAUSE_ALLOCATION = 0, 1
 #: The status code of a completed run (beside :data:`~aeroarm.simulation.loop.STATE_STATUS`'s).
 CODE_RUNNING, CODE_COMPLETED = -1, -2
@@ -234,23 +235,18 @@ def uav_control(cfg, uP, uS, uO, p, v_W, R, w, held, hof, ref, t, axis_sat):
 
 
 @jitable
-def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, zn, q, qd, R, held, hof, ref, joint_sat):
+def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, q, qd, R, held, hof, ref, joint_sat):
     """The arm law of kind ``cfg.arm``: ``tau`` into ``cO[:n]``, the logged values into ``clog``. ``H, C, G``
-    are the controller's nominal arm at ``(q, qd)`` (CRBA, the Coriolis matrix, RNEA with the gravity of
-    the measured attitude or a level base), computed here when the law needs them."""
+    are the controller's nominal arm at ``(q, qd)`` (:func:`~aeroarm.dynamics.algorithms.joint_space_terms`,
+    with the gravity of the measured attitude or of a level base)."""
     n = cfg.n
     qr, qdr, qddr = ref[_RQ:_RQ + n], ref[_RQ + n:_RQ + 2 * n], ref[_RQ + 2 * n:_RQ + 3 * n]
     g = cfg.arm_g
     if cfg.arm_attitude_gravity:  # R^T (0, 0, -g): the world's gravity in the arm base
-        gx, gy, gz = -g * R[2, 0], -g * R[2, 1], -g * R[2, 2]
+        grav[0], grav[1], grav[2] = -g * R[2, 0], -g * R[2, 1], -g * R[2, 2]
     else:
-        gx, gy, gz = 0.0, 0.0, -g
-    for j in range(grav.shape[0]):
-        grav[j, 0], grav[j, 1], grav[j, 2] = gx, gy, gz
-    rnea(cji, cjf, q, zn, zn, grav, G)
-    if cfg.arm != ARM_PD_GRAVITY:
-        crba(cji, cjf, q, H)
-        coriolis_matrix(cji, cjf, q, qd, C)
+        grav[0], grav[1], grav[2] = 0.0, 0.0, -g
+    joint_space_terms(cji, cjf, q, qd, grav, H, C, G)
     tau_app = held[hof[5]:hof[5] + n]
     if cfg.arm == ARM_NDOB:
         tau, N, o = laws_ndob.ndob_arm_step(_read_ndob_arm_params(cP, n), _read_ndob_arm_state(cS, n), H, C, G, q, qd,
@@ -384,8 +380,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
     pv, pe, ve, p_ee, v_ee = np.empty(nv), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     R = np.empty((3, 3))
     H, C, G = np.empty((n, n)), np.empty((n, n)), np.empty(n)
-    cgrav = np.empty((cji.shape[0], 3))
-    zn = np.zeros(n)
+    cgrav = np.empty(3)
     axis_sat = np.zeros(6, dtype=np.bool_)
     joint_sat = np.zeros(n, dtype=np.bool_)
     jflags = jl[0:n]
@@ -416,6 +411,8 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
         if not resume_alloc:
             code = state_code(p_W, v_W, w_B, q[7:], v[6:], R[2, 2], lim, q_lo, q_hi, qd_max, jflags)
         if (k % cfg.ctrl_every == 0 and not resume_alloc) and code == STATE_OK:
+            run[_K] = k
+            run[_IN_CONTROL] = 1.0  # (a numerical error raised in a law: Python ends the run with controller_error)
             reference_into(rkind, rparams, n, t, ref)
             uav_control(cfg, uP, uS, uO, p_W, v_W, R, w_B, held, hof, ref, t, axis_sat)
             for kk in range(3):
@@ -424,10 +421,11 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             for i in range(ulog_idx.shape[0]):
                 ulog[i] = uO[ulog_idx[i]]
             if cfg.arm != ARM_NONE:
-                arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, zn, q[7:], v[6:], R, held, hof, ref,
+                arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, q[7:], v[6:], R, held, hof, ref,
                             joint_sat)
                 for i in range(n):
                     held[hof[2] + i] = cO[i]
+            run[_IN_CONTROL] = 0.0
             held[hof[10]] = 1.0
             sat, settled = actuate_into(cfg.rotors, cfg.fully_actuated, cfg.f_max, tau_max, B, Br, rows, K, k0, A,
                                         sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, held[hof[0]:hof[0] + 3],
@@ -500,10 +498,16 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
                     gravity[j, 0], gravity[j, 1], gravity[j, 2] = gbx, gby, gbz
         generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, held[hof[3]:hof[3] + 3],
                                held[hof[4]:hof[4] + 3], held[hof[5]:hof[5] + n], dw, Q, J, Jp, pv, pe, ve)
-        if cfg.rk4:
-            rk4_flat(ji, jf, q, v, Q, gravity, dt, q_new, v_new, work, rows_s, qs)
-        else:
-            euler_flat(ji, jf, q, v, Q, gravity, dt, q_new, v_new, work, rows_s, qs)
+        try:
+            if cfg.rk4:
+                rk4_flat(ji, jf, q, v, Q, gravity, dt, q_new, v_new, work, rows_s, qs)
+            else:
+                euler_flat(ji, jf, q, v, Q, gravity, dt, q_new, v_new, work, rows_s, qs)
+        except Exception:  # a degenerate state (a division by zero): NaN, and the next check ends the run
+            for i in range(q.shape[0]):
+                q_new[i] = np.nan
+            for i in range(nv):
+                v_new[i] = np.nan
         for i in range(q.shape[0]):
             q[i] = q_new[i]
         for i in range(nv):
@@ -522,7 +526,7 @@ _RUN_KINDS = ("v" + "Imim" * 2 + "Im" + "w" + "bb"  # cfg; plant, plant arm, con
               + "ibbbbbbwfbb")  # hof, held, thrusts, ref, dw, joint flags, counters, log, max_rows, ulog, clog
 
 
-@kernel(_RUN_KINDS)
+@kernel(_RUN_KINDS, nogil=True)
 def RUN_CHUNK(cfg_a, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx, cP, cS, cO,
               tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
               dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, hof, held, thr, ref, dw, jl, run, log,
@@ -579,6 +583,31 @@ def _arm_part(arm, n: int):
         return (kind, np.concatenate([arm.K_p, arm.K_v]).astype(float), np.zeros(0), n, n, arm.arm, not arm.level,
                 False)
     raise _unsupported(f"controller.arm {getattr(arm, 'name', type(arm).__name__)!r}")
+
+
+def check_supported(plant, controller, reference, disturbances) -> None:
+    """Refuse (a ConfigError naming ``sim.engine``) a run whose components the compiled loop does not
+    have, before anything runs or is written."""
+    from ..controllers.composite import DecoupledController
+    from ..controllers.open_loop import OpenLoop
+    from ..disturbances.packed import pack_disturbances
+    from ..plants.coupled import CoupledPlant
+    from ..plants.decoupled import DecoupledPlant
+    if not isinstance(plant, (CoupledPlant, DecoupledPlant)) or plant._flat is None:
+        raise _unsupported(f"the plant {type(plant).__name__}")
+    if isinstance(controller, OpenLoop):
+        pass
+    elif isinstance(controller, DecoupledController):
+        _uav_part(controller.uav)
+        if controller.arm is not None:
+            _arm_part(controller.arm, int(plant.n_joints))
+        elif plant.n_joints:
+            raise _unsupported("an arm without an arm controller")
+    else:
+        raise _unsupported(f"the controller {getattr(controller, 'name', type(controller).__name__)!r}")
+    if not hasattr(reference, "packed"):
+        raise _unsupported(f"the reference {type(reference).__name__}")
+    pack_disturbances(list(disturbances), int(plant.n_joints))  # (refuses what it cannot pack)
 
 
 def pack_run(plant, controller, reference, actuators, sim: SimConfig, limits: Limits, disturbances) -> dict:
@@ -703,6 +732,11 @@ def simulate_compiled(plant, controller, reference, *, actuators, initial, sim: 
     except KeyboardInterrupt as exc:
         t_int = run[_K] * sim.dt
         status, message = INTERRUPTED, f"t = {t_int:.3f} s: {str(exc) or 'interrupted (SIGINT)'}"
+    except CONTROLLER_NUMERICAL_ERRORS as exc:
+        if not run[_IN_CONTROL]:
+            raise
+        status = CONTROLLER_ERROR
+        message = f"t = {run[_K] * sim.dt:.3f} s: {controller_error_message(controller, exc)}"
     if run[_DIST] != 0:  # what the disturbance's add_to raises on the Python engine
         raise packed_error(list(disturbances), int(run[_DIST]), run[_EE:_EE + 3].copy())
     k = int(run[_K])
