@@ -52,7 +52,7 @@ K_AX_MAX = 1.0e4
 #: Default clamp of the branch elevation in sec(theta_b) [rad] (spec Part 1 F: |theta_b| <= 80 deg).
 THETA_MAX_DEFAULT = math.radians(80.0)
 #: Below this lever arm [m] the branch direction is undefined and the branch exerts no force.
-L_MIN = 1.0e-9
+L_MIN = _pk.L_MIN
 
 _TWO_PI = 2.0 * math.pi
 
@@ -464,7 +464,7 @@ def _mat2(value, name: str) -> np.ndarray:
 
 def _angles(u: np.ndarray) -> tuple[float, float]:
     """Elevation theta and azimuth phi [rad] of a direction (spec Part 1 F)."""
-    return math.atan2(u[2], math.hypot(u[0], u[1])), math.atan2(u[1], u[0])
+    return _pk.branch_angles(float(u[0]), float(u[1]), float(u[2]))
 
 
 class Branch(DisturbanceBase):
@@ -541,8 +541,6 @@ class Branch(DisturbanceBase):
                 if M[0, 1] != 0.0 or M[0, 0] != M[1, 1]:
                     raise ConfigError(key, M.tolist(), "an isotropic value (a scalar) for model: isotropic")
         self.K_b, self.C_b = K, C
-        self._K = tuple(float(x) for x in K.reshape(-1))  # (K11, K12, K21, K22)
-        self._C = tuple(float(x) for x in C.reshape(-1))
         self.t_contact = float(t_contact)
         if not math.isfinite(self.t_contact):
             raise ConfigError("t_contact", t_contact, "a finite time [s]")
@@ -582,17 +580,19 @@ class Branch(DisturbanceBase):
             self.n_c = _unit(n_c, "n_c")
         else:
             self.n_c = None if n_c is None else _unit(n_c, "n_c")
-        self._n = None if self.n_c is None else tuple(float(x) for x in self.n_c)
         self.theta_max = float(theta_max)
         if not (0.0 < self.theta_max < 0.5 * math.pi):
             raise ConfigError("theta_max", theta_max, "an elevation clamp in (0, pi/2) rad")
-        self._cos_theta_max = math.cos(self.theta_max)
         if self.u0 is not None and model == "paper":
             self._check_rest_elevation(self.u0)
+        self._p = _pk.BRANCH_PARAMS.pack(_pk.BranchParams(
+            _pk.PAPER if model == "paper" else _pk.ISOTROPIC, _pk.GRASP if mode == "grasp" else _pk.PUSH,
+            self.t_contact, self.cut_time, self.offset_W, *K.reshape(-1).tolist(), *C.reshape(-1).tolist(), self.k_ax,
+            self.n_c, math.cos(self.theta_max), self.theta_max))
         self.reset(None)
 
     def _check_rest_elevation(self, u0: np.ndarray) -> None:
-        th0 = math.atan2(u0[2], math.hypot(u0[0], u0[1]))
+        th0 = _angles(u0)[0]
         if abs(th0) > self.theta_max:
             raise ConfigError(
                 "u0",
@@ -605,108 +605,53 @@ class Branch(DisturbanceBase):
 
     def reset(self, rng: Optional[np.random.Generator]) -> None:
         """Forget the contact latch (hinge, rest direction, grasp length)."""
-        self._latched = False
-        self._pB = None if self.p_B_W is None else tuple(float(x) for x in self.p_B_W)
-        self._set_rest(self.u0)
-        self._L_g = 0.0
+        th0, ph0 = (0.0, 0.0) if self.u0 is None else _angles(self.u0)
+        self._s = _pk.BRANCH_STATE.pack(_pk.BranchState(False, self.p_B_W, self.u0, th0, ph0, 0.0))
 
-    def _set_rest(self, u0: Optional[np.ndarray]) -> None:
-        self._u0_now = None if u0 is None else tuple(float(x) for x in u0)
-        if u0 is not None:
-            self._th0, self._ph0 = _angles(u0)
+    def packed(self, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+        """Parameters and state (a copy) for :func:`~aeroarm.disturbances.packed.add_packed`."""
+        return self._p.copy(), self._s.copy()
 
-    def _latch(self, p_ee: tuple[float, float, float]) -> None:
-        if self.offset_W is not None:
-            o = self.offset_W
-            self._pB = (p_ee[0] + o[0], p_ee[1] + o[1], p_ee[2] + o[2])
-        r = np.array([p_ee[0] - self._pB[0], p_ee[1] - self._pB[1], p_ee[2] - self._pB[2]])
-        L = math.sqrt(float(r @ r))
-        if self._u0_now is None:
-            if L < 1e-6:
-                raise ConfigError("p_B_W", list(self._pB), "a hinge away from the end effector at contact")
-            u = r / L
-            if self.model == "paper":
-                self._check_rest_elevation(u)
-            self._set_rest(u)
-        self._L_g = L
-        self._latched = True
+    @property
+    def state(self) -> "_pk.BranchState":
+        """The latch state (:class:`~aeroarm.disturbances.packed.BranchState`)."""
+        return _pk.BRANCH_STATE.unpack(self._s)
 
     @property
     def latched(self) -> bool:
         """Whether the contact geometry has been latched (after the first call with t >= t_contact)."""
-        return self._latched
+        return self.state.latched
 
     @property
     def hinge_W(self) -> Optional[np.ndarray]:
         """p_B [m], inertial (None before the latch with a relative hinge)."""
-        return None if self._pB is None else np.array(self._pB)
+        return self.state.p_B
+
+    def fault_error(self, p_ee_W: np.ndarray) -> ConfigError:
+        """The error of a contact that could not be latched with the end effector at ``p_ee_W`` [m]."""
+        p_B = self.p_B_W if self.offset_W is None else np.asarray(p_ee_W, dtype=float) + self.offset_W
+        r = np.asarray(p_ee_W, dtype=float) - p_B
+        L = math.sqrt(float(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]))
+        if L < _pk.L_LATCH_MIN:
+            return ConfigError("p_B_W", p_B.tolist(), "a hinge away from the end effector at contact")
+        try:
+            self._check_rest_elevation(r / L)
+        except ConfigError as e:
+            return e
+        return ConfigError("p_B_W", p_B.tolist(), "a contact geometry that can be latched")
 
     # -- force ------------------------------------------------------------------------------
 
     def force(self, t: float, p_ee_W: np.ndarray, v_ee_W: np.ndarray) -> tuple[float, float, float]:
         """F_ee [N], inertial, at ``t`` for the EE at ``p_ee_W`` [m] moving at ``v_ee_W`` [m/s]."""
-        if t < self.t_contact or t >= self.cut_time:
-            return (0.0, 0.0, 0.0)
-        px, py, pz = p_ee_W.tolist()
-        if not self._latched:
-            self._latch((px, py, pz))
-        bx, by, bz = self._pB
-        rx, ry, rz = px - bx, py - by, pz - bz
-        h = math.hypot(rx, ry)
-        L = math.hypot(h, rz)
-        if L < L_MIN:
-            return (0.0, 0.0, 0.0)
-        vx, vy, vz = v_ee_W.tolist()
-        ux, uy, uz = rx / L, ry / L, rz / L
-        if self.model == "paper":
-            c_th, s_th = h / L, rz / L
-            if h > 0.0:
-                c_ph, s_ph = rx / h, ry / h
-            else:  # vertical: azimuth undefined, take the rest azimuth
-                c_ph, s_ph = math.cos(self._ph0), math.sin(self._ph0)
-            th = math.atan2(rz, h)
-            ph = math.atan2(s_ph, c_ph)
-            # e_theta = du/dtheta, e_phi = du/dphi / cos(theta) (spec Part 1 F)
-            etx, ety, etz = -s_th * c_ph, -s_th * s_ph, c_th
-            epx, epy = -s_ph, c_ph
-            cos_c = c_th if c_th >= self._cos_theta_max else self._cos_theta_max  # |theta_b| <= theta_max
-            d_th = th - self._th0
-            d_ph = math.remainder(ph - self._ph0, 2.0 * math.pi)  # wrapped to [-pi, pi]
-            th_dot = (etx * vx + ety * vy + etz * vz) / L
-            ph_dot = (epx * vx + epy * vy) / (L * cos_c)
-            K11, K12, K21, K22 = self._K
-            C11, C12, C21, C22 = self._C
-            tau_th = K11 * d_th + K12 * d_ph + C11 * th_dot + C12 * ph_dot  # [P36] corrected
-            tau_ph = K21 * d_th + K22 * d_ph + C21 * th_dot + C22 * ph_dot
-            F_th = tau_th / L  # [P37]: force on the branch, tangent basis
-            F_ph = tau_ph / (L * cos_c)
-            fx = -(F_th * etx + F_ph * epx)  # reaction on the EE
-            fy = -(F_th * ety + F_ph * epy)
-            fz = -F_th * etz
-        else:
-            K, C = self._K[0], self._C[0]
-            u0x, u0y, u0z = self._u0_now
-            # w = K (p - p_rest) + C v with p - p_rest = r - L u0
-            wx = K * (rx - L * u0x) + C * vx
-            wy = K * (ry - L * u0y) + C * vy
-            wz = K * (rz - L * u0z) + C * vz
-            uw = ux * wx + uy * wy + uz * wz
-            s = -1.0 / (L * L)
-            fx, fy, fz = s * (wx - uw * ux), s * (wy - uw * uy), s * (wz - uw * uz)
-        if self.k_ax > 0.0:
-            a = -self.k_ax * (L - self._L_g)
-            fx, fy, fz = fx + a * ux, fy + a * uy, fz + a * uz
-        if self.mode == "push":
-            n = self._n
-            if n[0] * fx + n[1] * fy + n[2] * fz > 0.0:  # the branch would pull: released
-                return (0.0, 0.0, 0.0)
-        return (fx, fy, fz)
+        z3, z0 = np.zeros(3), np.zeros(0)
+        out = DisturbanceWrench(0)
+        self.add_to(t, DisturbanceContext(t, z3, np.eye(3), z3, z3, z0, z0, np.asarray(p_ee_W, dtype=float),
+                                          np.asarray(v_ee_W, dtype=float)), out)
+        return (float(out.F_ee_W[0]), float(out.F_ee_W[1]), float(out.F_ee_W[2]))
 
     def add_to(self, t: float, ctx: DisturbanceContext, out: DisturbanceWrench) -> None:
-        if t < self.t_contact or t >= self.cut_time:
-            return
-        fx, fy, fz = self.force(t, ctx.p_ee_W, ctx.v_ee_W)
-        F = out.F_ee_W
-        F[0] += fx
-        F[1] += fy
-        F[2] += fz
+        """``F_ee_W += F_ee`` on ``[t_contact, cut_time)`` (:func:`~aeroarm.disturbances.packed.branch_add`);
+        the first call in contact latches the geometry."""
+        if _add_one(_pk.BRANCH, self._p, self._s, t, ctx, out) != 0:
+            raise self.fault_error(ctx.p_ee_W)

@@ -215,6 +215,193 @@ def cutting_load_add(p, t, target):
     target[2] = target[2] + a * F[2]
 
 
+# -- Branch (spec Part 1 F, [P36-P37] corrected) ------------------------------------------------------
+#: Branch model and mode codes.
+PAPER, ISOTROPIC = 0, 1
+GRASP, PUSH = 0, 1
+#: Fault codes of :func:`branch_force`: the hinge at the end effector at contact (no rest direction
+#: can be latched); a latched rest elevation beyond ``theta_max`` for the paper model.
+FAULT_HINGE_AT_EE, FAULT_REST_ELEVATION = 1, 2
+#: Below this lever arm [m] the branch direction is undefined and the branch exerts no force.
+L_MIN = 1.0e-9
+#: A hinge closer than this to the end effector at contact [m] gives no rest direction.
+L_LATCH_MIN = 1.0e-6
+
+
+class BranchParams(NamedTuple):
+    """:class:`~aeroarm.disturbances.models.Branch`: its constants."""
+
+    model: int  # PAPER | ISOTROPIC
+    mode: int  # GRASP | PUSH
+    t_contact: float  # t_c [s]
+    cut_time: float  # [s] (inf: never cut)
+    offset_W: tuple  # (3,) hinge relative to p_ee(t_c), inertial [m], or None (absolute hinge, in the state)
+    K11: float  # K_b [N m/rad], row-major
+    K12: float
+    K21: float
+    K22: float
+    C11: float  # C_b [N m s/rad], row-major
+    C12: float
+    C21: float
+    C22: float
+    k_ax: float  # axial stiffness [N/m] (grasp only)
+    n_c: tuple  # (3,) approach direction (push), or None
+    cos_theta_max: float  # cos of the clamp of |theta_b| in sec(theta_b)
+    theta_max: float  # [rad]
+
+
+class BranchState(NamedTuple):
+    """:class:`~aeroarm.disturbances.models.Branch`: what the contact latches."""
+
+    latched: bool  # the contact geometry has been latched (first call with t_c <= t < cut_time)
+    p_B: tuple  # (3,) hinge, inertial [m], or None (relative hinge, before the latch)
+    u0: tuple  # (3,) rest direction hinge -> contact, or None (latched at contact)
+    th0: float  # rest elevation and azimuth [rad] (of u0; 0 while u0 is None)
+    ph0: float
+    L_g: float  # lever arm at contact [m] (0 before the latch)
+
+
+BRANCH_PARAMS = Layout(BranchParams, name="branch_params", model="int", mode="int", t_contact=(), cut_time=(),
+                       offset_W="optional3", K11=(), K12=(), K21=(), K22=(), C11=(), C12=(), C21=(), C22=(),
+                       k_ax=(), n_c="optional3", cos_theta_max=(), theta_max=())
+BRANCH_STATE = Layout(BranchState, name="branch_state", latched="bool", p_B="optional3", u0="optional3", th0=(),
+                      ph0=(), L_g=())
+_read_branch, _read_branch_state = BRANCH_PARAMS.reader(), BRANCH_STATE.reader()
+_write_branch_state = BRANCH_STATE.writer()
+_T_CONTACT, _CUT_TIME = BRANCH_PARAMS.offset("t_contact"), BRANCH_PARAMS.offset("cut_time")
+
+
+@jitable
+def remainder(x, y):
+    """IEEE 754 remainder of ``x`` by ``y`` (finite, nonzero ``y``): ``x - n y`` with ``n`` the integer
+    nearest ``x / y``, ties to even; exact, so equal to ``math.remainder`` (which Numba lacks). From
+    ``m = fmod(|x|, |y|)`` (exact): ``m`` if below ``|y|/2``, ``m - |y|`` (exact, Sterbenz) above it."""
+    ax = abs(x)
+    ay = abs(y)
+    m = math.fmod(ax, ay)
+    c = ay - m  # m < |y|/2 exactly when m < c (c exact whenever it matters)
+    if m < c:
+        r = m
+    elif m > c:
+        r = -c
+    else:  # halfway: ax = k |y| + m; fmod(ax - m)/2 by |y| is m for an odd k, 0 for an even one
+        r = m - 2.0 * math.fmod(0.5 * (ax - m), ay)
+    return math.copysign(1.0, x) * r
+
+
+@jitable
+def branch_angles(ux, uy, uz):
+    """Elevation theta and azimuth phi [rad] of a direction (spec Part 1 F)."""
+    return math.atan2(uz, math.sqrt(ux * ux + uy * uy)), math.atan2(uy, ux)
+
+
+@jitable
+def _branch_latch(P, S, px, py, pz):
+    """What the contact latches with the end effector at ``p``: (fault code, hinge (3), rest direction
+    (3), its elevation and azimuth, lever arm); a fault gives its code and zeros."""
+    if P.offset_W is not None:
+        o = some(P.offset_W)
+        bx, by, bz = px + o[0], py + o[1], pz + o[2]
+    else:
+        b = some(S.p_B)
+        bx, by, bz = b[0], b[1], b[2]
+    rx, ry, rz = px - bx, py - by, pz - bz
+    L = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if S.u0 is not None:
+        u = some(S.u0)
+        return 0, bx, by, bz, u[0], u[1], u[2], S.th0, S.ph0, L
+    if L < L_LATCH_MIN:
+        return FAULT_HINGE_AT_EE, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    ux, uy, uz = rx / L, ry / L, rz / L
+    th0, ph0 = branch_angles(ux, uy, uz)
+    if P.model == PAPER and abs(th0) > P.theta_max:
+        return FAULT_REST_ELEVATION, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    return 0, bx, by, bz, ux, uy, uz, th0, ph0, L
+
+
+@jitable
+def branch_force(p, s, t, p_ee, v_ee):
+    """:meth:`Branch.force`: (fault code, F_ee [N] inertial) at ``t`` for the end effector at ``p_ee`` [m]
+    moving at ``v_ee`` [m/s]; latches the state ``s`` at the first call in contact (a fault: nothing
+    latched, no force). The formulas are the class docstring's (spec Part 1 F, [P36-P37] corrected)."""
+    P = _read_branch(p, 0)
+    if t < P.t_contact or t >= P.cut_time:
+        return 0, 0.0, 0.0, 0.0
+    px, py, pz = p_ee[0], p_ee[1], p_ee[2]
+    S = _read_branch_state(s, 0)
+    if S.latched:
+        b = some(S.p_B)
+        u = some(S.u0)  # (set by the latch)
+        bx, by, bz, u0x, u0y, u0z, th0, ph0, L_g = b[0], b[1], b[2], u[0], u[1], u[2], S.th0, S.ph0, S.L_g
+    else:
+        code, bx, by, bz, u0x, u0y, u0z, th0, ph0, L_g = _branch_latch(P, S, px, py, pz)
+        if code != 0:
+            return code, 0.0, 0.0, 0.0
+        _write_branch_state(s, (True, (bx, by, bz), (u0x, u0y, u0z), th0, ph0, L_g), 0)
+    rx, ry, rz = px - bx, py - by, pz - bz
+    h = math.sqrt(rx * rx + ry * ry)
+    L = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if L < L_MIN:
+        return 0, 0.0, 0.0, 0.0
+    vx, vy, vz = v_ee[0], v_ee[1], v_ee[2]
+    ux, uy, uz = rx / L, ry / L, rz / L
+    if P.model == PAPER:
+        c_th, s_th = h / L, rz / L
+        if h > 0.0:
+            c_ph, s_ph = rx / h, ry / h
+        else:  # vertical: azimuth undefined, take the rest azimuth
+            c_ph, s_ph = math.cos(ph0), math.sin(ph0)
+        th = math.atan2(rz, h)
+        ph = math.atan2(s_ph, c_ph)
+        # e_theta = du/dtheta, e_phi = du/dphi / cos(theta) (spec Part 1 F)
+        etx, ety, etz = -s_th * c_ph, -s_th * s_ph, c_th
+        epx, epy = -s_ph, c_ph
+        cos_c = c_th if c_th >= P.cos_theta_max else P.cos_theta_max  # |theta_b| <= theta_max
+        d_th = th - th0
+        d_ph = remainder(ph - ph0, _TWO_PI)  # wrapped to [-pi, pi]
+        th_dot = (etx * vx + ety * vy + etz * vz) / L
+        ph_dot = (epx * vx + epy * vy) / (L * cos_c)
+        tau_th = P.K11 * d_th + P.K12 * d_ph + P.C11 * th_dot + P.C12 * ph_dot  # [P36] corrected
+        tau_ph = P.K21 * d_th + P.K22 * d_ph + P.C21 * th_dot + P.C22 * ph_dot
+        F_th = tau_th / L  # [P37]: force on the branch, tangent basis
+        F_ph = tau_ph / (L * cos_c)
+        fx = -(F_th * etx + F_ph * epx)  # reaction on the EE
+        fy = -(F_th * ety + F_ph * epy)
+        fz = -F_th * etz
+    else:
+        K, C = P.K11, P.C11
+        # w = K (p - p_rest) + C v with p - p_rest = r - L u0
+        wx = K * (rx - L * u0x) + C * vx
+        wy = K * (ry - L * u0y) + C * vy
+        wz = K * (rz - L * u0z) + C * vz
+        uw = ux * wx + uy * wy + uz * wz
+        q = -1.0 / (L * L)
+        fx, fy, fz = q * (wx - uw * ux), q * (wy - uw * uy), q * (wz - uw * uz)
+    if P.k_ax > 0.0:
+        a = -P.k_ax * (L - L_g)
+        fx, fy, fz = fx + a * ux, fy + a * uy, fz + a * uz
+    if P.mode == PUSH:
+        n = some(P.n_c)
+        if n[0] * fx + n[1] * fy + n[2] * fz > 0.0:  # the branch would pull: released
+            return 0, 0.0, 0.0, 0.0
+    return 0, fx, fy, fz
+
+
+@jitable
+def branch_add(p, s, t, p_ee, v_ee, F):
+    """:meth:`Branch.add_to`: ``F += F_ee`` (:func:`branch_force`) on ``[t_contact, cut_time)``.
+    Returns the fault code (0: none)."""
+    if t < p[_T_CONTACT] or t >= p[_CUT_TIME]:
+        return 0
+    code, fx, fy, fz = branch_force(p, s, t, p_ee, v_ee)
+    if code != 0:
+        return code
+    F[0] = F[0] + fx
+    F[1] = F[1] + fy
+    F[2] = F[2] + fz
+    return 0
+
+
 # -- one disturbance, and all of them ----------------------------------------------------------------
 @jitable
 def add_one(kind, p, s, t, p_W, R_WB, v_W, w_B, q, qd, p_ee, v_ee, f, m, j, F, tau):
@@ -233,6 +420,8 @@ def add_one(kind, p, s, t, p_W, R_WB, v_W, w_B, q, qd, p_ee, v_ee, f, m, j, F, t
     if kind == CUTTING_LOAD:
         cutting_load_add(p, t, _target(int(p[_TARGET_CUTTING_LOAD]), f, m, j, F))
         return 0
+    if kind == BRANCH:
+        return branch_add(p, s, t, p_ee, v_ee, F)
     return -1
 
 
