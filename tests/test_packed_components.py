@@ -13,7 +13,11 @@ import math
 import numpy as np
 import pytest
 
-from aeroarm import _jit
+from aeroarm import _jit, geometry
+from aeroarm.controllers.base import Measurement, saturation_mask
+from aeroarm.controllers.pid import (PID, PID_KERNEL, PID_OUT, PID_PARAMS, PID_STATE, PIDGains, PIDState,
+                                     pid_packed_step)
+from aeroarm.models.platform import Platform
 from aeroarm.references import library as lib
 from aeroarm.references.base import Reference
 from aeroarm.references.library import (REF_OUT, REFERENCE, Helix, Hold, JointHold, JointSine, Quintic,
@@ -170,3 +174,172 @@ def test_joint_references_alone_match_their_closed_forms():
 def test_a_trajectory_takes_only_the_packed_joint_references():
     with pytest.raises(TypeError, match="joints: expected JointHold or JointSine, got function"):
         Hold([0.0, 0.0, 0.0], lambda t: (np.zeros(3),) * 3)
+
+
+# -- the PID -------------------------------------------------------------------------------------------
+def _pid_step_before(prm, st, p, v, R, w, axis_sat, p_d, v_d, a_d, rpy_ref):
+    """The PID law as it was written before it was packed (NumPy arrays and products), for comparison."""
+    from aeroarm.controllers.laws_asmc import clamp_force, desired_roll_pitch, position_freeze, wrap
+    from aeroarm.geometry import R_to_euler_zyx, cross, euler_rate_matrix
+
+    def bound(x, b):
+        return np.minimum(np.maximum(x, -b), b)
+
+    e, ed = p - p_d, v - v_d
+    F = prm.m * (a_d - prm.kd * ed - prm.kp * e - prm.ki * st.i_p)
+    F[2] += prm.m * prm.g
+    F, clamped = clamp_force(F, prm.az_min, prm.tan_tilt_max)
+    if prm.fully_actuated:
+        f_B, rpy_d = R.T @ F, np.array(rpy_ref, dtype=float)
+    else:
+        f = float(F @ R[:, 2])
+        if f > prm.f_max or f < 0.0:
+            f, clamped = min(max(f, 0.0), prm.f_max), True
+        f_B = np.array([0.0, 0.0, f])
+        rpy_d = np.array([*desired_roll_pitch(F, float(rpy_ref[2])), float(rpy_ref[2])])
+    freeze_p = position_freeze(axis_sat[:3], R, prm.fully_actuated) if prm.freeze and axis_sat is not None else None
+    if clamped and prm.freeze:
+        i_p = st.i_p
+    else:
+        i_p = st.i_p + prm.dt * e
+        if freeze_p is not None:
+            i_p = np.where(freeze_p, st.i_p, i_p)
+    i_p = bound(i_p, prm.ip_max)
+    rpy = R_to_euler_zyx(R)
+    e_att = rpy_d - rpy
+    e_att[2] = wrap(float(e_att[2]))
+    w_c = euler_rate_matrix(rpy[0], rpy[1]) @ (prm.k_att * e_att)
+    e_w = w_c - w
+    w_prev = st.w_prev if st.started else w
+    d = st.d + prm.alpha_d * ((w - w_prev) / prm.dt - st.d)
+    M_B = prm.J @ (prm.kp_r * e_w + prm.ki_r * st.i_r - prm.kd_r * d)
+    if prm.gyro:
+        M_B = M_B + cross(w, prm.J @ w)
+    i_r = st.i_r + prm.dt * e_w
+    if prm.freeze and axis_sat is not None and axis_sat[3:6].any():
+        i_r = np.where(axis_sat[3:6], st.i_r, i_r)
+    i_r = bound(i_r, prm.ir_max)
+    return f_B, M_B, PIDState(i_p, i_r, w, d, True), np.concatenate([F, rpy_d, w_c, st.i_p, st.i_r])
+
+
+PID_GAINS = {"default": None, "no_freeze_no_gyro": {"freeze_on_saturation": False, "gyro_compensation": False},
+             "tight": {"rate_kd": (0.02, 0.02, 0.01), "tilt_max_deg": 25.0, "az_min_ratio": 0.6,
+                       "pos_i_max": (0.05, 0.05, 0.05), "rate_i_max": (0.5, 0.5, 0.5)}}
+
+
+def closed_loop_like(rng, ref, n_steps, sat_p, dt=1e-3):
+    """Measurements near the reference (position and velocity errors that wander, attitudes near the
+    heading, body rates), and now and then a kick: the clamps and the integrators' bounds act."""
+    e_p, e_v = np.zeros(3), np.zeros(3)
+    out = []
+    for k in range(n_steps):
+        t = k * dt
+        r = ref(t)
+        e_p = 0.97 * e_p + rng.normal(scale=0.01, size=3)
+        e_v = 0.9 * e_v + rng.normal(scale=0.03, size=3)
+        if k % 97 == 50:
+            e_p = e_p + rng.normal(scale=1.0, size=3)  # a kick: the tilt and thrust clamps act
+        R = geometry.euler_zyx_to_R(*(rng.normal(scale=0.15, size=2)), r.psi + rng.normal(scale=0.2))
+        out.append((t, Measurement(t, r.p + e_p, R, r.v + e_v, rng.normal(scale=0.8, size=3), r.q, r.qd,
+                                   rng.normal(size=3), rng.normal(size=3), np.zeros(r.q.size),
+                                   rng.random(6) < sat_p), r))
+    return out
+
+
+def pid_case(platform, gains, sat_p, seed=5, n_steps=600):
+    pf = Platform.from_file(platform)
+    pid = PID(pf.uav, PIDGains(**gains) if gains else None, dt=1e-3)
+    ref = Helix(JointSine(pf.arm.q_home, 0.1, [12.0, 10.0, 8.0]), psi=0.4) if platform == "octo" else \
+        Hold([0.2, -0.1, 1.0], JointHold(pf.arm.q_home), psi=-0.3, rpy=(0.05, -0.04))
+    return pid, ref, closed_loop_like(np.random.default_rng(seed), ref, n_steps, sat_p)
+
+
+def run_pid_packed(Pa, Sa, ref, seq, fn):
+    """The packed step over ``seq``: per period the command and logged values, and the state after."""
+    kind, rp = ref.packed()
+    n = ref.n
+    rec, out = np.empty(REF_OUT.size(n)), np.empty(PID_OUT.size())
+    rows = []
+    for t, m, _ in seq:
+        reference_into(kind, rp, n, t, rec)
+        fn(Pa, Sa, t, m.p_W, m.v_W, m.R_WB, m.w_B, m.applied_f_B, m.applied_M_B, m.axis_saturated, rec, out)
+        rows.append(np.concatenate([out, Sa]))
+    return np.array(rows)
+
+
+def run_pid_class(pid, seq):
+    rows = []
+    for t, m, r in seq:
+        f_B, M_B = pid.update(t, m, r)
+        rows.append(np.concatenate([f_B, M_B, *pid.log_values().values(), PID_STATE.pack(pid.state)]))
+        assert np.array_equal(pid.log_vector(), rows[-1][6:6 + 15])
+    return np.array(rows)
+
+
+PID_CASES = [(pf, g, s) for pf in ("hexa", "octo") for g in PID_GAINS for s in (0.0, 0.3)]
+
+
+@pytest.mark.parametrize("platform,gains,sat_p", PID_CASES)
+def test_packed_pid_compiled_equals_the_pid_class(platform, gains, sat_p):
+    pid, ref, seq = pid_case(platform, PID_GAINS[gains], sat_p)
+    pid.compiled = False
+    pid.reset()
+    Pa, Sa, log_index = pid.packed()
+    assert np.array_equal(log_index, PID_OUT.indices("F", "rpy_d", "omega_c", "i_p", "i_r"))
+    want = run_pid_class(pid, seq)
+    got = run_pid_packed(Pa, Sa, ref, seq, PID_KERNEL.get())
+    assert close(got, want)  # command, logged values (out[log_index] in the order of log_values) and state
+    assert np.array_equal(got[:, log_index], want[:, 6:21])
+    assert np.array_equal(run_pid_packed(*pid.__class__(pid.uav, pid.gains, dt=1e-3).packed()[:2], ref, seq,
+                                         pid_packed_step), got)  # as Python: the same bits
+    # The class on its compiled path: the same bits as on its Python path.
+    pid.compiled = True
+    pid.reset()
+    assert np.array_equal(run_pid_class(pid, seq), want)
+    # and the law is the one written before it was packed (NumPy products: rounding apart).
+    st, prm = PIDState.initial(), pid.params
+    for (t, m, r), row in zip(seq, want):
+        rpy_ref = r.rpy if prm.fully_actuated else np.array([0.0, 0.0, r.psi])
+        f_B, M_B, st, logged = _pid_step_before(prm, st, m.p_W, m.v_W, m.R_WB, m.w_B, saturation_mask(m), r.p, r.v,
+                                                r.a, rpy_ref)
+        assert close(np.concatenate([f_B, M_B, logged, PID_STATE.pack(st)]), row, 1e-11), t
+    if sat_p:
+        assert want[:, 6:9].std() > 1.0  # (the run moved: the kicks and the flags did something)
+
+
+def test_the_pid_sequences_reach_the_clamps_and_bounds():
+    # What the comparisons above exercise: the controller-side clamps, both integrator bounds, the thrust bound.
+    for platform in ("hexa", "octo"):
+        pid, ref, seq = pid_case(platform, PID_GAINS["tight"], 0.3)
+        pid.compiled = False
+        pid.reset()
+        rows = run_pid_class(pid, seq)
+        prm = pid.params
+        F, i_p, i_r = rows[:, 6:9], rows[:, 21:24], rows[:, 24:27]
+        assert np.mean(F[:, 2] <= prm.az_min * (1 + 1e-12)) > 0.1
+        assert np.mean(np.hypot(F[:, 0], F[:, 1]) >= prm.tan_tilt_max * F[:, 2] * (1 - 1e-12)) > 0.1
+        assert np.mean(np.isclose(np.abs(i_p), prm.ip_max, rtol=1e-12)) > 0.1
+        assert np.mean(np.isclose(np.abs(i_r), prm.ir_max, rtol=1e-12)) > 0.1
+        if not prm.fully_actuated:
+            assert np.any(rows[:, 2] == prm.f_max)
+
+
+@pytest.mark.parametrize("platform", ["hexa", "octo"])
+def test_a_wrong_packed_pid_parameter_is_caught(platform):
+    # Each packed parameter (every entry of the field at once), changed (a flag flipped, a number by 1e-6
+    # of its scale), changes the run: a packing that misplaced or dropped it would be caught.
+    pid, ref, seq = pid_case(platform, PID_GAINS["tight"], 0.3)
+    pid.compiled = False
+    pid.reset()
+    Pa, Sa, _ = pid.packed()  # (the state at the start: packed() copies the state now)
+    want = run_pid_class(pid, seq)
+    assert close(run_pid_packed(Pa.copy(), Sa.copy(), ref, seq, PID_KERNEL.get()), want)
+    unused = {"f_max"} if pid.params.fully_actuated else set()  # (the thrust bound of parallel rotors)
+    for key, shape in PID_PARAMS.fields:
+        if key in unused:
+            continue
+        bad = Pa.copy()
+        s = PID_PARAMS.slice(key)
+        bad[s] = 1.0 - bad[s] if shape == "bool" else bad[s] + 1e-6 * np.maximum(1.0, np.abs(bad[s]))
+        got = run_pid_packed(bad, Sa.copy(), ref, seq, PID_KERNEL.get())
+        assert not close(got, want), f"{key}: not caught"
