@@ -33,7 +33,7 @@ import numpy as np
 
 from .. import _jit
 from .._jit import jitable, kernel
-from ..controllers import laws_asmc, laws_ndob
+from ..controllers import laws_asmc, laws_ndob, pid
 from ..controllers.actuators import actuate_into, lateral_unallocated
 from ..dynamics.algorithms import aba_work, frame_kinematics, joint_space_terms
 from ..dynamics.flat import FRAME_FLOAT, JOINT_FLOAT, JOINT_INT, flatten
@@ -232,6 +232,8 @@ def uav_control(cfg, uP, uS, uO, p, v_W, R, w, held, hof, ref, t, axis_sat):
         _write_asmc_state(uS, nxt, 0)
         _write_asmc_cmd(uO, (f_B, M_B), 0)
         _write_asmc_diag(uO, d, 0)
+    elif cfg.uav == UAV_PID:
+        pid.pid_packed_step(uP, uS, t, p, v_W, R, w, af, aM, axis_sat, ref, uO)
 
 
 @jitable
@@ -561,6 +563,9 @@ def _uav_part(uav):
     if isinstance(uav, (ndobc.NDOBC, ndobc.Geometric)):
         return (UAV_NDOB_LAW, laws_ndob.pack_uav_params(uav.P), laws_ndob.pack_uav_state(laws_ndob.uav_initial_state()),
                 laws_ndob.UAV_OUT.size(), ndobc._LOG_INDEX)
+    if isinstance(uav, pid.PID):
+        P, S, idx = uav.packed()
+        return UAV_PID, P, S, pid.PID_OUT.size(), idx
     if isinstance(uav, asmc.ASMC):
         return (UAV_ASMC, laws_asmc.pack_uav_params(uav.params), laws_asmc.pack_uav_state(laws_asmc.UAVState.initial()),
                 laws_asmc.UAV_OUT.size(), asmc._LOG_INDEX)
