@@ -49,7 +49,9 @@ def _cmd_run(args) -> int:
     from .simulation.result import INTERRUPTED
 
     check_output_dir(args.out, "--out")
-    res, summary = run_to_dir(args.scenario, args.out, args.set or [], out_field="--out", force=args.force)
+    show = sys.stderr.isatty() if args.progress is None else args.progress  # never on stdout
+    res, summary = run_to_dir(args.scenario, args.out, args.set or [], out_field="--out", force=args.force,
+                              progress=sys.stderr if show else None)
     out = Path(args.out)
     print(f"{summary['scenario']}: {res.status} ({res.message})")
     print(f"  plant {summary['plant']}, {summary['samples']} samples, wall {summary['wall_time_s']:.2f} s, "
@@ -274,6 +276,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a scenario key, e.g. --set sim.plant=decoupled (repeatable)")
     r.add_argument("--force", action="store_true",
                    help="run even when sim.duration / sim.dt exceeds 1e9 plant steps (refused otherwise)")
+    r.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="a progress line on stderr (simulated time, real-time factor, ETA); default: on when "
+                        "stderr is a terminal")
     _unset_option(r)
     r.set_defaults(func=_cmd_run)
 

@@ -31,6 +31,7 @@ from ..plants.coupled import CoupledPlant
 from ..plants.decoupled import DecoupledPlant
 from ..references.library import Helix, Hold, JointHold, JointSine, Quintic
 from ..simulation.loop import Limits, SimConfig, simulate
+from ..simulation.progress import ProgressLine, rows_every_for
 from ..simulation.result import SimResult
 from ..simulation.rundir import RunFolderWriter, partial_result
 from .schema import ScenarioSpec
@@ -571,11 +572,12 @@ def resolved_dict(spec: ScenarioSpec, platform: Platform) -> dict:
     return d
 
 
-def run_built(b: Built, on_rows=None) -> SimResult:
-    """Run a built scenario; ``on_rows`` is the streaming hook of :func:`~aeroarm.simulation.loop.simulate`."""
+def run_built(b: Built, on_rows=None, rows_every: int = 256) -> SimResult:
+    """Run a built scenario; ``on_rows`` and ``rows_every`` are the streaming hook of
+    :func:`~aeroarm.simulation.loop.simulate` (how often it is called changes no result)."""
     res = simulate(b.plant, b.controller, b.reference, actuators=b.actuators, initial=b.initial, sim=b.sim,
                    limits=b.limits, disturbances=b.disturbances, rng=np.random.default_rng(b.spec.seed),
-                   meta=_meta(b), on_rows=on_rows)
+                   meta=_meta(b), on_rows=on_rows, rows_every=rows_every)
     add_ee_target(res, b.platform)
     return res
 
@@ -598,13 +600,15 @@ def _meta(b: Built) -> dict:
 
 
 def run_to_dir(source, out: str | Path, overrides: list[str] | None = None, *,
-               out_field: str = "out", force: bool = False) -> tuple[SimResult, dict]:
+               out_field: str = "out", force: bool = False, progress=None) -> tuple[SimResult, dict]:
     """Load, build, run and write ``log.parquet``, ``scenario.yaml`` and ``summary.json`` into ``out``.
 
     The folder is written as one unit (:class:`~aeroarm.simulation.rundir.RunFolderWriter`):
     ``out`` is checked and locked before the first step, the run goes into ``out.partial`` (its log
     streamed there every few seconds, its summary ``incomplete``) and replaces ``out`` at the end.
     ``out_field`` names ``out`` in errors (the CLI's ``--out``); ``force`` as in :func:`load_and_build`.
+    ``progress``, a stream (``sys.stderr``), gets a progress line while the run goes
+    (:class:`~aeroarm.simulation.progress.ProgressLine`); it goes nowhere else.
     """
     b = load_and_build(source, overrides, force=force)
     resolved = resolved_dict(b.spec, b.platform)
@@ -616,7 +620,21 @@ def run_to_dir(source, out: str | Path, overrides: list[str] | None = None, *,
         def summary_so_far(res: SimResult) -> dict:
             return summarize(res, time.perf_counter() - t0, b)
 
-        res = run_built(b, on_rows=folder.streamer(summary_so_far, _meta(b)))
+        stream = folder.streamer(summary_so_far, _meta(b))
+        if progress is None:
+            res = run_built(b, on_rows=stream)
+        else:
+            line = ProgressLine(b.sim.duration, progress)
+
+            def stream_and_show(names, rows):
+                stream(names, rows)
+                line.on_rows(names, rows)
+
+            line.start()
+            try:
+                res = run_built(b, on_rows=stream_and_show, rows_every=rows_every_for(b.sim.log_rate))
+            finally:
+                line.close()
         summary = summarize(res, time.perf_counter() - t0, b)
         folder.commit(res, summary)
     return res, summary
