@@ -46,10 +46,11 @@ def _stop(signum, frame) -> None:
 
 def _cmd_run(args) -> int:
     from .scenarios.build import run_to_dir
+    from .simulation.progress import is_terminal
     from .simulation.result import INTERRUPTED
 
     check_output_dir(args.out, "--out")
-    show = sys.stderr.isatty() if args.progress is None else args.progress  # never on stdout
+    show = args.progress if args.progress is not None else is_terminal(sys.stderr)  # never on stdout
     res, summary = run_to_dir(args.scenario, args.out, args.set or [], out_field="--out", force=args.force,
                               progress=sys.stderr if show else None)
     out = Path(args.out)

@@ -27,6 +27,14 @@ def rows_every_for(log_rate: float, default: int = 256) -> int:
     return max(1, min(default, int(round(PROGRESS_SIM_STEP_S * log_rate))))
 
 
+def is_terminal(stream) -> bool:
+    """``stream`` is a terminal (False for no stream, a closed one, or one without ``isatty``)."""
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
+
+
 def _clock_text(seconds: float) -> str:
     """``42 s``, ``3:05`` (min:s) or ``1:02:05`` (h:min:s)."""
     s = int(round(seconds))
@@ -49,10 +57,7 @@ class ProgressLine:
         self.duration = float(duration)  # s, simulated
         self.stream = stream
         self.clock = clock
-        try:
-            self.tty = bool(stream.isatty())
-        except (AttributeError, ValueError):  # no isatty, or a closed stream
-            self.tty = False
+        self.tty = is_terminal(stream)
         # s, wall
         self.interval = interval if interval is not None else (
             PROGRESS_INTERVAL_S if self.tty else PROGRESS_INTERVAL_FILE_S)
