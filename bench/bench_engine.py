@@ -8,7 +8,10 @@ measured in the same run.
 - one closed-loop run: the coupled plant, hexarotor, NDOBC + NDOB, disturbed helix (``helix_full_ndobc``),
   1 kHz control, RK4, log at 100 Hz; the same on the decoupled plant; each engine;
 - MuJoCo stepping the URDF that ``aeroarm model export`` writes (free joint on the UAV, RK4, 1 ms),
-  with a hover controller in plain Python (position and attitude PD on the UAV, joint PD).
+  with a hover controller in plain Python (position and attitude PD on the UAV, joint PD);
+- batches (``aeroarm.batch.run_batch``) of the coupled run on 1 and 2 threads, in plant steps per second,
+  beside ``mujoco.rollout`` open loop on the same URDF on 2 threads (it cannot close the loop: that engine's
+  own ceiling).
 
 Run by hand: ``.venv/bin/python bench/bench_engine.py [--seconds 10] [--repeat 3]``. Prints medians and
 ratios (real-time factor; cost over the compiled floor; speed over the MuJoCo baseline); asserts nothing.
@@ -99,18 +102,7 @@ def mujoco_baseline(seconds: float) -> float:
     """Seconds per 1 ms step of MuJoCo (RK4) on the exported hexarotor URDF, hover PD in Python."""
     import mujoco
 
-    from aeroarm.models.platform import Platform
-    from aeroarm.models.urdf_export import export_urdf
-
-    P = Platform.from_file("hexa")
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "hexa.urdf"
-        export_urdf(P, path)
-        spec = mujoco.MjSpec.from_file(str(path))
-        spec.body("uav").add_freejoint()
-        m = spec.compile()
-    m.opt.timestep = DT
-    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    m, P = _mujoco_model()
     d = mujoco.MjData(m)
     n = P.n_joints
     d.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
@@ -139,10 +131,61 @@ def mujoco_baseline(seconds: float) -> float:
     return wall / steps
 
 
+def _mujoco_model():
+    import mujoco
+
+    from aeroarm.models.platform import Platform
+    from aeroarm.models.urdf_export import export_urdf
+
+    P = Platform.from_file("hexa")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "hexa.urdf"
+        export_urdf(P, path)
+        spec = mujoco.MjSpec.from_file(str(path))
+        spec.body("uav").add_freejoint()
+        m = spec.compile()
+    m.opt.timestep = DT
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    return m, P
+
+
+def batch_steps_per_s(threads: int, runs: int, seconds: float) -> float:
+    """Plant steps per second of a batch of the coupled ``helix_full_ndobc`` run (masses varied)."""
+    from aeroarm.batch import run_batch
+
+    masses = np.linspace(7.0, 8.0, runs).tolist()
+    res = run_batch("helix_full_ndobc", {"uncertainty.uav_mass": masses},
+                    overrides=["sim.plant=coupled", f"sim.duration={seconds}", "sim.log_rate=100"], threads=threads)
+    assert all(s == "completed" for s in res.statuses), res.messages
+    return runs * round(seconds / DT) / res.wall_s
+
+
+def rollout_steps_per_s(threads: int, runs: int, seconds: float) -> float:
+    """Steps per second of ``mujoco.rollout`` (open loop, RK4, 1 ms) on the exported URDF, ``threads`` threads."""
+    import mujoco
+    from mujoco import rollout
+
+    m, P = _mujoco_model()
+    datas = [mujoco.MjData(m) for _ in range(threads)]
+    d = datas[0]
+    d.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
+    d.qpos[7:] = P.arm.q_home
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state0, spec)
+    nstep = int(round(seconds / DT))
+    init = np.tile(state0, (runs, 1))
+    rollout.rollout([m] * runs, datas, init, nstep=nstep)  # (the pool started before timing)
+    t0 = time.perf_counter()
+    rollout.rollout([m] * runs, datas, init, nstep=nstep)
+    return runs * nstep / (time.perf_counter() - t0)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per run (default 10)")
     ap.add_argument("--repeat", type=int, default=3, help="repeats; medians are printed (default 3)")
+    ap.add_argument("--batch", type=int, default=8, help="runs per batch (default 8)")
     args = ap.parse_args()
     if not _jit.ENABLED:
         raise SystemExit("bench_engine: the compiled kernels are off (AEROARM_JIT=0 or Numba missing)")
@@ -163,6 +206,11 @@ def main() -> None:
         add("run decoupled, compiled", closed_loop("compiled", "decoupled", args.seconds))
         add("run decoupled, python", closed_loop("python", "decoupled", args.seconds))
         add("MuJoCo RK4 + Python hover PD", mujoco_baseline(args.seconds))
+        add("batch 1 thread", batch_steps_per_s(1, args.batch, args.seconds))
+        add("batch 2 threads", batch_steps_per_s(2, args.batch, args.seconds))
+        add("mujoco.rollout open loop, 2 threads", rollout_steps_per_s(2, args.batch, args.seconds))
+    batch = {k: statistics.median(rows.pop(k)) for k in ("batch 1 thread", "batch 2 threads",
+                                                          "mujoco.rollout open loop, 2 threads")}
     med = {k: statistics.median(v) for k, v in rows.items()}
     floor = med["floor: 4 compiled aba / step"]
     mj = med["MuJoCo RK4 + Python hover PD"]
@@ -171,6 +219,10 @@ def main() -> None:
     print(f"{'':40s} {'us/step':>9s} {'real-time x':>12s} {'/ floor':>9s} {'x MuJoCo':>9s}")
     for name, m in med.items():
         print(f"{name:40s} {m * 1e6:9.2f} {DT / m:12.1f} {m / floor:9.2f} {mj / m:9.2f}")
+    one, two, ro = batch["batch 1 thread"], batch["batch 2 threads"], batch["mujoco.rollout open loop, 2 threads"]
+    print(f"batches of {args.batch} coupled runs of {args.seconds:g} s (plant steps per second):")
+    print(f"  1 thread {one:,.0f}   2 threads {two:,.0f} ({two / one:.2f}x one thread)   "
+          f"mujoco.rollout open loop, 2 threads {ro:,.0f} (the batch: {two / ro:.2f}x it)")
 
 
 if __name__ == "__main__":
