@@ -15,8 +15,10 @@ import pytest
 
 from aeroarm import _jit, geometry
 from aeroarm.controllers.base import Measurement, saturation_mask
+from aeroarm.controllers.open_loop import OPEN_LOOP, OPEN_LOOP_OUT, OPEN_LOOP_PARAMS, OpenLoop, open_loop_into
 from aeroarm.controllers.pid import (PID, PID_KERNEL, PID_OUT, PID_PARAMS, PID_STATE, PIDGains, PIDState,
                                      pid_packed_step)
+from aeroarm.errors import ConfigError
 from aeroarm.models.platform import Platform
 from aeroarm.references import library as lib
 from aeroarm.references.base import Reference
@@ -343,3 +345,91 @@ def test_a_wrong_packed_pid_parameter_is_caught(platform):
         bad[s] = 1.0 - bad[s] if shape == "bool" else bad[s] + 1e-6 * np.maximum(1.0, np.abs(bad[s]))
         got = run_pid_packed(bad, Sa.copy(), ref, seq, PID_KERNEL.get())
         assert not close(got, want), f"{key}: not caught"
+
+
+# -- the open loop -------------------------------------------------------------------------------------
+def open_loop_before(ol: OpenLoop, t: float) -> np.ndarray:
+    """The command as OpenLoop.update computed it before it was packed (NumPy's searchsorted)."""
+    w, tau = ol.base_wrench.copy(), ol.base_tau.copy()
+    if ol.script is not None:
+        row = ol.script[max(int(np.searchsorted(ol.script[:, 0], t, side="right")) - 1, 0)]
+        w += row[1:7]
+        tau += row[7:]
+    f = np.array([0.0, 0.0, w[2]]) if ol.parallel else w[:3]
+    return np.concatenate([f, w[3:6], tau])
+
+
+def open_loop_of(n: int, scripted: bool, parallel: bool) -> OpenLoop:
+    rng = np.random.default_rng(11 + n)
+    script = None
+    if scripted:
+        script = np.column_stack([[0.5, 1.0, 1.25, 3.0, 7.5], rng.normal(size=(5, 6 + n))])
+    return OpenLoop(base_wrench=rng.normal(size=6) + [0, 0, 60, 0, 0, 0], base_tau=rng.normal(size=n), script=script,
+                    parallel_rotors=parallel)
+
+
+OL_TIMES = [-1.0, 0.0, 0.5, 0.75, 1.0, 1.0 - 1e-12, 1.25, 2.0, 3.0, 3.0 + 1e-12, 7.5, 7.4999, 20.0, math.inf, math.nan]
+OL_CASES = [(n, sc, par) for n in (0, 3) for sc in (False, True) for par in (False, True)]
+
+
+def run_open_loop(Pa, n, fn, times=OL_TIMES):
+    out = np.empty((len(times), OPEN_LOOP_OUT.size(n)))
+    for i, t in enumerate(times):
+        fn(Pa, n, t, out[i])
+    return out
+
+
+@pytest.mark.parametrize("n,scripted,parallel", OL_CASES)
+def test_packed_open_loop_compiled_python_and_class_agree(n, scripted, parallel):
+    ol = open_loop_of(n, scripted, parallel)
+    Pa = ol.packed()
+    assert Pa.dtype == np.float64 and Pa.size == OPEN_LOOP_PARAMS.size(n) + (5 * (7 + n) if scripted else 0)
+    compiled = run_open_loop(Pa, n, OPEN_LOOP.get())
+    python = run_open_loop(Pa, n, open_loop_into)
+    meas = None  # (the open loop reads neither the measurement nor the reference)
+    cls = np.array([np.concatenate([c.f_B, c.M_B, c.tau]) for c in (ol.update(t, meas, None) for t in OL_TIMES)])
+    want = np.array([open_loop_before(ol, t) for t in OL_TIMES])
+    assert np.array_equal(compiled, python) and np.array_equal(cls, python)
+    assert np.array_equal(python, want)  # the same additions: the same bits
+    if scripted:
+        assert len({tuple(r) for r in want}) == 5  # each of the five rows was in force at some t
+
+
+@pytest.mark.parametrize("n,parallel", [(0, False), (3, False), (3, True)])
+def test_a_wrong_packed_open_loop_parameter_is_caught(n, parallel):
+    # Each packed entry, changed by 1e-6 (a flag flipped, the count of rows by one), changes the command at
+    # some t or is refused; the first row's time is the exception: before it, the first row applies anyway.
+    ol = open_loop_of(n, True, parallel)
+    Pa = ol.packed()
+    want = np.array([open_loop_before(ol, t) for t in OL_TIMES])
+    first_time = OPEN_LOOP_PARAMS.size(n)
+    ignored = {first_time} | ({OPEN_LOOP_PARAMS.offset("base_f"), OPEN_LOOP_PARAMS.offset("base_f") + 1}
+                              | {first_time + k * (7 + n) + c for k in range(5) for c in (1, 2)} if parallel else set())
+    for i in range(Pa.size):
+        if i in ignored:  # (and with parallel rotors, f_x and f_y, which are dropped)
+            continue
+        bad = Pa.copy()
+        if i == OPEN_LOOP_PARAMS.offset("parallel"):
+            bad[i] = 1.0 - bad[i]
+        else:
+            bad[i] += 1.0 if i == OPEN_LOOP_PARAMS.offset("rows") else 1e-6
+        try:
+            got = run_open_loop(bad, n, OPEN_LOOP.get())
+        except ValueError as exc:
+            assert i == OPEN_LOOP_PARAMS.offset("rows") and "do not fit" in str(exc)
+            continue
+        assert not np.array_equal(got, want, equal_nan=True), f"entry {i}: not caught"
+
+
+def test_open_loop_sizes_are_checked():
+    ol = open_loop_of(3, True, False)
+    Pa = ol.packed()
+    for fn in (open_loop_into, OPEN_LOOP.get()):
+        with pytest.raises(ValueError, match="do not fit n joints"):
+            fn(Pa, 2, 0.5, np.empty(OPEN_LOOP_OUT.size(2)))
+        with pytest.raises(ValueError, match="out is not the size"):
+            fn(Pa, 3, 0.5, np.empty(OPEN_LOOP_OUT.size(2)))
+    with pytest.raises(ConfigError, match="at least one row of 10 numbers"):
+        OpenLoop(base_wrench=np.zeros(6), base_tau=np.zeros(3), script=np.zeros((0, 10)))
+    with pytest.raises(ConfigError, match="controller.open_loop.wrench"):
+        OpenLoop(base_wrench=np.zeros(5), base_tau=np.zeros(3))

@@ -198,7 +198,8 @@ _REGISTRY: dict[str, Kernel] = {}
 #: The modules that define kernels (imported by :func:`compile_all`).
 KERNEL_MODULES = ("aeroarm.controllers.laws_ndob", "aeroarm.controllers.laws_asmc", "aeroarm.plants.integrators",
                   "aeroarm.simulation.loop", "aeroarm.disturbances.models", "aeroarm.references.library",
-                  "aeroarm.dynamics.algorithms", "aeroarm.controllers.allocation", "aeroarm.controllers.pid")
+                  "aeroarm.dynamics.algorithms", "aeroarm.controllers.allocation", "aeroarm.controllers.pid",
+                  "aeroarm.controllers.open_loop")
 
 
 def kernels() -> dict[str, Kernel]:
