@@ -200,7 +200,8 @@ _REGISTRY: dict[str, Kernel] = {}
 KERNEL_MODULES = ("aeroarm.controllers.laws_ndob", "aeroarm.controllers.laws_asmc", "aeroarm.plants.integrators",
                   "aeroarm.simulation.loop", "aeroarm.disturbances.models", "aeroarm.references.library",
                   "aeroarm.dynamics.algorithms", "aeroarm.controllers.allocation",
-                  "aeroarm.controllers.actuators", "aeroarm.controllers.pid", "aeroarm.simulation.compiled")
+                  "aeroarm.controllers.actuators", "aeroarm.controllers.pid", "aeroarm.controllers.open_loop",
+                  "aeroarm.simulation.compiled")
 
 
 def kernels() -> dict[str, Kernel]:
