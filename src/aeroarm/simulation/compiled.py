@@ -33,7 +33,7 @@ import numpy as np
 
 from .. import _jit
 from .._jit import jitable, kernel
-from ..controllers import laws_asmc, laws_ndob, pid
+from ..controllers import laws_asmc, laws_ndob, open_loop, pid
 from ..controllers.actuators import actuate_into, lateral_unallocated
 from ..dynamics.algorithms import aba_work, frame_kinematics, joint_space_terms
 from ..dynamics.flat import FRAME_FLOAT, JOINT_FLOAT, JOINT_INT, flatten
@@ -51,7 +51,7 @@ from .result import (COMPLETED, CONTROLLER_ERROR, CONTROLLER_NUMERICAL_ERRORS, I
 # -- what the kernel is told: the component kinds and the run's numbers --------------------------------------
 PLANT_COUPLED, PLANT_DECOUPLED = 0, 1
 UAV_NDOB_LAW, UAV_ASMC, UAV_PID, UAV_OPEN_LOOP = 0, 1, 2, 3
-ARM_NONE, ARM_NDOB, ARM_ASMC, ARM_COMPUTED_TORQUE, ARM_PD_GRAVITY = 0, 1, 2, 3, 4
+ARM_NONE, ARM_NDOB, ARM_ASMC, ARM_COMPUTED_TORQUE, ARM_PD_GRAVITY, ARM_OPEN_LOOP = 0, 1, 2, 3, 4, 5
 
 
 class LoopConfig(NamedTuple):
@@ -234,14 +234,22 @@ def uav_control(cfg, uP, uS, uO, p, v_W, R, w, held, hof, ref, t, axis_sat):
         _write_asmc_diag(uO, d, 0)
     elif cfg.uav == UAV_PID:
         pid.pid_packed_step(uP, uS, t, p, v_W, R, w, af, aM, axis_sat, ref, uO)
+    else:  # UAV_OPEN_LOOP: the script's wrench
+        open_loop.open_loop_into(uP, cfg.n, t, uO)
 
 
 @jitable
-def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, q, qd, R, held, hof, ref, joint_sat):
+def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, q, qd, R, held, hof, ref, joint_sat, t):
     """The arm law of kind ``cfg.arm``: ``tau`` into ``cO[:n]``, the logged values into ``clog``. ``H, C, G``
     are the controller's nominal arm at ``(q, qd)`` (:func:`~aeroarm.dynamics.algorithms.joint_space_terms`,
     with the gravity of the measured attitude or of a level base)."""
     n = cfg.n
+    if cfg.arm == ARM_OPEN_LOOP:  # the script's torques
+        ol = np.empty(6 + n)
+        open_loop.open_loop_into(cP, n, t, ol)
+        for i in range(n):
+            cO[i] = ol[6 + i]
+        return
     qr, qdr, qddr = ref[_RQ:_RQ + n], ref[_RQ + n:_RQ + 2 * n], ref[_RQ + 2 * n:_RQ + 3 * n]
     g = cfg.arm_g
     if cfg.arm_attitude_gravity:  # R^T (0, 0, -g): the world's gravity in the arm base
@@ -424,7 +432,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
                 ulog[i] = uO[ulog_idx[i]]
             if cfg.arm != ARM_NONE:
                 arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, q[7:], v[6:], R, held, hof, ref,
-                            joint_sat)
+                            joint_sat, t)
                 for i in range(n):
                     held[hof[2] + i] = cO[i]
             run[_IN_CONTROL] = 0.0
@@ -557,9 +565,20 @@ def _empty_model():
             np.zeros(0, dtype=np.int64), np.zeros((0, FRAME_FLOAT.size())))
 
 
+class _OpenLoopHalf:
+    """A half (UAV or arm) of a whole open-loop controller, as the kernel runs it."""
+
+    name = "open_loop"
+
+    def __init__(self, ol):
+        self.ol = ol
+
+
 def _uav_part(uav):
     """(kind, params, state, out size, log indices) of a UAV controller."""
     from ..controllers import asmc, ndobc
+    if getattr(uav, "name", None) == "open_loop" and isinstance(getattr(uav, "ol", None), open_loop.OpenLoop):
+        return UAV_OPEN_LOOP, uav.ol.packed(), np.zeros(0), open_loop.OPEN_LOOP_OUT.size(uav.ol.n), np.zeros(0, int)
     if isinstance(uav, (ndobc.NDOBC, ndobc.Geometric)):
         return (UAV_NDOB_LAW, laws_ndob.pack_uav_params(uav.P), laws_ndob.pack_uav_state(laws_ndob.uav_initial_state()),
                 laws_ndob.UAV_OUT.size(), ndobc._LOG_INDEX)
@@ -576,6 +595,8 @@ def _arm_part(arm, n: int):
     """(kind, params, state, out size, log size, nominal arm model, attitude gravity, freeze) of an arm
     controller."""
     from ..controllers import asmc_arm, ndob_arm
+    if getattr(arm, "name", None) == "open_loop" and isinstance(getattr(arm, "ol", None), open_loop.OpenLoop):
+        return ARM_OPEN_LOOP, arm.ol.packed(), np.zeros(0), n, 0, None, False, False
     if isinstance(arm, ndob_arm.NDOBArm):
         return (ARM_NDOB, laws_ndob.pack_arm_params(arm.P), laws_ndob.pack_arm_state(laws_ndob.arm_initial_state(n)),
                 laws_ndob.ARM_OUT.size(n), 3 * n, arm.arm, not arm.level, False)
@@ -601,7 +622,8 @@ def check_supported(plant, controller, reference, disturbances) -> None:
     if not isinstance(plant, (CoupledPlant, DecoupledPlant)) or plant._flat is None:
         raise _unsupported(f"the plant {type(plant).__name__}")
     if isinstance(controller, OpenLoop):
-        pass
+        if not isinstance(controller.packed(), np.ndarray):
+            raise _unsupported("an open-loop controller without packed parameters")
     elif isinstance(controller, DecoupledController):
         _uav_part(controller.uav)
         if controller.arm is not None:
@@ -635,15 +657,20 @@ def pack_run(plant, controller, reference, actuators, sim: SimConfig, limits: Li
     if not coupled and n:
         _, (pji, pjf, pfj, pff) = _flat_arrays(plant.arm.model, "platform.arm")
         ee_frame = int(plant.arm.ee_frame)
-    if not isinstance(controller, DecoupledController):
+    if isinstance(controller, open_loop.OpenLoop):  # the whole command scripted: both halves read the script
+        halves = (_OpenLoopHalf(controller), _OpenLoopHalf(controller) if n else None)
+    elif isinstance(controller, DecoupledController):
+        halves = (controller.uav, controller.arm)
+    else:
         raise _unsupported(f"the controller {getattr(controller, 'name', type(controller).__name__)!r}")
-    ukind, uP, uS, uO_size, ulog_idx = _uav_part(controller.uav)
+    ukind, uP, uS, uO_size, ulog_idx = _uav_part(halves[0])
     akind, cP, cS, cO_size, clog_size = ARM_NONE, np.zeros(0), np.zeros(0), 0, 0
     cji, cjf, arm_g, arm_att, arm_freeze = _empty_model()[0], _empty_model()[1], 0.0, False, False
-    if controller.arm is not None:
-        akind, cP, cS, cO_size, clog_size, arm_model, arm_att, arm_freeze = _arm_part(controller.arm, n)
-        _, (cji, cjf, _, _) = _flat_arrays(arm_model.model, "controller arm")
-        arm_g = float(arm_model.g)
+    if halves[1] is not None:
+        akind, cP, cS, cO_size, clog_size, arm_model, arm_att, arm_freeze = _arm_part(halves[1], n)
+        if arm_model is not None:
+            _, (cji, cjf, _, _) = _flat_arrays(arm_model.model, "controller arm")
+            arm_g = float(arm_model.g)
     elif n:
         raise _unsupported("an arm without an arm controller")
     rkind, rparams = reference.packed()
