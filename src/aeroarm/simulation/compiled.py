@@ -727,6 +727,25 @@ def _solve_paused_allocation(a: dict, actuators) -> None:
     a["thr"][:] = sol.thrusts
 
 
+def _write_back(plant, controller, a: dict) -> None:
+    """The run's final state back into the objects, as the Python loop leaves them: the plant's ``q, v``,
+    each law's state and last outputs (what ``controller.uav.S``, ``.out``, ``.state`` read)."""
+    from ..controllers import asmc, asmc_arm, ndob_arm, ndobc
+    from ..geometry import quat_to_R
+    plant.q, plant.v = a["q"].copy(), a["v"].copy()
+    plant._R = quat_to_R(plant.q[3:7])
+    if a["held"][a["hof"][10]] == 0.0:  # no control step ran
+        return
+    uav, arm = getattr(controller, "uav", None), getattr(controller, "arm", None)
+    if isinstance(uav, (ndobc.NDOBC, ndobc.Geometric, asmc.ASMC, pid.PID)) and getattr(uav, "_compiled", False):
+        uav._Sa, uav._o = a["uS"].copy(), a["uO"].copy()
+    if isinstance(arm, ndob_arm.NDOBArm) and getattr(arm, "_compiled", False):
+        arm._Sa, arm._o = a["cS"].copy(), a["cO"].copy()
+    elif isinstance(arm, asmc_arm.ArmASMC):
+        n = a["n"]
+        arm._dhat, arm._dhat_used, arm._S = a["cS"].copy(), a["clog"][:n].copy(), a["clog"][n:2 * n].copy()
+
+
 def simulate_compiled(plant, controller, reference, *, actuators, initial, sim: SimConfig = SimConfig(),
                       limits: Limits = Limits(), disturbances=(), rng=None, meta: dict | None = None, on_rows=None,
                       rows_every: int = 256, chunk_rows: int = 512) -> SimResult:
@@ -769,6 +788,7 @@ def simulate_compiled(plant, controller, reference, *, actuators, initial, sim: 
             raise
         status = CONTROLLER_ERROR
         message = f"t = {run[_K] * sim.dt:.3f} s: {controller_error_message(controller, exc)}"
+    _write_back(plant, controller, a)
     if run[_DIST] != 0:  # what the disturbance's add_to raises on the Python engine
         raise packed_error(list(disturbances), int(run[_DIST]), run[_EE:_EE + 3].copy())
     k = int(run[_K])
