@@ -150,6 +150,12 @@ def test_packed_equals_add_to_along_a_trajectory(make, events):
     ds = make()
     rows = run_three(ds, contexts(crossing(*events)))
     assert_same(rows, rtol=0.0)  # the same operations: the same bits
+    w = DisturbanceWrench(N)
+    for d in ds:
+        d.add_to(1.0, next(contexts([1.0])), w)
+    for key, part in pk.out_slices(N).items():  # out is laid out as the fields of DisturbanceWrench
+        assert np.array_equal(rows[0][0][part].shape, getattr(w, key).shape)
+        assert np.array_equal(flat(w)[part], getattr(w, key))
     assert 0 < active_rows(rows) < len(rows)  # the trajectory crosses the windows
 
 
@@ -168,7 +174,9 @@ def test_joint_counts(n):
 
 def test_add_to_is_the_formula_it_replaced():
     # Constant: target += s * value over [t_start, t_stop); Sinusoid: A sin(w t + phi) (+ c) on floats.
-    c = Constant(force_W=[1.0, -2.0, 3.5], joint=[0.5, -0.25, 0.125], t_start=0.5, t_stop=1.5, scale=1.3)
+    vals = dict(force_W=[1.0, -2.0, 3.5], moment_B=[0.25, 0.5, -0.75], joint=[0.5, -0.25, 0.125],
+                F_ee_W=[-1.5, 2.5, 0.0625])
+    c = Constant(**vals, t_start=0.5, t_stop=1.5, scale=1.25)
     s = Sinusoid("uav_moment", [1.0, 2.0, 3.0], [0.5, 1.5, 0.0], [0.1, 0.2, 0.3], offset=[0.5, 0.0, -0.5],
                  scale=0.9, t_start=0.25)
     for ctx in contexts(crossing(0.25, 0.5, 1.5)):
@@ -178,12 +186,13 @@ def test_add_to_is_the_formula_it_replaced():
         c.add_to(t, ctx, w)
         s.add_to(t, ctx, w)
         on = 0.5 <= t < 1.5
-        assert w.force_W.tolist() == [0.125 + 1.3 * x if on else 0.125 for x in (1.0, -2.0, 3.5)]
-        assert w.joint.tolist() == [1.3 * x if on else 0.0 for x in (0.5, -0.25, 0.125)]
-        expect = [0.9 * a * math.sin(2.0 * math.pi * f * t + p) + o if t >= 0.25 else 0.0
-                  for a, f, p, o in zip((1.0, 2.0, 3.0), (0.5, 1.5, 0.0), (0.1, 0.2, 0.3), (0.5, 0.0, -0.5))]
-        assert w.moment_B.tolist() == expect
-        assert not np.any(w.F_ee_W) and not np.any(w.tau_ee_W)
+        const = {k: [1.25 * x if on else 0.0 for x in v] for k, v in vals.items()}
+        assert w.force_W.tolist() == [0.125 + x for x in const["force_W"]]
+        assert w.joint.tolist() == const["joint"] and w.F_ee_W.tolist() == const["F_ee_W"]
+        sine = [0.9 * a * math.sin(2.0 * math.pi * f * t + p) + o if t >= 0.25 else 0.0
+                for a, f, p, o in zip((1.0, 2.0, 3.0), (0.5, 1.5, 0.0), (0.1, 0.2, 0.3), (0.5, 0.0, -0.5))]
+        assert w.moment_B.tolist() == [x + y if t >= 0.25 else x for x, y in zip(const["moment_B"], sine)]
+        assert not np.any(w.tau_ee_W)
 
 
 def test_gust_and_cutting_load_add_to_is_the_formula_it_replaced():

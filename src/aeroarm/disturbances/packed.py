@@ -34,8 +34,9 @@ TARGET_CODES = {"force_W": 0, "moment_B": 1, "joint": 2, "F_ee_W": 3}
 
 _TWO_PI = 2.0 * math.pi
 
-#: The sections of ``out`` (:func:`add_packed`) for ``n`` joints: field -> slice.
 def out_slices(n: int) -> dict[str, slice]:
+    """The parts of ``out`` (:func:`add_packed`) for ``n`` joints: field of
+    :class:`~aeroarm.disturbances.base.DisturbanceWrench` -> slice."""
     return {"force_W": slice(0, 3), "moment_B": slice(3, 6), "joint": slice(6, 6 + n),
             "F_ee_W": slice(6 + n, 9 + n), "tau_ee_W": slice(9 + n, 12 + n)}
 
