@@ -154,7 +154,7 @@ def test_packed_equals_add_to_along_a_trajectory(make, events):
     for d in ds:
         d.add_to(1.0, next(contexts([1.0])), w)
     for key, part in pk.out_slices(N).items():  # out is laid out as the fields of DisturbanceWrench
-        assert np.array_equal(rows[0][0][part].shape, getattr(w, key).shape)
+        assert rows[0][0][part].shape == getattr(w, key).shape
         assert np.array_equal(flat(w)[part], getattr(w, key))
     assert 0 < active_rows(rows) < len(rows)  # the trajectory crosses the windows
 
