@@ -63,6 +63,7 @@ _JH_Q0 = _affine(JOINT_HOLD_PARAMS, "q0")
 _JS_Q0, _JS_A, _JS_W = (_affine(JOINT_SINE_PARAMS, k) for k in ("q0", "A", "w"))
 assert HOLD_PARAMS.rpy == HELIX_PARAMS.rpy == QUINTIC_PARAMS.rpy == 0 and JOINT_SINE_PARAMS.offset("kind") == _JKIND
 assert all(REF_OUT.offset(k, 0) == REF_OUT.offset(k, 5) for k in ("p", "rpy_dd"))  # the sized fields come first
+assert _OQD == (_OQ[0], _OQ[1] + 1) and _OQDD == (_OQ[0], _OQ[1] + 2)  # q, qd, qdd one after the other (joints_into)
 _HO_P = HOLD_PARAMS.p
 _HX_O, _HX_VX, _HX_R, _HX_W, _HX_W2, _HX_W3, _HX_W4 = (HELIX_PARAMS.offset(k) for k in ("origin", "vx", "r", "w", "w2",
                                                                                      "w3", "w4"))
