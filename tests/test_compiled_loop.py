@@ -116,3 +116,23 @@ def test_the_attitude_error_metric_is_the_angle_between_the_attitudes():
     e = np.sqrt(sum((c[f"p_{a}"] - c[f"ref_p_{a}"]) ** 2 for a in "xyz"))
     assert s["position_error_p95_m"] == pytest.approx(np.percentile(e, 95), rel=1e-12)
     assert s["max_joint_torque_Nm"] == pytest.approx(max(np.abs(c[f"app_tau_{i}"]).max() for i in (1, 2, 3)))
+
+
+def test_a_numerical_error_in_a_law_ends_the_kernel_run_with_controller_error(monkeypatch):
+    """The kernel as Python (its py_func) with the UAV law dividing by zero from t = 0.1 s: the run ends
+    with status controller_error, the message naming the controller, the rows before it kept (as on
+    the Python engine, tests/test_simulation.py)."""
+    real = compiled.uav_control
+
+    def failing(cfg, uP, uS, uO, p, v_W, R, w, held, hof, ref, t, axis_sat):
+        real(cfg, uP, uS, uO, p, v_W, R, w, held, hof, ref, t, axis_sat)
+        if t >= 0.1 - 1e-12:
+            return float(uO[0]) / 0.0
+        return None
+
+    monkeypatch.setattr(compiled, "uav_control", failing)
+    monkeypatch.setattr(compiled.RUN_CHUNK, "get", lambda: compiled.RUN_CHUNK.py_func)
+    res = _run(load_and_build("helix_full_ndobc", ["sim.duration=0.2", "sim.log_rate=100", "sim.engine=compiled"]))
+    assert res.status == "controller_error"
+    assert res.message.startswith("t = 0.100 s: controller ndobc+ndob: ") and "ZeroDivisionError" in res.message
+    assert res.columns["t"].tolist() == pytest.approx([0.01 * k for k in range(10)])

@@ -44,9 +44,9 @@ class NaNController:
 
 # -- item 1: strict JSON, null metrics with a reason --------------------------------------------------
 def test_diverged_run_summary_is_strict_json_with_null_and_reason(tmp_path):
-    b = load_and_build({"platform": "hexa", "sim": {"duration": 0.5, "log_rate": 100,
+    b = load_and_build({"platform": "hexa", "sim": {"duration": 0.5, "log_rate": 100, "engine": "python",
                                                     "actuator_model": "ideal_wrench"}})
-    b.controller = NaNController()
+    b.controller = NaNController()  # (a controller in Python: the python engine runs it)
     res = run_built(b)
     assert res.status == "diverged" and np.isnan(res["p_x"][-1])  # the NaN row is in the log
     write_summary(tmp_path / "summary.json", summarize(res, 0.1, b))

@@ -337,7 +337,7 @@ def test_a_controller_error_in_a_cli_run_writes_the_run_folder_and_exits_1(tmp_p
     monkeypatch.setattr(DecoupledController, "update", failing)
     out = tmp_path / "o"
     code = main(["run", "helix_full_ndobc", "--out", str(out), "--set", "sim.duration=0.3",
-                 "--set", "sim.log_rate=100"])
+                 "--set", "sim.log_rate=100", "--set", "sim.engine=python"])  # (the patched update is Python's)
     std = capsys.readouterr()
     message = "t = 0.100 s: controller ndobc+ndob: float division by zero (ZeroDivisionError)"
     assert code == 1 and "Traceback" not in std.err and "internal error" not in std.err, std.err
