@@ -181,9 +181,10 @@ def folder_bytes(d):
 
 
 def start_long_run(out, seed):
-    """``aeroarm run`` in a subprocess (2 minutes simulated: it is still going when the test acts)."""
+    """``aeroarm run`` in a subprocess (an hour simulated: it is still going when the test acts, on either
+    engine; the test kills it)."""
     return subprocess.Popen([sys.executable, "-m", "aeroarm.cli", "run", "hover_open_loop", "--out", str(out),
-                             "--set", "sim.duration=120", "--set", f"seed={seed}"],
+                             "--set", "sim.duration=3600", "--set", f"seed={seed}"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
