@@ -150,11 +150,11 @@ def _mujoco_model():
 
 
 def batch_steps_per_s(threads: int, runs: int, seconds: float) -> float:
-    """Plant steps per second of a batch of the coupled ``helix_full_ndobc`` run (masses varied)."""
+    """Plant steps per second of a batch of the coupled ``helix_full_ndobc`` run (the UAV's mass varied)."""
     from aeroarm.batch import run_batch
 
-    masses = np.linspace(7.0, 8.0, runs).tolist()
-    res = run_batch("helix_full_ndobc", {"uncertainty.uav_mass": masses},
+    factors = np.linspace(0.9, 1.1, runs).tolist()  # (plant mass / nominal)
+    res = run_batch("helix_full_ndobc", {"uncertainty.uav_mass": factors},
                     overrides=["sim.plant=coupled", f"sim.duration={seconds}", "sim.log_rate=100"], threads=threads)
     assert all(s == "completed" for s in res.statuses), res.messages
     return runs * round(seconds / DT) / res.wall_s
