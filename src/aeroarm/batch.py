@@ -16,9 +16,10 @@ held in memory.
 
 from __future__ import annotations
 
+import math
 import os
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -165,4 +166,62 @@ def run_batch(scenario, params: Mapping[str, Sequence] | None = None, *, overrid
                        _metric_arrays(summaries), summaries, [r[4] for r in results if r[4] is not None], wall)
 
 
-__all__ = ["BatchResult", "run_batch", "variations"]
+def _scalar_metrics(summary: dict) -> dict[str, float]:
+    """The summary's scalar metrics as floats (NaN for a null one); lists (``joint_limit_samples``) left out."""
+    return {k: (math.nan if v is None else float(v)) for k, v in summary["metrics"].items()
+            if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))}
+
+
+def run_rows(runs: Sequence[tuple[int, object, Sequence]], *, threads: int | None = None, on_row=None,
+             invalid_as_status: bool = False) -> list[dict]:
+    """Run an explicit list of ``(index, scenario, overrides)`` in a pool of threads; one row per run.
+
+    A row is ``{"run": index, "status", "message", "t_end", "wall_s", "metrics": {name: float}}``
+    (the summary's scalar metrics, NaN where null). ``on_row(row)`` is called in the calling thread as
+    each run finishes (in the order they finish); the rows come back in the order of ``runs``. A run
+    whose overrides do not build raises its :class:`ConfigError` (field prefixed ``run <index>:``), or
+    with ``invalid_as_status`` gives a row with status ``invalid``, the error as its message and no
+    metrics. As in :func:`run_batch`, a run's result does not depend on the thread count."""
+    items = list(runs)
+
+    def one(item):
+        index, scenario, extra = item
+        try:
+            b = load_and_build(scenario, list(extra))
+        except ConfigError as exc:
+            if not invalid_as_status:
+                raise ConfigError(f"run {index}: {exc.field}", exc.value, exc.expected) from None
+            return {"run": int(index), "status": INVALID, "message": str(exc).splitlines()[0],
+                    "t_end": math.nan, "wall_s": 0.0, "metrics": {}}
+        t0 = time.perf_counter()
+        res = run_built(b)
+        wall = time.perf_counter() - t0
+        return {"run": int(index), "status": res.status, "message": res.message, "t_end": float(res.t_end),
+                "wall_s": wall, "metrics": _scalar_metrics(summarize(res, wall, b))}
+
+    if not items:
+        return []
+    threads = max(1, min(int(threads or os.cpu_count() or 1), len(items)))
+    out: dict[int, dict] = {}
+    if threads == 1:
+        for pos, item in enumerate(items):
+            out[pos] = one(item)
+            if on_row is not None:
+                on_row(out[pos])
+    else:
+        pool = ThreadPoolExecutor(max_workers=threads)
+        try:
+            futures = {pool.submit(one, item): pos for pos, item in enumerate(items)}
+            for fut in as_completed(futures):
+                out[futures[fut]] = fut.result()
+                if on_row is not None:
+                    on_row(out[futures[fut]])
+        finally:  # on an error or Ctrl-C: the runs not started are dropped, those going finish
+            pool.shutdown(wait=False, cancel_futures=True)
+    return [out[pos] for pos in range(len(items))]
+
+
+#: The status of a run whose parameters the scenario refuses (:func:`run_rows` with ``invalid_as_status``).
+INVALID = "invalid"
+
+__all__ = ["BatchResult", "INVALID", "run_batch", "run_rows", "variations"]

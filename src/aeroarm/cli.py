@@ -1,4 +1,4 @@
-"""Command line: ``aeroarm run | check | model export | scenarios | reproduce | report | schema | scenario
+"""Command line: ``aeroarm run | check | model export | scenarios | reproduce | report | sweep | schema | scenario
 init | gains show``. Thin: parse, call, print.
 
 Exit codes (README, "Command line"): 0 done; 1 a run ended early with a status (diverged, tilt limit,
@@ -241,6 +241,61 @@ def _cmd_gains(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    """``aeroarm sweep SPEC --out DIR [--workers N] [--scheduler ADDRESS]`` or ``aeroarm sweep report DIR``."""
+    from .simulation.progress import is_terminal
+
+    if args.spec == "report" and not os.path.isfile("report"):
+        from .sweep.report import sweep_report
+
+        if args.dir is None:
+            raise ConfigError("DIR", None, "a sweep folder: aeroarm sweep report DIR")
+        if args.out is not None:
+            check_output_dir(args.out, "--out")
+        print(f"wrote {sweep_report(args.dir, args.out)}")
+        return 0
+    if args.dir is not None:
+        raise ConfigError("sweep", args.dir, "one SPEC file, then --out DIR (aeroarm sweep SPEC --out DIR)")
+    if args.out is None:
+        raise ConfigError("--out", None, "the sweep's folder (aeroarm sweep SPEC --out DIR)")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", args.workers, "a positive number of worker threads (or processes)")
+    from .sweep.run import run_sweep, status_counts
+
+    show = args.progress if args.progress is not None else is_terminal(sys.stderr)
+    r = run_sweep(args.spec, args.out, workers=args.workers, scheduler=args.scheduler, chunk_runs=args.chunk_runs,
+                  progress=sys.stderr if show else None)
+    counts = status_counts(r["table"])
+    how = f"resumed, {r['ran']} run(s) to go" if r["resumed"] else f"{r['ran']} run(s)"
+    print(f"sweep {r['sweep'].spec.name}: {r['table'].num_rows} runs ({how}) in {r['wall_s']:.1f} s; "
+          + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    print(f"  wrote {Path(args.out) / 'results.parquet'}")
+    if args.report:
+        from .sweep.report import sweep_report
+
+        print(f"  wrote {sweep_report(args.out)}")
+    return 0
+
+
+def _add_sweep_parser(sub) -> None:
+    sw = sub.add_parser("sweep", help="Monte Carlo / grid sweep of a scenario (SPEC.yaml); 'sweep report DIR': its page")
+    sw.add_argument("spec", help="the sweep SPEC (YAML), or 'report' to write the page of a sweep folder")
+    sw.add_argument("dir", nargs="?", default=None, help="with 'report': the sweep folder")
+    sw.add_argument("--out", default=None, help="the sweep's folder (results.parquet, chunks/); with 'report': the "
+                                                "page's folder (default DIR/report)")
+    sw.add_argument("--workers", type=int, default=None, help="threads (local) or LocalCluster worker processes "
+                                                              "(--scheduler local); default: the CPU count")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="run chunks as Dask tasks: 'local' (a LocalCluster on 127.0.0.1) or tcp://host:port")
+    sw.add_argument("--chunk-runs", type=int, default=None, help="runs per chunk file / Dask task "
+                                                                 "(default 4 x workers)")
+    sw.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="progress on stderr (runs done, runs/s, time left); default: on when stderr is a terminal")
+    sw.add_argument("--report", action=argparse.BooleanOptionalAction, default=True,
+                    help="write DIR/report/index.html at the end (default: yes)")
+    sw.set_defaults(func=_cmd_sweep)
+
+
 def _add_reference_commands(sub) -> None:
     """``schema``, ``scenario init`` and ``gains show``: what a new user reads and starts from."""
     sc = sub.add_parser("schema", help="print the JSON Schema of the platform or scenario file (for editors)")
@@ -316,6 +371,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_scenarios)
     _add_first_hour_parsers(sub)
     _add_reference_commands(sub)
+    _add_sweep_parser(sub)
     return ap
 
 
