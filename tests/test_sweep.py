@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -110,9 +109,8 @@ def test_one_and_two_workers_give_the_same_table_bit_for_bit(one_worker, tmp_pat
     assert_same_table(r1["table"], r2["table"])
 
 
-def test_the_design_is_seeded_and_stratified():
-    sweep_spec = load_sweep(write_spec(Path(os.environ.get("TMPDIR", "/tmp")) / f"aeroarm-sweep-{os.getpid()}",
-                                       samples=40)).spec
+def test_the_design_is_seeded_and_stratified(tmp_path):
+    sweep_spec = load_sweep(write_spec(tmp_path, samples=40)).spec
     a, b = design(sweep_spec), design(sweep_spec)
     np.testing.assert_array_equal(a, b)
     # Latin hypercube: each of the 40 equal strata of the uniform parameter holds exactly one draw
@@ -186,6 +184,59 @@ def test_a_sweep_killed_with_sigkill_goes_on_where_it_stopped(tmp_path):
 
     whole = run_sweep(spec, tmp_path / "whole", workers=2)
     assert_same_table(pq.read_table(out / "results.parquet"), whole["table"])
+
+
+def test_ctrl_c_keeps_the_finished_runs_and_the_resume_gives_the_whole_table(tmp_path):
+    """A real SIGINT to a sweep process: exit 130, the finished runs kept, the resume gives the whole table."""
+    spec = write_spec(tmp_path, samples=10, duration=0.5)
+    out = tmp_path / "stopped"
+    proc = subprocess.Popen([sys.executable, "-m", "aeroarm.cli", "sweep", str(spec), "--out", str(out),
+                             "--workers", "1", "--chunk-runs", "1", "--no-report"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    chunks = out / "chunks"
+    deadline = time.monotonic() + 300
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if chunks.is_dir() and len(list(chunks.glob("chunk_*.parquet"))) >= 3:
+                break
+            time.sleep(0.002)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert not (out / "results.parquet").exists(), "the sweep finished before the signal: nothing was tested"
+    statuses = [s for f in chunks.glob("chunk_*.parquet") for s in pq.read_table(f).column("status").to_pylist()]
+    assert 3 <= len(statuses) < 20 and set(statuses) == {"completed"}
+    assert main(["sweep", str(spec), "--out", str(out), "--no-report", "--workers", "2"]) == 0
+    whole = run_sweep(spec, tmp_path / "whole", workers=2)
+    assert_same_table(pq.read_table(out / "results.parquet"), whole["table"])
+
+
+def test_a_run_that_ctrl_c_stops_is_not_recorded(tmp_path, monkeypatch, capsys):
+    """SIGINT inside a run (one worker: the run is in the main thread) ends that run with status
+    interrupted: it is no result, so it is not recorded, and the sweep stops there (exit 130)."""
+    import aeroarm.batch as batch
+
+    real, calls = batch.run_built, []
+
+    def fourth_run_gets_ctrl_c(b, **kw):
+        calls.append(1)
+        if len(calls) == 4:  # SIGINT from inside the loop's row hook: the CLI's handler raises there
+            return real(b, on_rows=lambda names, rows: signal.raise_signal(signal.SIGINT), rows_every=4)
+        return real(b, **kw)
+
+    monkeypatch.setattr(batch, "run_built", fourth_run_gets_ctrl_c)
+    spec = write_spec(tmp_path, samples=4)
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--chunk-runs", "1", "--no-report"]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    statuses = [s for f in (out / "chunks").glob("chunk_*.parquet") for s in pq.read_table(f).column("status").to_pylist()]
+    assert statuses == ["completed"] * 3
+    monkeypatch.setattr(batch, "run_built", real)
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2", "--no-report"]) == 0
+    assert pq.read_table(out / "results.parquet").column("status").to_pylist() == ["completed"] * 8
 
 
 def test_a_finished_sweep_run_again_runs_nothing(one_worker, capsys):
@@ -278,3 +329,64 @@ def test_errors_name_the_key_in_the_library_api(tmp_path):
     p.write_text(BASE.replace("hover_open_loop", "helix_under_ndobc") + "grid:\n  controller.arm: [ndob, nope]\n")
     with pytest.raises(ConfigError, match=r"s\.yaml: grid\.controller\.arm: got 'nope'"):
         load_sweep(p)
+
+
+# -- Dask -----------------------------------------------------------------------------------------------
+def test_a_dask_local_cluster_gives_the_table_of_the_local_run(one_worker, tmp_path, capsys):
+    spec, local = one_worker
+    # worker processes (processes=True) on 127.0.0.1: each imports aeroarm and loads the cached kernels
+    code = main(["sweep", str(spec), "--out", str(tmp_path / "dask"), "--scheduler", "local", "--workers", "2",
+                 "--chunk-runs", "3", "--no-report"])
+    assert code == 0, capsys.readouterr().err
+    got = pq.read_table(tmp_path / "dask" / "results.parquet")
+    assert_same_table(local["table"], got)
+    assert len(list((tmp_path / "dask" / "chunks").glob("chunk_*.parquet"))) == 4  # one per task of 3 runs
+
+
+def test_a_scheduler_that_does_not_answer_is_refused(one_worker, tmp_path, capsys):
+    spec, _ = one_worker
+    code = main(["sweep", str(spec), "--out", str(tmp_path / "d"), "--scheduler", "tcp://127.0.0.1:9",
+                 "--no-report"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--scheduler: got 'tcp://127.0.0.1:9', expected local, or the address of a running" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "d").exists()  # nothing written
+
+
+# -- the library sweep ----------------------------------------------------------------------------------
+def test_the_library_sweep_paper_robustness_holds_what_the_issue_asks():
+    sweep = load_sweep("paper_robustness")
+    s = sweep.spec
+    assert sweep.case_names == ["helix_under_ndobc", "helix_under_asmc", "helix_full_ndobc", "helix_full_asmc",
+                                "hover_sampling_ndobc", "hover_sampling_asmc"]
+    assert s.samples >= 1000 and sweep.n_runs == 6 * s.samples and s.set["sim.plant"] == "coupled"
+    for k in ("uav_mass", "uav_inertia", "arm_mass", "tool_mass"):
+        assert s.vary[f"uncertainty.{k}"].uniform == [0.7, 1.3]
+    for i in range(3):
+        assert s.vary[f"disturbances[{i}].scale"].uniform == [0.5, 2.0]
+        assert all(s.vary[f"disturbances[{i}].phase[{j}]"].uniform == [0.0, 2 * np.pi] for j in range(3))
+    assert (s.criterion.metric, s.criterion.at_most, s.criterion.fraction) == ("ee_error_max_m", 0.02, 0.95)
+    # in every case, disturbances 0..2 are the three Table D sinusoids
+    from aeroarm.scenarios.build import load_and_build
+
+    for c in range(6):
+        b = load_and_build(sweep.run(c * s.samples).scenario, list(sweep.run(c * s.samples).overrides))
+        assert [(d.type, d.target) for d in b.spec.disturbances[:3]] == [
+            ("sinusoid", "uav_force"), ("sinusoid", "uav_moment"), ("sinusoid", "joint")]
+
+
+def test_the_library_sweep_runs_short_and_its_report_answers_per_case(tmp_path, capsys):
+    from aeroarm.sweep.spec import LIBRARY_DIR
+
+    text = (LIBRARY_DIR / "paper_robustness.yaml").read_text()
+    text = text.replace("samples: 1000 ", "samples: 3 ").replace("  sim.log_rate: 100 ", "  sim.duration: 0.3\n"
+                                                                                          "  sim.log_rate: 100 ")
+    spec = tmp_path / "short.yaml"
+    spec.write_text(text)
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "2", "--progress"]) == 0
+    cap = capsys.readouterr()
+    assert "aeroarm: sweep 18 / 18 runs (100 %)" in cap.err and "aeroarm: sweep" not in cap.out
+    t = pq.read_table(tmp_path / "out" / "results.parquet")
+    assert t.num_rows == 18 and t.column("case").to_pylist()[::3] == load_sweep("paper_robustness").case_names
+    page = (tmp_path / "out" / "report" / "index.html").read_text()
+    for case in load_sweep("paper_robustness").case_names:
+        assert f"<b>{case}</b>: " in page

@@ -31,7 +31,7 @@ from ..reporting.page import Html, render_report
 from ..reporting.tables import table_html
 from .run import MANIFEST, RESULTS, SPEC_COPY, read_chunks
 from .spec import SweepSpec
-from .stats import bootstrap_interval, ecdf, percentile, spearman, wilson_interval
+from .stats import N_RESAMPLES, bootstrap_interval, ecdf, percentile, spearman, wilson_interval
 
 #: The metrics of the statistics table (those a sweep has), in this order.
 REPORT_METRICS = ("ee_error_mean_m", "ee_error_max_m", "ee_error_p95_m", "position_error_mean_m",
@@ -139,7 +139,7 @@ def sweep_report(sweep_dir: str | Path, out: str | Path | None = None, *, field:
                 f"{len(groups)} group(s) ({html.escape(', '.join(g[0] for g in groups))}); statuses: "
                 f"{html.escape(', '.join(f'{s} {c}' for s, c in zip(kinds, counts)))}. Every group sees the same "
                 "draws. Statistics over the completed runs; intervals are 95 %: BCa bootstrap "
-                f"({2000} resamples) for the mean and percentiles, Wilson for the rates.</p>")
+                f"({N_RESAMPLES} resamples) for the mean and percentiles, Wilson for the rates.</p>")
     verdicts = "".join(f"<li><b>{html.escape(r['group'])}</b>: {r[f'at least {crit.fraction:g}']} "
                        f"({_fmt(100 * r['fraction'], 3)} % of runs, 95 % interval {_fmt(100 * r['wilson_low'], 3)}"
                        f"-{_fmt(100 * r['wilson_high'], 3)} %; p{100 * crit.fraction:g} "

@@ -16,6 +16,7 @@ or a resume: only ``wall_s`` and ``host`` do.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import io
@@ -253,13 +254,13 @@ def dask_chunk(items: list[tuple]) -> list[dict]:
     return rows
 
 
-def execute_dask(sweep: Sweep, todo: list[int], writer: ChunkWriter, *, scheduler: str, workers: int,
-                 chunk_runs: int, progress: SweepProgress | None = None) -> None:
-    """Chunks of ``chunk_runs`` runs as Dask tasks on ``scheduler`` (``local``: a LocalCluster on
-    127.0.0.1 with ``workers`` worker processes of one thread; else the address of a running scheduler).
-    Each chunk's rows are written here, in this process, as its task finishes."""
+@contextlib.contextmanager
+def dask_client(scheduler: str, workers: int):
+    """A Dask client on ``scheduler``: ``local`` starts a LocalCluster on 127.0.0.1 with ``workers`` worker
+    processes of one thread (closed at the end); else the address of a running scheduler
+    (``tcp://host:port``). Opened before anything is written: a scheduler that does not answer is bad input."""
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, LocalCluster
     except ImportError:
         raise ConfigError("--scheduler", scheduler, "an installed Dask (pip install 'aeroarm[cluster]')") from None
     cluster = None
@@ -275,23 +276,35 @@ def execute_dask(sweep: Sweep, todo: list[int], writer: ChunkWriter, *, schedule
                 raise ConfigError("--scheduler", scheduler, f"local, or the address of a running Dask scheduler "
                                                             f"(tcp://host:port; {type(exc).__name__}: "
                                                             f"{str(exc)[:120]})") from None
-        chunks = [todo[k:k + chunk_runs] for k in range(0, len(todo), chunk_runs)]
-        futures = [client.submit(dask_chunk, _items(sweep, c), pure=False) for c in chunks]
         try:
-            for fut in as_completed(futures):
-                rows = fut.result()
-                for row in rows:
-                    _stop_if_interrupted(row)
-                writer.write(rows)
-                if progress is not None:
-                    progress.update(len(rows))
+            yield client
         finally:
-            for fut in futures:
-                fut.cancel()
             client.close()
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def execute_dask(sweep: Sweep, todo: list[int], writer: ChunkWriter, *, client, chunk_runs: int,
+                 progress: SweepProgress | None = None) -> None:
+    """Chunks of ``chunk_runs`` runs as Dask tasks (:func:`dask_chunk`) on ``client``'s cluster; each
+    chunk's rows are written here, in this process, as its task finishes (a task retried after a lost
+    worker gives its rows once: only the future's result is written)."""
+    from dask.distributed import as_completed
+
+    chunks = [todo[k:k + chunk_runs] for k in range(0, len(todo), chunk_runs)]
+    futures = [client.submit(dask_chunk, _items(sweep, c), pure=False) for c in chunks]
+    try:
+        for fut in as_completed(futures):
+            rows = fut.result()
+            for row in rows:
+                _stop_if_interrupted(row)
+            writer.write(rows)
+            if progress is not None:
+                progress.update(len(rows))
+    finally:
+        for fut in futures:
+            fut.cancel()
 
 
 def run_sweep(spec_path: str | Path, out: str | Path, *, workers: int | None = None, scheduler: str | None = None,
@@ -308,15 +321,18 @@ def run_sweep(spec_path: str | Path, out: str | Path, *, workers: int | None = N
     chunk_runs = chunk_runs or max(4, 4 * workers)
     resumed = check_out(out, sweep, field)
     p = Path(out)
-    p.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    with _Lock(p, field, str(out)):
-        if not resumed:
-            atomic_write_text(p / SPEC_COPY, sweep.text)
+    with contextlib.ExitStack() as stack:
+        client = stack.enter_context(dask_client(scheduler, workers)) if scheduler is not None else None
+        p.mkdir(parents=True, exist_ok=True)
+        stack.enter_context(_Lock(p, field, str(out)))
+        if not resumed:  # the manifest first: a folder with it is this sweep's, whatever follows
             atomic_write_text(p / MANIFEST, json.dumps({
                 "name": sweep.spec.name, "spec_hash": sweep.spec_hash, "spec": str(Path(spec_path).resolve()),
                 "runs": sweep.n_runs, "columns": table_schema(sweep).names, "aeroarm_version": __version__},
                 indent=2) + "\n")
+        if not resumed or not (p / SPEC_COPY).is_file():
+            atomic_write_text(p / SPEC_COPY, sweep.text)
         have = read_chunks(p, sweep)
         done = set(have.column("run").to_pylist()) if have is not None else set()
         todo = [i for i in range(sweep.n_runs) if i not in done]
@@ -326,8 +342,7 @@ def run_sweep(spec_path: str | Path, out: str | Path, *, workers: int | None = N
             if todo and scheduler is None:
                 execute_local(sweep, todo, writer, workers=workers, chunk_runs=chunk_runs, progress=line)
             elif todo:
-                execute_dask(sweep, todo, writer, scheduler=scheduler, workers=workers, chunk_runs=chunk_runs,
-                             progress=line)
+                execute_dask(sweep, todo, writer, client=client, chunk_runs=chunk_runs, progress=line)
         finally:
             if line is not None:
                 line.close()

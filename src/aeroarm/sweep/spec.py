@@ -143,6 +143,14 @@ RESERVED = {"seed": "each run's seed is drawn from the SPEC's seed and the run i
 OWN_COLUMNS = ("run", "case", "status", "message", "seed", "t_end_s", "wall_s", "host")
 
 
+#: The library sweeps (``aeroarm sweep NAME --out DIR``).
+LIBRARY_DIR = Path(__file__).resolve().parent / "library"
+
+
+def library_sweeps() -> list[str]:
+    return sorted(f.stem for f in LIBRARY_DIR.glob("*.yaml"))
+
+
 def normalize_key(key: str) -> str:
     """``disturbances[0].scale`` -> ``disturbances.0.scale`` (the ``--set`` form)."""
     return re.sub(r"\[(\d+)\]", r".\1", str(key)).strip()
@@ -317,11 +325,13 @@ def load_sweep(path: str | Path, field: str = "SPEC") -> Sweep:
     scenario, every grid point and the extreme draws of each distribution built once. Bad input is a
     :class:`ConfigError` naming the SPEC's key (``vary.sim.plant``, ``grid.controller.uav``, ...)."""
     from ..scenarios.build import load_and_build, resolved_dict, summarize
-    from ..simulation.result import SimResult
 
     p = Path(path)
+    if not p.is_file() and (LIBRARY_DIR / f"{path}.yaml").is_file():
+        p = LIBRARY_DIR / f"{path}.yaml"
     if not p.is_file():
-        raise ConfigError(field, str(path), "an existing sweep SPEC file (YAML)")
+        names = ", ".join(library_sweeps())
+        raise ConfigError(field, str(path), f"an existing sweep SPEC file (YAML) or a library sweep ({names})")
     data = read_yaml(p)
     if not isinstance(data, dict):
         raise ConfigError(p.name, type(data).__name__, "a mapping of sweep keys (base, samples, vary, ...)")
@@ -339,10 +349,9 @@ def _checked(spec: SweepSpec, p: Path, load_and_build, resolved_dict, summarize)
     from ..simulation.rundir import partial_result
 
     spec_dir = p.resolve().parent
-    for section in ("set",):
-        for key in spec.set:
-            if normalize_key(key) in RESERVED:
-                raise ConfigError(f"set.{key}", spec.set[key], f"a scenario key other than seed ({RESERVED['seed']})")
+    for key in [*spec.set, *(k for c in spec.cases for k in c.set)]:
+        if normalize_key(key) in RESERVED:
+            raise ConfigError(f"set.{key}", spec.set.get(key), f"a scenario key other than seed ({RESERVED['seed']})")
     dup = set(map(normalize_key, spec.vary)) & set(map(normalize_key, spec.grid))
     if dup:
         raise ConfigError(f"grid.{sorted(dup)[0]}", sorted(dup)[0], "a key in vary or in grid, not both")
