@@ -1,5 +1,5 @@
-"""Command line: ``aeroarm run | check | model export | scenarios | reproduce | report | sweep | schema | scenario
-init | gains show``. Thin: parse, call, print.
+"""Command line: ``aeroarm run | check | model export | scenarios | reproduce | report | sweep | schema |
+scenario init | gains show``. Thin: parse, call, print.
 
 Exit codes (README, "Command line"): 0 done; 1 a run ended early with a status (diverged, tilt limit,
 ...); 2 bad input, one line naming the field, the value and what was expected; 3 an internal error
