@@ -30,6 +30,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_engine.py
 	$(PY) bench/bench_controllers.py
 	$(PY) bench/bench_reproduce.py
+	$(PY) bench/bench_sweep.py --samples 10
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

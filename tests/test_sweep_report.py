@@ -28,6 +28,8 @@ def test_wilson_matches_its_closed_form_and_scipy():
     z = stats.norm.ppf(0.975)
     assert wilson_interval(0, 10)[1] == pytest.approx(z * z / (10 + z * z), rel=1e-12)
     assert all(math.isnan(v) for v in wilson_interval(0, 0))
+    for n in (7, 200, 1000, 6000):  # no failure / all failed: the bounds 0 and 1 exactly
+        assert wilson_interval(0, n)[0] == 0.0 and wilson_interval(n, n)[1] == 1.0
 
 
 @pytest.mark.parametrize("p,n", [(0.05, 100), (0.3, 50), (0.9, 400)])

@@ -189,7 +189,7 @@ def _figures(spec, cols, groups, ok, crit) -> list:
         k = int((mask & ~ok).sum())
         lo, hi = wilson_interval(k, n)
         r = k / n if n else math.nan
-        ax.errorbar([i], [r], yerr=[[r - lo], [hi - r]], fmt="o", capsize=3)
+        ax.errorbar([i], [r], yerr=[[max(0.0, r - lo)], [max(0.0, hi - r)]], fmt="o", capsize=3)
     ax.set_xticks(range(len(groups)))
     ax.set_xticklabels([g[0] for g in groups], rotation=20, fontsize=6, ha="right")
     ax.set_ylabel("failure rate")

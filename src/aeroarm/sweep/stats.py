@@ -28,7 +28,8 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
     den = 1.0 + z * z / n
     center = (p + z * z / (2 * n)) / den
     half = z / den * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(0.0, center - half), min(1.0, center + half)
+    # k = 0 and k = n: the bounds 0 and 1 are exact (center -+ half rounds a few ulps off them)
+    return (0.0 if k == 0 else max(0.0, center - half)), (1.0 if k == n else min(1.0, center + half))
 
 
 def bootstrap_interval(x, statistic: Callable = np.mean, *, confidence: float = 0.95, n_resamples: int = N_RESAMPLES,
