@@ -390,3 +390,32 @@ def test_the_library_sweep_runs_short_and_its_report_answers_per_case(tmp_path, 
     page = (tmp_path / "out" / "report" / "index.html").read_text()
     for case in load_sweep("paper_robustness").case_names:
         assert f"<b>{case}</b>: " in page
+
+
+def test_a_sobol_design_of_a_count_that_is_not_a_power_of_2_is_said():
+    import warnings
+
+    from aeroarm.errors import AeroarmWarning
+    from aeroarm.sweep.spec import SweepSpec
+
+    spec = SweepSpec(base="hover_open_loop", samples=100, method="sobol",
+                     vary={"uncertainty.uav_mass": {"uniform": [0.5, 1.5]}})
+    with pytest.warns(AeroarmWarning, match="samples: 100 is not a power of 2.*samples: 128"):
+        design(spec)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        design(spec.model_copy(update={"samples": 128}))
+
+
+def test_run_rows_gives_a_row_per_run_and_an_invalid_run_its_error():
+    from aeroarm.batch import INVALID, run_rows
+
+    base = ["sim.duration=0.2", "sim.log_rate=100"]
+    items = [(5, "helix_under_ndobc", base), (9, "helix_under_ndobc", [*base, "platform.uav.mass=-1"])]
+    seen = []
+    rows = run_rows(items, threads=2, on_row=seen.append, invalid_as_status=True)
+    assert [r["run"] for r in rows] == [5, 9] and sorted(r["run"] for r in seen) == [5, 9]
+    assert rows[0]["status"] == "completed" and np.isfinite(rows[0]["metrics"]["ee_error_max_m"])
+    assert rows[1]["status"] == INVALID and "platform.uav.mass" in rows[1]["message"] and rows[1]["metrics"] == {}
+    with pytest.raises(ConfigError, match=r"run 9: .*mass"):
+        run_rows(items, threads=1)

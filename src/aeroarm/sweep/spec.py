@@ -30,7 +30,7 @@ from pydantic import Field, model_validator
 from .. import __version__
 from ..batch import _format
 from ..config import Strict, read_yaml, validate
-from ..errors import ConfigError, renamed
+from ..errors import AeroarmWarning, ConfigError, renamed
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Pair = Annotated[list[Finite], Field(min_length=2, max_length=2)]
@@ -245,7 +245,10 @@ def design(spec: SweepSpec) -> np.ndarray:
     elif spec.method == "sobol":
         import warnings
 
-        with warnings.catch_warnings():  # a sample count not a power of 2 loses balance, said in the README
+        if n & (n - 1):  # said once in aeroarm's words, SciPy's own warning silenced
+            warnings.warn(AeroarmWarning(f"samples: {n} is not a power of 2: a Sobol design loses its balance "
+                                         f"properties (e.g. samples: {1 << n.bit_length()})"), stacklevel=2)
+        with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             u = _qmc(qmc.Sobol, d, rng, scramble=True).random(n)
     else:
