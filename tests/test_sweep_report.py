@@ -175,3 +175,17 @@ def test_an_unfinished_sweep_has_no_report_yet(tmp_path):
     (d / "results.parquet").unlink()
     with pytest.raises(ConfigError, match=r"a finished sweep \(results.parquet; 0 of 400 runs recorded"):
         sweep_report(d)
+
+
+def test_the_report_command(tmp_path, capsys):
+    from aeroarm.cli import main
+
+    d = _fake_sweep(tmp_path / "fake")
+    assert main(["sweep", "report", str(d), "--out", str(tmp_path / "page")]) == 0
+    assert capsys.readouterr().out.strip() == f"wrote {tmp_path / 'page' / 'index.html'}"
+    assert (tmp_path / "page" / "tables" / "sensitivity.csv").is_file()
+    (tmp_path / "plain").mkdir()
+    assert main(["sweep", "report", str(tmp_path / "plain")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "DIR: got" in err[0] and "a sweep folder (written by aeroarm sweep" in err[0]
+    assert not (tmp_path / "plain" / "report").exists()
