@@ -16,8 +16,9 @@ Compiled kernels are cached on disk (Numba's ``cache=True``) in a folder named a
 package's sources, under ``$AEROARM_CACHE_DIR`` or ``$XDG_CACHE_HOME/aeroarm`` (default
 ``~/.cache/aeroarm``): a change to any source file gives a new folder, so a cached kernel never
 outlives the laws it was compiled from (Numba itself only checks the kernel's own file). The first
-run after a change compiles, about 25 s for all the kernels in a process; loading them from the cache
-takes about 0.2 s. ``python -m aeroarm._jit`` compiles every kernel into the cache ahead of time (the
+run after a change compiles what it uses (the whole-loop kernel of :mod:`aeroarm.simulation.compiled`
+alone one to two minutes, the others about 25 s together); loading them from the cache takes well under
+a second. ``python -m aeroarm._jit`` compiles every kernel into the cache ahead of time (the
 Makefile does it after installing), over two processes.
 """
 
