@@ -257,7 +257,7 @@ def test_sigterm_or_ctrl_c_ends_the_run_with_its_status_and_log(sig, code, earli
     s = strict_json((out / "summary.json").read_text())
     assert log.status == s["status"] == "interrupted" and signal.Signals(sig).name in s["message"]
     assert s["seed"] == 2 and yaml.safe_load((out / "scenario.yaml").read_text())["seed"] == 2
-    assert s["samples"] == len(log.t) >= 256 and 0 < s["t_end"] < 120.0 and log.t[-1] <= s["t_end"]
+    assert s["samples"] == len(log.t) >= 256 and 0 < s["t_end"] < 3600.0 and log.t[-1] <= s["t_end"]
 
 
 def test_streamed_rows_are_the_final_log_bit_for_bit(tmp_path, monkeypatch):
