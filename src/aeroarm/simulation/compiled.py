@@ -100,6 +100,13 @@ CODE_RUNNING, CODE_COMPLETED = -1, -2
 _PARENT = JOINT_INT.offset("parent")
 
 
+#: Where each field of :data:`HELD` starts is ``hof[_H_<FIELD>]`` in the kernel (the fields' order, by name).
+(_H_CMD_F, _H_CMD_M, _H_CMD_TAU, _H_APP_F, _H_APP_M, _H_APP_TAU, _H_UNALLOC, _H_SATURATED, _H_AXIS_SAT, _H_JOINT_SAT,
+ _H_HAS_CMD) = (tuple(k for k, _ in HELD.fields).index(k) for k in (
+    "cmd_f", "cmd_M", "cmd_tau", "app_f", "app_M", "app_tau", "unalloc", "saturated", "axis_sat", "joint_sat",
+    "has_cmd"))
+
+
 def held_offsets(n: int) -> np.ndarray:
     """Where each field of :data:`HELD` starts, for ``n`` joints (the kernel's ``hof``)."""
     return np.array([HELD.offset(k, n) for k, _ in HELD.fields], dtype=np.int64)
@@ -206,7 +213,7 @@ _RP, _RV, _RA, _RJ, _RS, _RPSI, _RPSID, _RPSIDD, _RRPY, _RRPYD, _RRPYDD, _RQ = (
 def uav_control(cfg, uP, uS, uO, p, v_W, R, w, held, hof, ref, t, axis_sat):
     """The UAV law of kind ``cfg.uav`` on its packed parameters ``uP`` and state ``uS`` (updated): its
     outputs into ``uO``, whose first six entries are ``f_B, M_B``."""
-    af, aM = held[hof[3]:hof[3] + 3], held[hof[4]:hof[4] + 3]
+    af, aM = held[hof[_H_APP_F]:hof[_H_APP_F] + 3], held[hof[_H_APP_M]:hof[_H_APP_M] + 3]
     rp, rv, ra = ref[_RP:_RP + 3], ref[_RV:_RV + 3], ref[_RA:_RA + 3]
     if cfg.uav == UAV_NDOB_LAW:
         _, _, N, o = laws_ndob.uav_step(_read_ndob_params(uP, 0), _read_ndob_state(uS, 0), (p, v_W, R, w), (af, aM),
@@ -257,7 +264,7 @@ def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, q, qd, R, held, 
     else:
         grav[0], grav[1], grav[2] = 0.0, 0.0, -g
     joint_space_terms(cji, cjf, q, qd, grav, H, C, G)
-    tau_app = held[hof[5]:hof[5] + n]
+    tau_app = held[hof[_H_APP_TAU]:hof[_H_APP_TAU] + n]
     if cfg.arm == ARM_NDOB:
         tau, N, o = laws_ndob.ndob_arm_step(_read_ndob_arm_params(cP, n), _read_ndob_arm_state(cS, n), H, C, G, q, qd,
                                             qr, qdr, qddr, tau_app)
@@ -298,7 +305,7 @@ def _log_row(cfg, row, t, q, v, R, p_ee, v_ee, ref, held, hof, thr, dw, jflags, 
     """One row of the log, in the order of :func:`~aeroarm.simulation.loop.log_columns`."""
     n = cfg.n
     c = 0
-    row[0], row[1], row[2] = t, ref[_RPSI], held[hof[7]]
+    row[0], row[1], row[2] = t, ref[_RPSI], held[hof[_H_SATURATED]]
     c = 3
     for k in range(3):
         row[c + k] = q[k]
@@ -330,22 +337,22 @@ def _log_row(cfg, row, t, q, v, R, p_ee, v_ee, ref, held, hof, thr, dw, jflags, 
         row[c + i] = ref[_RQ + i]
     c += 2 * n
     for k in range(6):  # cmd f, M
-        row[c + k] = held[hof[0] + k]
+        row[c + k] = held[hof[_H_CMD_F] + k]
     c += 6
     for i in range(n):
-        row[c + i] = held[hof[2] + i]
+        row[c + i] = held[hof[_H_CMD_TAU] + i]
     c += n
     for k in range(6):  # app f, M
-        row[c + k] = held[hof[3] + k] if k < 3 else held[hof[4] + k - 3]
+        row[c + k] = held[hof[_H_APP_F] + k] if k < 3 else held[hof[_H_APP_M] + k - 3]
     c += 6
     for i in range(n):
-        row[c + i] = held[hof[5] + i]
+        row[c + i] = held[hof[_H_APP_TAU] + i]
     c += n
     for i in range(thr.shape[0]):
         row[c + i] = thr[i]
     c += thr.shape[0]
     for k in range(6):
-        row[c + k] = held[hof[6] + k]
+        row[c + k] = held[hof[_H_UNALLOC] + k]
     c += 6
     for i in range(dw.shape[0]):
         row[c + i] = dw[i]
@@ -396,9 +403,9 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
     jflags = jl[0:n]
     ever = jl[n:2 * n]
     for kk in range(6):
-        axis_sat[kk] = held[hof[8] + kk] != 0.0
+        axis_sat[kk] = held[hof[_H_AXIS_SAT] + kk] != 0.0
     for i in range(n):
-        joint_sat[i] = held[hof[9] + i] != 0.0
+        joint_sat[i] = held[hof[_H_JOINT_SAT] + i] != 0.0
     k = int(run[_K])
     rows0 = int(run[_ROWS])
     dt = cfg.dt
@@ -426,39 +433,39 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             reference_into(rkind, rparams, n, t, ref)
             uav_control(cfg, uP, uS, uO, p_W, v_W, R, w_B, held, hof, ref, t, axis_sat)
             for kk in range(3):
-                held[hof[0] + kk] = uO[kk]
-                held[hof[1] + kk] = uO[3 + kk]
+                held[hof[_H_CMD_F] + kk] = uO[kk]
+                held[hof[_H_CMD_M] + kk] = uO[3 + kk]
             for i in range(ulog_idx.shape[0]):
                 ulog[i] = uO[ulog_idx[i]]
             if cfg.arm != ARM_NONE:
                 arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, q[7:], v[6:], R, held, hof, ref,
                             joint_sat, t)
                 for i in range(n):
-                    held[hof[2] + i] = cO[i]
+                    held[hof[_H_CMD_TAU] + i] = cO[i]
             run[_IN_CONTROL] = 0.0
-            held[hof[10]] = 1.0
+            held[hof[_H_HAS_CMD]] = 1.0
             sat, settled = actuate_into(cfg.rotors, cfg.fully_actuated, cfg.f_max, tau_max, B, Br, rows, K, k0, A,
-                                        sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, held[hof[0]:hof[0] + 3],
-                                        held[hof[1]:hof[1] + 3], held[hof[2]:hof[2] + n], held[hof[3]:hof[3] + 3],
-                                        held[hof[4]:hof[4] + 3], held[hof[5]:hof[5] + n], thr,
-                                        held[hof[6]:hof[6] + 6], axis_sat, joint_sat)
+                                        sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, held[hof[_H_CMD_F]:hof[_H_CMD_F] + 3],
+                                        held[hof[_H_CMD_M]:hof[_H_CMD_M] + 3], held[hof[_H_CMD_TAU]:hof[_H_CMD_TAU] + n], held[hof[_H_APP_F]:hof[_H_APP_F] + 3],
+                                        held[hof[_H_APP_M]:hof[_H_APP_M] + 3], held[hof[_H_APP_TAU]:hof[_H_APP_TAU] + n], thr,
+                                        held[hof[_H_UNALLOC]:hof[_H_UNALLOC] + 6], axis_sat, joint_sat)
             if not settled:  # Python solves this allocation (SciPy's BVLS), then the step goes on
                 for i in range(n):
-                    held[hof[9] + i] = 1.0 if joint_sat[i] else 0.0
+                    held[hof[_H_JOINT_SAT] + i] = 1.0 if joint_sat[i] else 0.0
                 run[_K] = k
                 run[_PAUSE] = PAUSE_ALLOCATION
                 return
-            held[hof[7]] = 1.0 if sat else 0.0
+            held[hof[_H_SATURATED]] = 1.0 if sat else 0.0
             for kk in range(6):
-                held[hof[8] + kk] = 1.0 if axis_sat[kk] else 0.0
+                held[hof[_H_AXIS_SAT] + kk] = 1.0 if axis_sat[kk] else 0.0
             for i in range(n):
-                held[hof[9] + i] = 1.0 if joint_sat[i] else 0.0
+                held[hof[_H_JOINT_SAT] + i] = 1.0 if joint_sat[i] else 0.0
         if resume_alloc:
             for kk in range(6):
-                axis_sat[kk] = held[hof[8] + kk] != 0.0
+                axis_sat[kk] = held[hof[_H_AXIS_SAT] + kk] != 0.0
             resume_alloc = False
         if code != STATE_OK:
-            if held[hof[10]] != 0.0:
+            if held[hof[_H_HAS_CMD]] != 0.0:
                 ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve)
                 _log_row(cfg, log[int(run[_ROWS])], t, q, v, R, p_ee, v_ee, ref, held, hof, thr, dw, jflags, ulog,
                          clog)
@@ -506,8 +513,8 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             for j in range(1, ji.shape[0]):
                 if ji[j, _PARENT] < 0:
                     gravity[j, 0], gravity[j, 1], gravity[j, 2] = gbx, gby, gbz
-        generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, held[hof[3]:hof[3] + 3],
-                               held[hof[4]:hof[4] + 3], held[hof[5]:hof[5] + n], dw, Q, J, Jp, pv, pe, ve)
+        generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, held[hof[_H_APP_F]:hof[_H_APP_F] + 3],
+                               held[hof[_H_APP_M]:hof[_H_APP_M] + 3], held[hof[_H_APP_TAU]:hof[_H_APP_TAU] + n], dw, Q, J, Jp, pv, pe, ve)
         try:
             if cfg.rk4:
                 rk4_flat(ji, jf, q, v, Q, gravity, dt, q_new, v_new, work, rows_s, qs)
@@ -714,16 +721,16 @@ def _solve_paused_allocation(a: dict, actuators) -> None:
     """The allocation the kernel left to Python (its active set did not settle): the allocator's own
     fallback, written into the held record; the kernel goes on from there."""
     hof, held = a["hof"], a["held"]
-    f = held[hof[0]:hof[0] + 3].copy()
-    M = held[hof[1]:hof[1] + 3].copy()
+    f = held[hof[_H_CMD_F]:hof[_H_CMD_F] + 3].copy()
+    M = held[hof[_H_CMD_M]:hof[_H_CMD_M] + 3].copy()
     sol = actuators.allocator.solve(np.concatenate([f, M]))
     unalloc, axis_sat = sol.unallocated.copy(), sol.axis_saturated.copy()
     sat = lateral_unallocated(bool(actuators.uav.fully_actuated), f, sol.applied, unalloc, axis_sat, sol.saturated)
-    held[hof[3]:hof[3] + 3] = sol.applied[:3]
-    held[hof[4]:hof[4] + 3] = sol.applied[3:]
-    held[hof[6]:hof[6] + 6] = unalloc
-    held[hof[7]] = float(bool(sat))
-    held[hof[8]:hof[8] + 6] = axis_sat
+    held[hof[_H_APP_F]:hof[_H_APP_F] + 3] = sol.applied[:3]
+    held[hof[_H_APP_M]:hof[_H_APP_M] + 3] = sol.applied[3:]
+    held[hof[_H_UNALLOC]:hof[_H_UNALLOC] + 6] = unalloc
+    held[hof[_H_SATURATED]] = float(bool(sat))
+    held[hof[_H_AXIS_SAT]:hof[_H_AXIS_SAT] + 6] = axis_sat
     a["thr"][:] = sol.thrusts
 
 
@@ -734,7 +741,7 @@ def _write_back(plant, controller, a: dict) -> None:
     from ..geometry import quat_to_R
     plant.q, plant.v = a["q"].copy(), a["v"].copy()
     plant._R = quat_to_R(plant.q[3:7])
-    if a["held"][a["hof"][10]] == 0.0:  # no control step ran
+    if a["held"][a["hof"][_H_HAS_CMD]] == 0.0:  # no control step ran
         return
     uav, arm = getattr(controller, "uav", None), getattr(controller, "arm", None)
     if isinstance(uav, (ndobc.NDOBC, ndobc.Geometric, asmc.ASMC, pid.PID)) and getattr(uav, "_compiled", False):
