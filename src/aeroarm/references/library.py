@@ -18,7 +18,6 @@ import math
 
 import numpy as np
 
-from .. import _jit
 from .._jit import jitable, kernel
 from ..layout import Layout
 from .base import Reference

@@ -26,12 +26,10 @@ BVLS) before the kernel goes on. A component the kernel does not have is refused
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
-from .. import _jit
 from .._jit import jitable, kernel
 from ..controllers import laws_asmc, laws_ndob, open_loop, pid
 from ..controllers.actuators import actuate_into, lateral_unallocated
@@ -43,7 +41,7 @@ from ..errors import ConfigError
 from ..geometry import euler_zyx_of, quat_of, rot_of_quat
 from ..layout import Layout
 from ..plants.integrators import euler_flat, rk4_flat
-from .loop import (STATE_OK, STATE_JOINT, STATE_STATUS, Limits, SimConfig, limits_packed, log_columns,
+from .loop import (STATE_OK, STATE_STATUS, Limits, SimConfig, limits_packed, log_columns,
                    state_code, state_message)
 from .result import (COMPLETED, CONTROLLER_ERROR, CONTROLLER_NUMERICAL_ERRORS, INTERRUPTED, JOINT_LIMIT, SimResult,
                      controller_error_message)
