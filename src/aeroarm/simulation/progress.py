@@ -45,7 +45,37 @@ def _clock_text(seconds: float) -> str:
     return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
 
 
-class ProgressLine:
+class StatusLine:
+    """A status line on ``self.stream``: rewritten in place on a terminal (``self.tty``), a line of its own
+    otherwise; a stream that closes ends it quietly (what is being done goes on without its line)."""
+
+    stream: TextIO | None = None
+    tty: bool = False
+    _shown: bool = False
+
+    def _write(self, line: str) -> None:
+        try:
+            if self.tty:
+                self.stream.write(f"\r{line}\033[K")
+                self._shown = True
+            else:
+                self.stream.write(line + "\n")
+            self.stream.flush()
+        except (OSError, ValueError):  # the stream closed or gone
+            self.stream = None
+
+    def _erase(self) -> None:
+        """Take the line off a terminal."""
+        if self._shown and self.stream is not None:
+            try:
+                self.stream.write("\r\033[K")
+                self.stream.flush()
+            except (OSError, ValueError):
+                pass
+        self._shown = False
+
+
+class ProgressLine(StatusLine):
     """``aeroarm: run t = 12.30 / 30.00 s (41 %), real-time factor 1.52, ETA 12 s`` on ``stream``.
 
     :meth:`start` when the run starts (the wall clock starts then), :meth:`on_rows` as the loop's hook
@@ -96,15 +126,7 @@ class ProgressLine:
                 self._first = (t, now)
         else:
             line = self.text(t, t - self._first[0], now - self._first[1])
-        try:
-            if self.tty:
-                self.stream.write(f"\r{line}\033[K")
-                self._shown = True
-            else:
-                self.stream.write(line + "\n")
-            self.stream.flush()
-        except (OSError, ValueError):  # stderr closed or gone: the run goes on without its line
-            self.stream = None
+        self._write(line)
 
     def on_rows(self, names: list[str], rows) -> None:
         """The ``on_rows`` hook of :func:`~aeroarm.simulation.loop.simulate` (column ``t`` first)."""
@@ -113,10 +135,4 @@ class ProgressLine:
 
     def close(self) -> None:
         """Erase the line from a terminal (the run's own report follows on stdout)."""
-        if self._shown and self.stream is not None:
-            try:
-                self.stream.write("\r\033[K")
-                self.stream.flush()
-            except (OSError, ValueError):
-                pass
-        self._shown = False
+        self._erase()

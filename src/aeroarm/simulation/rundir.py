@@ -38,6 +38,63 @@ FLUSH_INTERVAL_S = 2.0
 FLUSH_COST_RATIO = 50.0
 
 
+class FolderLock:
+    """A lock file held with ``flock`` while a process writes a folder (released however the process ends):
+    a second writer is refused with a ConfigError naming ``field`` and the holder's pid.
+
+    The file is removed by its holder at the end; a process that opened it just before then locks a file
+    no longer in place, so the lock counts only when the open file is still the one at the path."""
+
+    def __init__(self, path: Path, field: str, shown: str, what: str = "a folder no other run is writing"):
+        self.path, self.field, self.shown, self.what = Path(path), field, shown, what
+        self._fd: int | None = None
+
+    def acquire(self) -> None:
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                os.close(fd)
+                if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                    raise
+                raise ConfigError(self.field, self.shown, f"{self.what} (in use by process {self._holder()}; "
+                                                          f"lock {self.path.name})") from None
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                os.ftruncate(fd, 0)
+                os.write(fd, f"{os.getpid()}\n".encode())
+                self._fd = fd
+                return
+            os.close(fd)
+
+    def _holder(self) -> str:
+        try:
+            return self.path.read_text().strip() or "unknown"
+        except OSError:
+            return "unknown"
+
+    def release(self) -> None:
+        if self._fd is None:
+            return
+        try:
+            os.unlink(self.path)
+        except FileNotFoundError:
+            pass
+        os.close(self._fd)  # releases the flock
+        self._fd = None
+
+    def __enter__(self) -> "FolderLock":
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
 class RunFolderWriter:
     """Writes one run into ``out`` as a unit (see the module docstring). Use as a context manager:
     ``__enter__`` checks ``out``, takes the lock and creates ``OUT.partial``; :meth:`commit` writes
@@ -50,7 +107,7 @@ class RunFolderWriter:
         self.out = Path(os.path.abspath(out))
         self.partial = self.out.with_name(self.out.name + PARTIAL_SUFFIX)
         self.lock_path = self.out.with_name(f".{self.out.name}.lock")
-        self._lock_fd: int | None = None
+        self._folder_lock = FolderLock(self.lock_path, field, self.shown)
         self._last_flush = -math.inf  # the first rows are flushed at once
         self._flush_cost = 0.0
 
@@ -64,62 +121,18 @@ class RunFolderWriter:
                 raise ConfigError(self.field, self.shown,
                                   f"a new folder or an earlier run folder (it holds other files: {shown})")
         self.out.parent.mkdir(parents=True, exist_ok=True)
-        self._lock()
+        self._folder_lock.acquire()
         try:
             if self.partial.exists():  # left by a run that was killed (the lock says no run is writing it)
                 _remove(self.partial)
             self.partial.mkdir()
         except BaseException:
-            self._unlock()
+            self._folder_lock.release()
             raise
         return self
 
     def __exit__(self, *exc) -> None:
-        self._unlock()
-
-    def _lock(self) -> None:
-        """Take the lock file (``flock``); refused with a ConfigError while another process holds it.
-
-        The file is removed by its holder at the end; a process that opened it just before then locks
-        a file no longer in place, so the lock counts only when the open file is still the one at the
-        path."""
-        while True:
-            fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as exc:
-                os.close(fd)
-                if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
-                    raise
-                raise ConfigError(self.field, self.shown,
-                                  f"a folder no other run is writing (in use by process {self._holder()}; "
-                                  f"lock {self.lock_path.name})") from None
-            try:
-                same = os.fstat(fd).st_ino == os.stat(self.lock_path).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                os.ftruncate(fd, 0)
-                os.write(fd, f"{os.getpid()}\n".encode())
-                self._lock_fd = fd
-                return
-            os.close(fd)
-
-    def _holder(self) -> str:
-        try:
-            return self.lock_path.read_text().strip() or "unknown"
-        except OSError:
-            return "unknown"
-
-    def _unlock(self) -> None:
-        if self._lock_fd is None:
-            return
-        try:
-            os.unlink(self.lock_path)
-        except FileNotFoundError:
-            pass
-        os.close(self._lock_fd)  # releases the flock
-        self._lock_fd = None
+        self._folder_lock.release()
 
     # -- while the run goes -------------------------------------------------------------------------
     def start(self, scenario_text: str, summary: dict) -> None:

@@ -11,13 +11,13 @@ import math
 import time
 from typing import Callable, TextIO
 
-from ..simulation.progress import PROGRESS_INTERVAL_S, _clock_text, is_terminal
+from ..simulation.progress import PROGRESS_INTERVAL_S, StatusLine, _clock_text, is_terminal
 
 #: Seconds between two plain lines (stderr not a terminal).
 PLAIN_INTERVAL_S = 10.0
 
 
-class SweepProgress:
+class SweepProgress(StatusLine):
     """``aeroarm: sweep 1200 / 6000 runs (20 %), 18.2 runs/s, ETA 4:24``.
 
     ``total`` runs, ``done`` of them already recorded (a resume); the rate counts this process's runs.
@@ -53,25 +53,8 @@ class SweepProgress:
         self._written = self.done
         self._write(self.text(now))
 
-    def _write(self, line: str) -> None:
-        try:
-            if self.tty:
-                self.stream.write(f"\r{line}\033[K")
-                self._shown = True
-            else:
-                self.stream.write(line + "\n")
-            self.stream.flush()
-        except (OSError, ValueError):  # stderr closed: the sweep goes on without its line
-            self.stream = None
-
     def close(self) -> None:
         """Erase the line from a terminal; on another stream, a last line if runs finished since the last one."""
         if not self.tty and self.stream is not None and self._written not in (-1, self.done):
             self._write(self.text(self.clock()))
-        if self._shown and self.stream is not None:
-            try:
-                self.stream.write("\r\033[K")
-                self.stream.flush()
-            except (OSError, ValueError):
-                pass
-        self._shown = False
+        self._erase()

@@ -17,8 +17,6 @@ or a resume: only ``wall_s`` and ``host`` do.
 from __future__ import annotations
 
 import contextlib
-import errno
-import fcntl
 import io
 import json
 import os
@@ -35,6 +33,7 @@ from ..batch import INVALID, run_rows
 from ..config import atomic_write_bytes, atomic_write_text, check_output_dir
 from ..errors import ConfigError, SimulationError
 from ..simulation.result import INTERRUPTED
+from ..simulation.rundir import FolderLock
 from .progress import SweepProgress
 from .spec import Sweep, load_sweep, yaml_value
 
@@ -123,35 +122,6 @@ def check_out(out: str | Path, sweep: Sweep, field: str = "--out") -> bool:
                                            f"hash {old[:12]}, this SPEC {sweep.spec_hash[:12]}; a changed SPEC "
                                            "needs a new --out)")
     return True
-
-
-class _Lock:
-    """``DIR/.sweep.lock`` held with ``flock`` while a process writes the sweep (released however it ends)."""
-
-    def __init__(self, out: Path, field: str, shown: str):
-        self.path, self.field, self.shown = out / LOCK, field, shown
-        self.fd: int | None = None
-
-    def __enter__(self):
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            os.close(fd)
-            if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
-                raise
-            holder = self.path.read_text().strip() or "unknown"
-            raise ConfigError(self.field, self.shown, f"a sweep folder no other process is writing (in use by "
-                                                      f"process {holder}; lock {LOCK})") from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
-        self.fd = fd
-        return self
-
-    def __exit__(self, *exc):
-        if self.fd is not None:
-            os.close(self.fd)
-            self.fd = None
 
 
 def read_chunks(out: Path, sweep: Sweep | None = None) -> pa.Table | None:
@@ -325,7 +295,7 @@ def run_sweep(spec_path: str | Path, out: str | Path, *, workers: int | None = N
     with contextlib.ExitStack() as stack:
         client = stack.enter_context(dask_client(scheduler, workers)) if scheduler is not None else None
         p.mkdir(parents=True, exist_ok=True)
-        stack.enter_context(_Lock(p, field, str(out)))
+        stack.enter_context(FolderLock(p / LOCK, field, str(out), "a sweep folder no other process is writing"))
         if not resumed:  # the manifest first: a folder with it is this sweep's, whatever follows
             atomic_write_text(p / MANIFEST, json.dumps({
                 "name": sweep.spec.name, "spec_hash": sweep.spec_hash, "spec": str(Path(spec_path).resolve()),
