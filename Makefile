@@ -28,6 +28,8 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/bench_plant.py
 	$(PY) bench/bench_engine.py
+	$(PY) bench/bench_step_parts.py
+	$(PY) bench/bench_batch_memory.py
 	$(PY) bench/bench_controllers.py
 	$(PY) bench/bench_reproduce.py
 	$(PY) bench/bench_sweep.py --samples 10
