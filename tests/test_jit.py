@@ -270,3 +270,18 @@ def test_every_kernel_is_registered_and_compile_all_fills_the_cache():
         assert any(_jit.cache_dir().rglob("*.nbi")) and any(_jit.cache_dir().rglob("*.nbc"))
     else:
         assert "nothing to compile" in done.stdout
+
+
+def test_the_cache_key_covers_what_the_kernels_import_and_not_the_reports():
+    # Importing every kernel module in a fresh process loads these package modules: each must be hashed.
+    code = ("import sys; from aeroarm import _jit; _jit.kernels(); "
+            "print('\\n'.join(sorted(m.__file__ for n, m in sys.modules.items() "
+            "if n.split('.')[0] == 'aeroarm' and getattr(m, '__file__', None))))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    loaded = {Path(f).resolve() for f in done.stdout.split()}
+    hashed = {p.resolve() for p in _jit.kernel_sources()}
+    assert loaded and loaded <= hashed, sorted(str(p) for p in loaded - hashed)
+    # The reports, the reproduction and the CLI are not in the key: editing them keeps the cached kernels.
+    names = {p.relative_to(Path(_jit.__file__).resolve().parent).as_posix() for p in hashed}
+    assert not {"cli.py", "reproduce/pipeline.py", "reporting/plots.py", "sweep/run.py"} & names
+    assert {"dynamics/flat.py", "layout.py", "simulation/compiled.py", "_jit.py"} <= names

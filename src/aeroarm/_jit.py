@@ -12,10 +12,12 @@ give the same bits, step after step.
 :data:`ENABLED` is then False, :func:`jitable` returns its function unchanged and a
 :class:`Kernel` gives its Python function.
 
-Compiled kernels are cached on disk (Numba's ``cache=True``) in a folder named after a hash of this
-package's sources, under ``$AEROARM_CACHE_DIR`` or ``$XDG_CACHE_HOME/aeroarm`` (default
-``~/.cache/aeroarm``): a change to any source file gives a new folder, so a cached kernel never
-outlives the laws it was compiled from (Numba itself only checks the kernel's own file). The first
+Compiled kernels are cached on disk (Numba's ``cache=True``) in a folder named after a hash of the
+kernels' sources (:func:`kernel_sources`: the modules that define jitable code and everything they import
+from the package), under ``$AEROARM_CACHE_DIR`` or ``$XDG_CACHE_HOME/aeroarm`` (default
+``~/.cache/aeroarm``): a change to any of them gives a new folder, so a cached kernel never outlives the
+laws it was compiled from (Numba itself only checks the kernel's own file), while a change to the CLI,
+the reports or the reproduction keeps the kernels. The first
 run after a change compiles what it uses (the whole-loop kernel of :mod:`aeroarm.simulation.compiled`
 alone one to two minutes, the others about 25 s together); loading them from the cache takes well under
 a second. ``python -m aeroarm._jit`` compiles every kernel into the cache ahead of time (the
@@ -24,6 +26,7 @@ Makefile does it after installing), over two processes.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib
 import math
@@ -86,11 +89,63 @@ def resolve(compiled: bool | None) -> bool:
     return ENABLED if compiled is None else bool(compiled)
 
 
+def _module_files(root: Path) -> dict[str, Path]:
+    """The package's modules: dotted name -> file."""
+    out = {}
+    for path in root.rglob("*.py"):
+        parts = (root.name,) + path.relative_to(root).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+def _imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
+    """The package's modules that ``name`` imports anywhere in its source (inside functions too)."""
+    pkg = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_bytes())):
+        if isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                head = pkg.split(".")[:len(pkg.split(".")) - (node.level - 1)]
+                base = ".".join(head + ([node.module] if node.module else []))
+            found.update(m for m in [base] + [f"{base}.{a.name}" for a in node.names] if m in modules)
+        elif isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name in modules)
+    return found
+
+
+def kernel_sources() -> list[Path]:
+    """The sources a compiled kernel can depend on: every module that uses this one (``jitable``,
+    ``kernel``), everything they import from the package, transitively, and the ``__init__`` of each
+    package on the way; not the rest (the CLI, the reports, the reproduction, the sweeps), so that a
+    change there keeps the compiled kernels."""
+    root = Path(__file__).resolve().parent
+    modules = _module_files(root)
+    todo = [m for m, path in modules.items() if m != __name__.rpartition(".")[0] + "._jit"
+            and ("jitable" in (text := path.read_text(encoding="utf-8")) or "kernel(" in text)]
+    todo.append(root.name + "._jit")
+    seen: set[str] = set()
+    while todo:
+        m = todo.pop()
+        if m in seen:
+            continue
+        seen.add(m)
+        todo.extend(_imports(m, modules[m], modules) - seen)
+        head = m.rpartition(".")[0]
+        while head:  # (importing a module runs its packages' __init__ first)
+            if head not in seen:
+                todo.append(head)
+            head = head.rpartition(".")[0]
+    return sorted(modules[m] for m in seen)
+
+
 def _source_hash() -> str:
-    """A hash of every Python source of the package (names and bytes), in a fixed order."""
+    """A hash of the kernels' sources (:func:`kernel_sources`: names and bytes), in a fixed order."""
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
+    for path in kernel_sources():
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
