@@ -152,6 +152,7 @@ def test_bounded_lsq_separable_closed_form(rng):
 
 @pytest.mark.parametrize("name", ["octo", "hexa"])
 def test_bounded_lsq_matches_bvls_and_kkt(name, request, rng):
+    from aeroarm._jit import matvec
     from aeroarm.controllers.allocation import bounded_lsq
 
     P = request.getfixturevalue(name)
@@ -160,7 +161,7 @@ def test_bounded_lsq_matches_bvls_and_kkt(name, request, rng):
     for _ in range(300):
         w = P.static_hover_wrench() + rng.normal(size=6) * np.array([20, 20, 40, 15, 15, 3])
         wr = w[al.rows]
-        T0 = al._K @ wr + al._k0
+        T0 = matvec(al._K, wr) + al._k0  # (the allocator's own start, to the bit)
         if np.all((T0 >= uav.T_min) & (T0 <= uav.T_max)):
             continue
         n_checked += 1

@@ -124,8 +124,8 @@ def test_a_numerical_error_in_a_law_ends_the_kernel_run_with_controller_error(mo
     the Python engine, tests/test_simulation.py)."""
     real = compiled.uav_control
 
-    def failing(cfg, uP, uS, uO, p, v_W, R, w, held, hof, ref, t, axis_sat):
-        real(cfg, uP, uS, uO, p, v_W, R, w, held, hof, ref, t, axis_sat)
+    def failing(cfg, uP, uS, uO, p, v_W, R, w, af, aM, ref, t, axis_sat):
+        real(cfg, uP, uS, uO, p, v_W, R, w, af, aM, ref, t, axis_sat)
         if t >= 0.1 - 1e-12:
             return float(uO[0]) / 0.0
         return None

@@ -177,6 +177,22 @@ def jitable(fn):
     return _register_jitable(fn) if ENABLED else fn
 
 
+#: The Numba options of a :func:`unit`: a float division by zero gives ``inf`` or ``NaN`` as in NumPy
+#: (and Pinocchio) instead of raising, so that no division carries a test and a branch; a product and a
+#: sum may fuse into one multiply-add (one rounding instead of two).
+UNIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract"}}
+
+
+def unit(fn):
+    """``fn`` compiled as a unit of its own with :data:`UNIT_OPTIONS` (a Numba dispatcher, compiled for
+    each argument type at its first call, from Python or from a kernel, which calls it and carries its
+    code in its cache), or ``fn`` unchanged when the kernels are off. For the rigid-body algorithms and the
+    integrators, whose degenerate states give non-finite numbers (as Pinocchio's do) that the loop's
+    state checks catch; the controllers' laws stay :func:`jitable` (a division by zero there raises,
+    on both engines)."""
+    return numba.njit(**UNIT_OPTIONS)(fn) if ENABLED else fn
+
+
 #: Argument kinds of a kernel signature -> (the Numba type, the conversion of a refused argument): a
 #: float; an integer; an input float array of any layout, writable or not (1-D, 2-D); an input bool array (1-D);
 #: a contiguous float buffer (parameters, state and outputs, written in place); a writable 2-D float
@@ -318,6 +334,20 @@ if ENABLED:
         if isinstance(x, types.Float) and isinstance(y, types.Float):
             return lambda x, y: np.fmod(x, y)
         return None
+
+
+# -- small linear algebra, the same arithmetic in Python and in a kernel ------------------------------
+@jitable
+def matvec(A, x):
+    """``A @ x`` for a small matrix, as a plain loop: in a kernel, a BLAS call costs more than the
+    product of a 3 x 3 or 6 x 8 matrix, and the loop gives the same bits in Python and compiled."""
+    out = np.empty(A.shape[0])
+    for r in range(A.shape[0]):
+        s = 0.0
+        for c in range(A.shape[1]):
+            s += A[r, c] * x[c]
+        out[r] = s
+    return out
 
 
 # -- packing: fixed-size pieces of a float array, as the laws' tuples ---------------------------------

@@ -165,7 +165,8 @@ class Layout:
     def reader(self):
         """A compiled-callable ``read(a, n)`` giving the record of a packed array: floats, flags and
         integers as scalars, 3-vectors and 3 x 3 matrices as tuples (as the laws take them), run-time
-        sized fields as array copies."""
+        sized fields as views of ``a`` (no copy, no allocation in a kernel's step: the laws read their
+        parameters and state and return new arrays, never writing into what they were given)."""
         if self._reader is None:
             if self.record is None:
                 raise ValueError(f"{self.name}: a reader needs a record type")
@@ -183,13 +184,13 @@ class Layout:
                 elif shape == (3, 3):
                     args.append(f"get33(a, {o})")
                 elif shape == "n":
-                    args.append(f"a[{o}:{o} + n].copy()")
+                    args.append(f"a[{o}:{o} + n]")
                 elif shape == ("n", "n"):
-                    args.append(f"a[{o}:{o} + nn].copy().reshape((n, n))")
+                    args.append(f"a[{o}:{o} + nn].reshape((n, n))")
                 elif shape == "optional3":
                     args.append(f"(get3(a, {o} + 1) if a[{o}] != 0.0 else None)")
                 elif shape == "optional_n":
-                    args.append(f"(a[{o} + 1:{o} + 1 + n].copy() if a[{o}] != 0.0 else None)")
+                    args.append(f"(a[{o} + 1:{o} + 1 + n] if a[{o}] != 0.0 else None)")
                 else:
                     raise ValueError(f"{self.name}.{key}: no kernel reader for shape {shape!r}")
             src = (f"def read_{self.name}(a, n):\n    nn = n * n\n"

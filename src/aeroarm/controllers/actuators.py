@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _jit
-from .._jit import jitable, kernel
+from .._jit import jitable, kernel, matvec
 from ..models.platform import Platform
 from .allocation import allocate_into
 from .base import Command
@@ -68,7 +68,7 @@ def actuate_into(rotors, fully_actuated, f_max, tau_max, B, Br, rows, K, k0, A, 
                                         w_d, T, unalloc, axis_sat)
         if not settled:
             return False, False
-        w = B @ T
+        w = matvec(B, T)
         for k in range(3):
             app_f[k] = w[k]
             app_M[k] = w[3 + k]

@@ -26,7 +26,7 @@ from scipy.linalg.lapack import dgels as _dgels
 from scipy.optimize import lsq_linear
 
 from .. import _jit
-from .._jit import jitable, kernel
+from .._jit import jitable, kernel, matvec
 from ..models.multirotor import Multirotor
 
 #: Tikhonov weight toward hover thrusts (spec C.3).
@@ -141,9 +141,9 @@ def allocate_into(B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res
     wr = np.empty(nr)
     for j in range(nr):
         wr[j] = w_d[rows[j]]
-    T0 = K @ wr + k0
+    T0 = matvec(K, wr) + k0
     # Least-squares residual w_r - B_r T = (I - B_r B_r^+) w_r: the demand outside the range of B_r.
-    res = wr - Br @ T0
+    res = wr - matvec(Br, T0)
     off = np.zeros(nr, dtype=np.bool_)
     unallocatable = False
     for j in range(nr):
@@ -170,7 +170,7 @@ def allocate_into(B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res
         return False, unallocatable, False
     for i in range(n):
         T[i] = min(max(T[i], T_min[i]), T_max[i])
-    applied = B @ T
+    applied = matvec(B, T)
     saturated = False
     for j in range(nr):
         unalloc[rows[j]] = wr[j] - applied[rows[j]]
@@ -281,4 +281,4 @@ class Allocator:
             return Allocation(T, applied, unalloc, bool(np.any(axis_sat)), axis_sat, bool(unallocatable))
         if not sat:
             axis_sat = self._false6
-        return Allocation(T, uav.B @ T, unalloc, bool(sat), axis_sat, bool(unallocatable))
+        return Allocation(T, matvec(uav.B, T), unalloc, bool(sat), axis_sat, bool(unallocatable))

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import get3, get33, jitable, kernel, put3, some
+from .._jit import get3, get33, jitable, kernel, matvec, put3, some
 from ..geometry import as_floats as _v  # arrays in, floats computed on
 from ..geometry import euler_zyx_of
 from ..layout import Layout
@@ -251,7 +251,7 @@ def arm_asmc(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_
     qr_d = qd_d - le  # (60) q_r' = q_d' - Lambda_q e
     qr_dd = qdd_d - lam * ed  # (60) q_r'' = q_d'' - Lambda_q e'
     S = ed + le  # (61) S_q = q' - q_r'
-    tau = H @ qr_dd + C @ qr_d + G - k_v * ed - k_p * e - dhat  # (62) corrected (-Delta_hat)
+    tau = matvec(H, qr_dd) + matvec(C, qr_d) + G - k_v * ed - k_p * e - dhat  # (62) corrected (-Delta_hat)
     if k_s is not None:
         tau = tau - some(k_s) * np.minimum(np.maximum(S / eps, -1.0), 1.0)  # boundary layer (A.3 option)
     dhat_next = adapt(dhat, adapt_sign * gamma * S, dt, bound, freeze)  # (63) Delta_hat_m' = +Gamma_q S_q

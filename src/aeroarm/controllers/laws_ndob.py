@@ -24,7 +24,7 @@ import numpy as np
 from scipy.linalg.lapack import dgesv as _dgesv
 
 from .. import _jit
-from .._jit import get3, get33, jitable, kernel, put3, put33
+from .._jit import get3, get33, jitable, kernel, matvec, put3, put33
 from ..geometry import as_floats as _v  # arrays in, floats computed on
 from ..geometry import euler_zyx_of, quat_of
 from ..layout import Layout
@@ -676,7 +676,7 @@ if _jit.ENABLED:
 def arm_observer_rate(K_o, H, n_qd, tau, Dm_hat):
     """``y_dot`` of (35), corrected: ``X^-1 H^-1 (C qd + G - tau - Dm_hat)``; ``tau`` is the applied torque.
     """
-    return K_o @ solve_small(H, n_qd - tau - Dm_hat)  # (35)
+    return matvec(K_o, solve_small(H, n_qd - tau - Dm_hat))  # (35)
 
 
 @jitable
@@ -694,12 +694,12 @@ def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, t
     qd_r = qd_d - ge  # qd_r = qd_d - gamma e_q
     qdd_r = qdd_d - P.gamma * ed  # qdd_r = qdd_d - gamma ed_q
     s = ed + ge  # s = qd - qd_r
-    p_x = P.K_o @ qd  # p(qd) = X^-1 qd
+    p_x = matvec(P.K_o, qd)  # p(qd) = X^-1 qd
     if not S.started:
         y = P.Dm0 - p_x  # estimate starts at Dm0
     Dm_hat = y + p_x  # (34)
-    tau = H @ qdd_r + C @ qd_r + G - P.gamma_p * e - P.gamma_v * ed - Dm_hat  # (33)
-    S_new = ArmState(True, y, H, C @ qd + G, Dm_hat)
+    tau = matvec(H, qdd_r) + matvec(C, qd_r) + G - P.gamma_p * e - P.gamma_v * ed - Dm_hat  # (33)
+    S_new = ArmState(True, y, H, matvec(C, qd) + G, Dm_hat)
     return tau, S_new, ArmOut(tau, Dm_hat, e, ed, s)
 
 
@@ -710,7 +710,7 @@ def computed_torque_law(K_p, K_v, H, C, G, q, qd, q_d, qd_d, qdd_d):
     Closed loop with an exact model: ``e_dd + K_v e_d + K_p e = 0``."""
     e = q - q_d
     ed = qd - qd_d
-    return H @ (qdd_d - K_v * ed - K_p * e) + C @ qd + G, e, ed
+    return matvec(H, qdd_d - K_v * ed - K_p * e) + matvec(C, qd) + G, e, ed
 
 
 @jitable

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from .._jit import jitable, kernel
+from .._jit import jitable, kernel, unit
 from .flat import FRAME_FLOAT, FREE_FLYER, JOINT_FLOAT, JOINT_INT, PRISMATIC, REVOLUTE
 
 # Column offsets (compile-time constants of the kernels), from the layouts of flat.py.
@@ -544,7 +544,7 @@ def aba(ji, jf, q, v, tau, gravity, qdd, work):
                 acc[i, off + r] += jf[i, _AXIS + r] * x
 
 
-@jitable
+@unit
 def frame_kinematics(ji, jf, fjoint, ff, q, v, frame, p_W, v_W, J):
     """The frame ``frame``: ``p_W`` its origin in the world, ``v_W`` that point's linear velocity
     (world axes) and ``J`` (6, nv) its Jacobian in Pinocchio's LOCAL_WORLD_ALIGNED convention
@@ -631,7 +631,7 @@ def coriolis_matrix(ji, jf, q, v, C):
     joint_space_terms(ji, jf, q, v, np.zeros(3), np.empty((nv, nv)), C, np.empty(nv))
 
 
-@jitable
+@unit
 def joint_space_terms(ji, jf, q, v, g_W, M, C, g):
     """The joint-space inertia ``M``, the Coriolis matrix ``C`` (:func:`coriolis_matrix`) and the
     gravity torques ``g`` of a tree in a uniform gravity ``g_W`` (3,), in one pass over the world-frame

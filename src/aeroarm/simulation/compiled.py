@@ -208,10 +208,9 @@ _RP, _RV, _RA, _RJ, _RS, _RPSI, _RPSID, _RPSIDD, _RRPY, _RRPYD, _RRPYDD, _RQ = (
 
 
 @jitable
-def uav_control(cfg, uP, uS, uO, p, v_W, R, w, held, hof, ref, t, axis_sat):
+def uav_control(cfg, uP, uS, uO, p, v_W, R, w, af, aM, ref, t, axis_sat):
     """The UAV law of kind ``cfg.uav`` on its packed parameters ``uP`` and state ``uS`` (updated): its
-    outputs into ``uO``, whose first six entries are ``f_B, M_B``."""
-    af, aM = held[hof[_H_APP_F]:hof[_H_APP_F] + 3], held[hof[_H_APP_M]:hof[_H_APP_M] + 3]
+    outputs into ``uO``, whose first six entries are ``f_B, M_B``; ``af``, ``aM``: the applied wrench."""
     rp, rv, ra = ref[_RP:_RP + 3], ref[_RV:_RV + 3], ref[_RA:_RA + 3]
     if cfg.uav == UAV_NDOB_LAW:
         _, _, N, o = laws_ndob.uav_step(_read_ndob_params(uP, 0), _read_ndob_state(uS, 0), (p, v_W, R, w), (af, aM),
@@ -244,8 +243,9 @@ def uav_control(cfg, uP, uS, uO, p, v_W, R, w, held, hof, ref, t, axis_sat):
 
 
 @jitable
-def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, q, qd, R, held, hof, ref, joint_sat, t):
-    """The arm law of kind ``cfg.arm``: ``tau`` into ``cO[:n]``, the logged values into ``clog``. ``H, C, G``
+def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, q, qd, R, tau_app, ref, joint_sat, t):
+    """The arm law of kind ``cfg.arm``: ``tau`` into ``cO[:n]``, the logged values into ``clog`` (``tau_app``:
+    the applied torques). ``H, C, G``
     are the controller's nominal arm at ``(q, qd)`` (:func:`~aeroarm.dynamics.algorithms.joint_space_terms`,
     with the gravity of the measured attitude or of a level base)."""
     n = cfg.n
@@ -262,7 +262,6 @@ def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, q, qd, R, held, 
     else:
         grav[0], grav[1], grav[2] = 0.0, 0.0, -g
     joint_space_terms(cji, cjf, q, qd, grav, H, C, G)
-    tau_app = held[hof[_H_APP_TAU]:hof[_H_APP_TAU] + n]
     if cfg.arm == ARM_NDOB:
         tau, N, o = laws_ndob.ndob_arm_step(_read_ndob_arm_params(cP, n), _read_ndob_arm_state(cS, n), H, C, G, q, qd,
                                             qr, qdr, qddr, tau_app)
@@ -404,6 +403,14 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
         axis_sat[kk] = held[hof[_H_AXIS_SAT] + kk] != 0.0
     for i in range(n):
         joint_sat[i] = held[hof[_H_JOINT_SAT] + i] != 0.0
+    # views made once (q, v and held are updated in place): no array is made per step
+    p_W, w_B, q_arm, v_arm = q[0:3], v[3:6], q[7:], v[6:]
+    v_W = np.empty(3)
+    cmd_f, cmd_M = held[hof[_H_CMD_F]:hof[_H_CMD_F] + 3], held[hof[_H_CMD_M]:hof[_H_CMD_M] + 3]
+    cmd_tau = held[hof[_H_CMD_TAU]:hof[_H_CMD_TAU] + n]
+    app_f, app_M = held[hof[_H_APP_F]:hof[_H_APP_F] + 3], held[hof[_H_APP_M]:hof[_H_APP_M] + 3]
+    app_tau = held[hof[_H_APP_TAU]:hof[_H_APP_TAU] + n]
+    unalloc = held[hof[_H_UNALLOC]:hof[_H_UNALLOC] + 6]
     k = int(run[_K])
     rows0 = int(run[_ROWS])
     dt = cfg.dt
@@ -416,37 +423,31 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
         for r in range(3):
             for c in range(3):
                 R[r, c] = Rt[r][c]
-        vW0 = R[0, 0] * v[0] + R[0, 1] * v[1] + R[0, 2] * v[2]
-        vW1 = R[1, 0] * v[0] + R[1, 1] * v[1] + R[1, 2] * v[2]
-        vW2 = R[2, 0] * v[0] + R[2, 1] * v[1] + R[2, 2] * v[2]
-        p_W = q[0:3]
-        v_W = np.array((vW0, vW1, vW2))
-        w_B = v[3:6]
+        for r in range(3):
+            v_W[r] = R[r, 0] * v[0] + R[r, 1] * v[1] + R[r, 2] * v[2]
         code = STATE_OK
         if not resume_alloc:
-            code = state_code(p_W, v_W, w_B, q[7:], v[6:], R[2, 2], lim, q_lo, q_hi, qd_max, jflags)
+            code = state_code(p_W, v_W, w_B, q_arm, v_arm, R[2, 2], lim, q_lo, q_hi, qd_max, jflags)
         if (k % cfg.ctrl_every == 0 and not resume_alloc) and code == STATE_OK:
             run[_K] = k
             run[_IN_CONTROL] = 1.0  # (a numerical error raised in a law: Python ends the run with controller_error)
             reference_into(rkind, rparams, n, t, ref)
-            uav_control(cfg, uP, uS, uO, p_W, v_W, R, w_B, held, hof, ref, t, axis_sat)
+            uav_control(cfg, uP, uS, uO, p_W, v_W, R, w_B, app_f, app_M, ref, t, axis_sat)
             for kk in range(3):
-                held[hof[_H_CMD_F] + kk] = uO[kk]
-                held[hof[_H_CMD_M] + kk] = uO[3 + kk]
+                cmd_f[kk] = uO[kk]
+                cmd_M[kk] = uO[3 + kk]
             for i in range(ulog_idx.shape[0]):
                 ulog[i] = uO[ulog_idx[i]]
             if cfg.arm != ARM_NONE:
-                arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, q[7:], v[6:], R, held, hof, ref,
+                arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, q_arm, v_arm, R, app_tau, ref,
                             joint_sat, t)
                 for i in range(n):
-                    held[hof[_H_CMD_TAU] + i] = cO[i]
+                    cmd_tau[i] = cO[i]
             run[_IN_CONTROL] = 0.0
             held[hof[_H_HAS_CMD]] = 1.0
             sat, settled = actuate_into(cfg.rotors, cfg.fully_actuated, cfg.f_max, tau_max, B, Br, rows, K, k0, A,
-                                        sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, held[hof[_H_CMD_F]:hof[_H_CMD_F] + 3],
-                                        held[hof[_H_CMD_M]:hof[_H_CMD_M] + 3], held[hof[_H_CMD_TAU]:hof[_H_CMD_TAU] + n], held[hof[_H_APP_F]:hof[_H_APP_F] + 3],
-                                        held[hof[_H_APP_M]:hof[_H_APP_M] + 3], held[hof[_H_APP_TAU]:hof[_H_APP_TAU] + n], thr,
-                                        held[hof[_H_UNALLOC]:hof[_H_UNALLOC] + 6], axis_sat, joint_sat)
+                                        sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, cmd_f, cmd_M, cmd_tau,
+                                        app_f, app_M, app_tau, thr, unalloc, axis_sat, joint_sat)
             if not settled:  # Python solves this allocation (SciPy's BVLS), then the step goes on
                 for i in range(n):
                     held[hof[_H_JOINT_SAT] + i] = 1.0 if joint_sat[i] else 0.0
@@ -483,7 +484,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
                 from_ee_p, from_ee_v = p_ee, v_ee
             else:
                 from_ee_p, from_ee_v = p_W, v_W
-            bad_d = _add_disturbances(dkinds, dpoff, dparams, dsoff, dstate, t, p_W, R, v_W, w_B, q[7:], v[6:],
+            bad_d = _add_disturbances(dkinds, dpoff, dparams, dsoff, dstate, t, p_W, R, v_W, w_B, q_arm, v_arm,
                                       from_ee_p, from_ee_v, dw)
             if bad_d != 0:  # a disturbance that cannot be evaluated here: Python raises its error
                 run[_DIST] = bad_d
@@ -511,8 +512,8 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             for j in range(1, ji.shape[0]):
                 if ji[j, _PARENT] < 0:
                     gravity[j, 0], gravity[j, 1], gravity[j, 2] = gbx, gby, gbz
-        generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, held[hof[_H_APP_F]:hof[_H_APP_F] + 3],
-                               held[hof[_H_APP_M]:hof[_H_APP_M] + 3], held[hof[_H_APP_TAU]:hof[_H_APP_TAU] + n], dw, Q, J, Jp, pv, pe, ve)
+        generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app_f, app_M, app_tau, dw, Q, J, Jp,
+                               pv, pe, ve)
         try:
             if cfg.rk4:
                 rk4_flat(ji, jf, q, v, Q, gravity, dt, q_new, v_new, work, rows_s, qs)
@@ -535,7 +536,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
 
 #: The argument kinds of :data:`RUN_CHUNK` (``aeroarm._jit`` letters), by group.
 _RUN_KINDS = ("v" + "Imim" * 2 + "Im" + "w" + "bb"  # cfg; plant, plant arm, controller arm models; gravity; q, v
-              + "vbbi" + "vbb" + "v"  # UAV law: params, state, outputs, log indices; arm law; tau_max
+              + "vbbi" + "bbb" + "v"  # UAV law: params, state, outputs, log indices; arm law; tau_max
               + "mmimvmvvvvvvvv"  # the allocator's arrays
               + "fv" + "iivib" + "vvvv"  # reference; disturbances; limits
               + "ibbbbbbwfbb")  # hof, held, thrusts, ref, dw, joint flags, counters, log, max_rows, ulog, clog
@@ -697,7 +698,7 @@ def pack_run(plant, controller, reference, actuators, sim: SimConfig, limits: Li
     gravity = plant._gravity.copy()
     return dict(cfg=cfg, ji=ji, jf=jf, fj=fj, ff=ff, pji=pji, pjf=pjf, pfj=pfj, pff=pff, cji=cji, cjf=cjf,
                 gravity=gravity, q=plant.q.astype(float).copy(), v=plant.v.astype(float).copy(), uP=uP, uS=uS,
-                uO=np.zeros(uO_size), ulog_idx=np.asarray(ulog_idx, dtype=np.int64), cP=cP, cS=cS,
+                uO=np.zeros(uO_size), ulog_idx=np.asarray(ulog_idx, dtype=np.int64), cP=np.ascontiguousarray(cP, dtype=float), cS=cS,
                 cO=np.zeros(max(cO_size, n)), tau_max=actuators.tau_max, alloc=actuators.alloc_args,
                 rkind=float(rkind), rparams=np.asarray(rparams, dtype=float), dis=dis, lim=lim, q_lo=q_lo, q_hi=q_hi,
                 qd_max=qd_max, hof=held_offsets(n), held=np.zeros(HELD.size(n)), thr=np.zeros(m),
