@@ -6,6 +6,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 import yaml
 
 from aeroarm.cli import main
@@ -150,4 +151,89 @@ def test_unknown_joint_limits_mode_is_refused(tmp_path, capsys):
     f.write_text(yaml.safe_dump({"sim": {"duration": 0.01, "joint_limits": "clamp"}}))
     assert main(["run", str(f), "--out", str(tmp_path / "o")]) == 2
     line = one_line_error(capsys)
-    assert "sim.joint_limits: got 'clamp'" in line and "'log' or 'end'" in line
+    assert "sim.joint_limits: got 'clamp'" in line and "'log', 'end' or 'stop'" in line
+
+
+# -- hard stops (sim.joint_limits: stop) ------------------------------------------------------------
+def test_stop_torque_is_a_one_sided_spring_and_damper():
+    from aeroarm.simulation.loop import joint_stop_into
+
+    lo, hi = np.array([-1.0, -1.0, -1.0]), np.array([1.0, 1.0, 1.0])
+    stops = np.array([100.0, 100.0, 100.0, 10.0, 10.0, 10.0])  # k, then c
+    # within the limits: nothing; past the upper one, going in: -k d - c qd; below, going in: k d - c qd
+    tau = np.array([0.5, -0.5, 2.0])
+    joint_stop_into(np.array([0.3, 1.02, -1.05]), np.array([5.0, 0.4, -0.3]), lo, hi, stops, tau)
+    assert tau == pytest.approx([0.5, -0.5 - (100.0 * 0.02 + 10.0 * 0.4), 2.0 + (100.0 * 0.05 + 10.0 * 0.3)], abs=1e-12)
+    # leaving the stop faster than the spring unloads: let go (the stop never pulls the joint further in)
+    tau = np.zeros(3)
+    joint_stop_into(np.array([1.01, 0.0, -1.01]), np.array([-0.2, 0.0, 0.2]), lo, hi, stops, tau)
+    assert tau.tolist() == [0.0, 0.0, 0.0]
+    # leaving slowly: the spring still pushes, less the damper
+    joint_stop_into(np.array([1.01, 0.0, -1.01]), np.array([-0.05, 0.0, 0.05]), lo, hi, stops, tau)
+    assert tau == pytest.approx([-(1.0 - 0.5), 0.0, 1.0 - 0.5], abs=1e-12)
+    # no stops (another mode): nothing added
+    tau = np.zeros(3)
+    joint_stop_into(np.array([2.0, 2.0, 2.0]), np.zeros(3), lo, hi, np.zeros(0), tau)
+    assert tau.tolist() == [0.0, 0.0, 0.0]
+
+
+def _stop_limits(res_b):
+    lim = res_b.limits
+    return np.array(lim.stop_stiffness), np.array(lim.stop_damping)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_stop_holds_the_joint_at_its_limit_where_log_lets_it_through(tmp_path, engine):
+    # The hold at 95 deg drives joint 3 into its 92 deg limit: with "log" it goes on to about 95 deg; with
+    # "stop" it stays at the limit, within tau_max / k of it at the end (the NDOB arm's estimate winds up
+    # against the stop until the torque saturates: the stop then balances tau_max), flagged and counted.
+    sets = [TIGHT, f"sim.engine={engine}"]
+    free, _ = run_to_dir(PAST, tmp_path / "log", sets)
+    b = load_and_build(PAST, sets + ["sim.joint_limits=stop"])
+    k, c = _stop_limits(b)
+    H = np.diag(b.plant_platform.arm.H(b.plant_platform.arm.q_home))
+    assert k == pytest.approx(H * (0.2 / 0.001) ** 2, rel=1e-12) and c == pytest.approx(2.0 * H * 200.0, rel=1e-12)
+    res, summary = run_to_dir(PAST, tmp_path / "stop", sets + ["sim.joint_limits=stop"])
+    lim3 = math.radians(92.0)
+    assert free.status == res.status == "completed"
+    assert free["q_3"].max() > lim3 + math.radians(2.5)  # through the limit without a stop
+    past = res["q_3"] - lim3
+    bound = b.plant_platform.arm.tau_max[2] / k[2]
+    assert 0.0 < past.max() < 3.0 * bound + 1e-4  # the overshoot of the contact: a few times the static bound
+    assert past[-1] <= bound * (1.0 + 1e-6) + 1e-9  # at rest against the stop: k d = the torque it resists
+    assert abs(res["qd_3"][-1]) < 1e-3
+    flagged = int(res["joint_limit_3"].sum())
+    assert flagged > 100 and summary["metrics"]["joint_limit_samples"][2] == flagged
+    assert f"joint 3 in {flagged} samples" in res.message
+
+
+def test_stop_runs_the_same_on_both_engines(tmp_path):
+    cols = {}
+    for engine in ("compiled", "python"):
+        res, _ = run_to_dir(PAST, tmp_path / engine, [TIGHT, f"sim.engine={engine}", "sim.joint_limits=stop"])
+        cols[engine] = res
+    a, b = cols["compiled"], cols["python"]
+    assert a.status == b.status and a.message == b.message
+    for name in ("q_1", "q_2", "q_3", "qd_3", "p_x", "p_z", "app_tau_3", "joint_limit_3"):
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-9, err_msg=name)
+
+
+def test_a_stop_without_damping_bounces_and_the_damped_one_does_not(tmp_path):
+    # Joint 3 thrown at its limit with no torque (open loop): the undamped stop returns it at about the
+    # speed it came in (the spring stores and gives back the energy), the default one absorbs it.
+    s = {"name": "throw", "platform": "hexa", "sim": {"plant": "coupled", "duration": 0.4, "joint_limits": "stop"},
+         "controller": {"uav": "open_loop", "arm": "open_loop"}, "reference": {"type": "hold"},
+         "initial": {"q": [0.0, -45.0, 88.0], "qd": [0.0, 0.0, 60.0]}}
+    out = {}
+    for label, extra in (("elastic", ["sim.joint_stop_damping=0"]), ("damped", [])):
+        res, _ = run_to_dir(s, tmp_path / label, [TIGHT] + extra)
+        assert res.status == "completed", res.message
+        out[label] = res
+    lim3 = math.radians(92.0)
+    for label, res in out.items():
+        hit = np.flatnonzero(res["q_3"] > lim3)
+        assert hit.size, label
+    v_in = out["elastic"]["qd_3"][np.flatnonzero(out["elastic"]["q_3"] > lim3)[0] - 1]
+    after = lambda r: r["qd_3"][np.flatnonzero(r["q_3"] > lim3)[-1] + 1:]  # once out of the stop
+    assert after(out["elastic"]).size and after(out["elastic"])[0] < -0.8 * v_in  # bounced back
+    assert after(out["damped"]).size == 0 or after(out["damped"]).min() > -0.3 * v_in

@@ -457,22 +457,35 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
     simcfg = SimConfig(sim.dt, sim.duration, sim.ctrl_rate, sim.log_rate)
     lim = spec.limits
     limits = Limits(lim.tilt_max_deg, lim.ground_z, lim.position_bound, lim.velocity_bound, lim.rate_bound,
-                    lim.joint_rate_bound, **_joint_limits(truth, sim.joint_limits))
+                    lim.joint_rate_bound, **_joint_limits(truth, sim))
     if engine == "compiled":  # a component the compiled loop does not have: refused now, nothing run or written
         check_supported(plant, controller, reference, disturbances)
     return Built(spec, platform, plant, controller, reference, Actuators(truth, sim.actuator_model, compiled=engine == "compiled"),
                  disturbances, initial, simcfg, limits, base, truth)
 
 
-def _joint_limits(platform: Platform, mode: str) -> dict:
-    """The run-time joint limits of ``Limits`` (floats, SI) from the arm's model, and ``mode``."""
+#: The hard stops' default (``sim.joint_stop_*`` None): ``omega dt`` of each joint's stop on its own inertia.
+STOP_OMEGA_DT = 0.2
+
+
+def _joint_limits(platform: Platform, sim) -> dict:
+    """The run-time joint limits of ``Limits`` (floats, SI) from the arm's model, the mode
+    ``sim.joint_limits`` and, for ``stop``, each joint's stop stiffness and damping."""
+    mode = sim.joint_limits
     if not platform.n_joints:
         return {"joint_limits": mode}
     arm = platform.arm
     lo, hi = arm.position_limits()
     units = [arm.joint_unit(i) for i in range(arm.n)]
-    return {"joint_limits": mode, "q_lower": tuple(lo.tolist()), "q_upper": tuple(hi.tolist()),
-            "qd_max": tuple(arm.rate_limits().tolist()), "joint_units": tuple(units)}
+    out = {"joint_limits": mode, "q_lower": tuple(lo.tolist()), "q_upper": tuple(hi.tolist()),
+           "qd_max": tuple(arm.rate_limits().tolist()), "joint_units": tuple(units)}
+    if mode == "stop":  # from the joint's inertia on the arm's fixed base at q_home, unless given
+        m_ii = np.diag(arm.H(arm.q_home))
+        w = STOP_OMEGA_DT / sim.dt
+        k = np.full(arm.n, sim.joint_stop_stiffness) if sim.joint_stop_stiffness is not None else m_ii * w * w
+        c = np.full(arm.n, sim.joint_stop_damping) if sim.joint_stop_damping is not None else 2.0 * m_ii * w
+        out.update(stop_stiffness=tuple(k.tolist()), stop_damping=tuple(c.tolist()))
+    return out
 
 
 def _check_time_scale(field: str, values, least: float, what: str) -> None:

@@ -36,8 +36,14 @@ class SimSpec(Strict):
     reaction: bool = False  # decoupled plant: EE forces also reach the UAV (spec Part 1 F)
     arm_gravity: Literal["attitude", "level"] = "attitude"  # decoupled plant: arm gravity from the UAV attitude
     # A joint past its position limit or qd_max (arm.joint_limits / arm.qd_max or the URDF's): "log" flags
-    # it in the log (joint_limit_i) and counts it in summary.json; "end" ends the run (status joint_limit).
-    joint_limits: Literal["log", "end"] = "log"
+    # it in the log (joint_limit_i) and counts it in summary.json; "end" ends the run (status joint_limit);
+    # "stop" flags it and a hard stop (a stiff one-sided spring and damper) pushes it back within its limits.
+    joint_limits: Literal["log", "end", "stop"] = "log"
+    # The hard stops of joint_limits: stop, every joint [N m/rad or N/m; N m s/rad or N s/m]. None: from each
+    # joint's inertia M_ii at q_home, k = M_ii (0.2 / dt)^2 and c = 2 M_ii (0.2 / dt) (critically damped, a
+    # period of 31 plant steps: stiff, and stable under the step's held torque).
+    joint_stop_stiffness: Optional[Annotated[float, Field(gt=0.0, allow_inf_nan=False)]] = None
+    joint_stop_damping: Optional[Annotated[float, Field(ge=0.0, allow_inf_nan=False)]] = None
 
     @model_validator(mode="after")
     def _rates(self):

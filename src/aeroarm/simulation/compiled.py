@@ -41,8 +41,8 @@ from ..errors import ConfigError
 from ..geometry import euler_zyx_of, quat_of, rot_of_quat
 from ..layout import Layout
 from ..plants.integrators import euler_flat, rk4_flat
-from .loop import (STATE_OK, STATE_STATUS, Limits, SimConfig, limits_packed, log_columns,
-                   state_code, state_message)
+from .loop import (STATE_OK, STATE_STATUS, Limits, SimConfig, joint_stop_into, limits_packed, log_columns,
+                   state_code, state_message, stops_packed)
 from .result import (COMPLETED, CONTROLLER_ERROR, CONTROLLER_NUMERICAL_ERRORS, INTERRUPTED, JOINT_LIMIT, SimResult,
                      controller_error_message)
 
@@ -376,7 +376,7 @@ def _count_flags(jflags, ever):
 @jitable
 def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx, cP, cS, cO,
               tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
-              dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, hof, held, thr, ref, dw, jl, run, log,
+              dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref, dw, jl, run, log,
               max_rows, ulog, clog):
     """Run the loop from step ``run[k]`` until ``max_rows`` more rows are logged, the run ends, or an
     allocation needs Python (``run[pause]``); every array is the run's state, updated in place."""
@@ -405,7 +405,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
         joint_sat[i] = held[hof[_H_JOINT_SAT] + i] != 0.0
     # views made once (q, v and held are updated in place): no array is made per step
     p_W, w_B, q_arm, v_arm = q[0:3], v[3:6], q[7:], v[6:]
-    v_W = np.empty(3)
+    v_W, tau_s = np.empty(3), np.empty(n)
     cmd_f, cmd_M = held[hof[_H_CMD_F]:hof[_H_CMD_F] + 3], held[hof[_H_CMD_M]:hof[_H_CMD_M] + 3]
     cmd_tau = held[hof[_H_CMD_TAU]:hof[_H_CMD_TAU] + n]
     app_f, app_M = held[hof[_H_APP_F]:hof[_H_APP_F] + 3], held[hof[_H_APP_M]:hof[_H_APP_M] + 3]
@@ -512,7 +512,13 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             for j in range(1, ji.shape[0]):
                 if ji[j, _PARENT] < 0:
                     gravity[j, 0], gravity[j, 1], gravity[j, 2] = gbx, gby, gbz
-        generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app_f, app_M, app_tau, dw, Q, J, Jp,
+        tau_in = app_tau
+        if stops.shape[0] > 0:  # the hard stops' torques at this step's state, held over the step
+            for i in range(n):
+                tau_s[i] = app_tau[i]
+            joint_stop_into(q_arm, v_arm, q_lo, q_hi, stops, tau_s)
+            tau_in = tau_s
+        generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app_f, app_M, tau_in, dw, Q, J, Jp,
                                pv, pe, ve)
         try:
             if cfg.rk4:
@@ -538,19 +544,19 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
 _RUN_KINDS = ("v" + "Imim" * 2 + "Im" + "w" + "bb"  # cfg; plant, plant arm, controller arm models; gravity; q, v
               + "vbbi" + "bbb" + "v"  # UAV law: params, state, outputs, log indices; arm law; tau_max
               + "mmimvmvvvvvvvv"  # the allocator's arrays
-              + "fv" + "iivib" + "vvvv"  # reference; disturbances; limits
+              + "fv" + "iivib" + "vvvvv"  # reference; disturbances; limits, hard stops
               + "ibbbbbbwfbb")  # hof, held, thrusts, ref, dw, joint flags, counters, log, max_rows, ulog, clog
 
 
 @kernel(_RUN_KINDS, nogil=True)
 def RUN_CHUNK(cfg_a, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx, cP, cS, cO,
               tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
-              dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, hof, held, thr, ref, dw, jl, run, log,
+              dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref, dw, jl, run, log,
               max_rows, ulog, clog):
     """:func:`run_chunk` with the loop's configuration packed (:data:`LOOP`)."""
     run_chunk(_read_loop(cfg_a, 0), ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx,
               cP, cS, cO, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref,
-              int(rkind), rparams, dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, hof, held, thr, ref,
+              int(rkind), rparams, dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref,
               dw, jl, run, log, int(max_rows), ulog, clog)
 
 
@@ -701,7 +707,7 @@ def pack_run(plant, controller, reference, actuators, sim: SimConfig, limits: Li
                 uO=np.zeros(uO_size), ulog_idx=np.asarray(ulog_idx, dtype=np.int64), cP=np.ascontiguousarray(cP, dtype=float), cS=cS,
                 cO=np.zeros(max(cO_size, n)), tau_max=actuators.tau_max, alloc=actuators.alloc_args,
                 rkind=float(rkind), rparams=np.asarray(rparams, dtype=float), dis=dis, lim=lim, q_lo=q_lo, q_hi=q_hi,
-                qd_max=qd_max, hof=held_offsets(n), held=np.zeros(HELD.size(n)), thr=np.zeros(m),
+                qd_max=qd_max, stops=stops_packed(limits), hof=held_offsets(n), held=np.zeros(HELD.size(n)), thr=np.zeros(m),
                 ref=np.zeros(REF_OUT.size(n)), dw=np.zeros(12 + n), jl=np.zeros(2 * n),
                 run=np.zeros(COUNTERS.size()), ulog=np.zeros(len(ulog_idx)), clog=np.zeros(clog_size),
                 n=n, m=m, n_steps=n_steps, log_every=log_every)
@@ -712,7 +718,7 @@ def _args(a: dict, log: np.ndarray, max_rows: int) -> tuple:
     return (a["cfg"], a["ji"], a["jf"], a["fj"], a["ff"], a["pji"], a["pjf"], a["pfj"], a["pff"], a["cji"], a["cjf"],
             a["gravity"], a["q"], a["v"], a["uP"], a["uS"], a["uO"], a["ulog_idx"], a["cP"], a["cS"], a["cO"],
             a["tau_max"], *a["alloc"], a["rkind"], a["rparams"], d.kinds, d.p_off, d.params, d.s_off, d.state,
-            a["lim"], a["q_lo"], a["q_hi"], a["qd_max"], a["hof"], a["held"], a["thr"], a["ref"], a["dw"], a["jl"],
+            a["lim"], a["q_lo"], a["q_hi"], a["qd_max"], a["stops"], a["hof"], a["held"], a["thr"], a["ref"], a["dw"], a["jl"],
             a["run"], log, float(max_rows), a["ulog"], a["clog"])
 
 

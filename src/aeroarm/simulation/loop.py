@@ -51,11 +51,15 @@ class Limits:
     rate_bound: float = 1.0e2  # |w| [rad/s]
     joint_rate_bound: float = 1.0e3  # |qd_i| [rad/s or m/s]
     # The arm's own limits, per joint (empty: not checked); the largest double where there is none.
-    joint_limits: str = "log"  # a joint past them: "log" (flagged in the log) or "end" (status joint_limit)
+    # A joint past them: "log" (flagged in the log), "end" (status joint_limit) or "stop" (flagged, and a hard
+    # stop pushes it back: :func:`joint_stop_into`, with the stiffness and damping below, per joint).
+    joint_limits: str = "log"
     q_lower: tuple[float, ...] = ()  # position limits [rad or m]
     q_upper: tuple[float, ...] = ()
     qd_max: tuple[float, ...] = ()  # |qd_i| limit [rad/s or m/s]
     joint_units: tuple[tuple[str, float], ...] = ()  # per joint: the unit of its messages, factor from SI
+    stop_stiffness: tuple[float, ...] = ()  # [N m/rad or N/m] of the hard stops ("stop")
+    stop_damping: tuple[float, ...] = ()  # [N m s/rad or N s/m]
 
 
 #: How far past a position limit [rad or m] or qd_max [rad/s or m/s] a joint may be before it counts as
@@ -90,6 +94,28 @@ def limits_packed(limits: Limits) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
                        limits.velocity_bound, limits.rate_bound, limits.joint_rate_bound, limits.joint_limits == "end"))
     return (rec, np.array(limits.q_lower, dtype=float), np.array(limits.q_upper, dtype=float),
             np.array(limits.qd_max, dtype=float))
+
+
+def stops_packed(limits: Limits) -> np.ndarray:
+    """The hard stops of :func:`joint_stop_into` as one array, stiffnesses then dampings (empty: no stops)."""
+    if limits.joint_limits != "stop" or not limits.q_upper:
+        return np.zeros(0)
+    return np.array(limits.stop_stiffness + limits.stop_damping, dtype=float)
+
+
+@jitable
+def joint_stop_into(q, qd, q_lo, q_hi, stops, tau):
+    """``tau`` += the torques of the arm's hard stops (docs/models.md, "Joint stops"): a joint past a limit
+    meets a one-sided spring and damper, ``k_i (q_lo - q) - c_i qd`` below its lower limit and
+    ``-k_i (q - q_hi) - c_i qd`` above its upper one, clipped so that the stop only pushes the joint back
+    (it never pulls it further in, nor holds it on the way out); zero within the limits. ``stops``:
+    :func:`stops_packed` (``k`` then ``c``, per joint); empty, nothing is added."""
+    n = stops.shape[0] // 2
+    for i in range(n):
+        if q[i] > q_hi[i]:
+            tau[i] += min(0.0, -stops[i] * (q[i] - q_hi[i]) - stops[n + i] * qd[i])
+        elif q[i] < q_lo[i]:
+            tau[i] += max(0.0, stops[i] * (q_lo[i] - q[i]) - stops[n + i] * qd[i])
 
 
 @jitable
@@ -339,6 +365,8 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
         on_rows(names, buf[0][:k1])
 
     dw = DisturbanceWrench(n)
+    stops = stops_packed(limits)
+    stop_lo, stop_hi = np.array(limits.q_lower, dtype=float), np.array(limits.q_upper, dtype=float)
     joint_flags = [0.0] * n  # joint_limit_i: 1 if joint i was past a limit at a step since the last row
     ever_flagged = [0] * n  # rows with each flag set (for the message)
     k = 0
@@ -381,11 +409,15 @@ def simulate(plant, controller, reference, *, actuators: Actuators, initial: Pla
                 log_row(t, s, dw)
             if k == n_steps:
                 break
+            tau_in = app.tau
+            if stops.size:  # the hard stops' torques at this step's state, held over the step
+                tau_in = app.tau.copy()
+                joint_stop_into(s.q, s.qd, stop_lo, stop_hi, stops, tau_in)
             if disturbances:
-                u = PlantInput(app.f_B, app.M_B, app.tau, dw.force_W, dw.moment_B, dw.joint if n else None,
+                u = PlantInput(app.f_B, app.M_B, tau_in, dw.force_W, dw.moment_B, dw.joint if n else None,
                                dw.F_ee_W, dw.tau_ee_W)
-            elif k % ctrl_every == 0:
-                u = PlantInput(app.f_B, app.M_B, app.tau)
+            elif k % ctrl_every == 0 or stops.size:
+                u = PlantInput(app.f_B, app.M_B, tau_in)
             plant.step(dt, u)
             k += 1
     except KeyboardInterrupt as exc:
