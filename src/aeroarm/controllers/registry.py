@@ -30,14 +30,16 @@ def _uav_entries():
 
 def _arm_entries():
     from .asmc_arm import ArmASMC, ArmASMCGainsSpec
+    from .ee_first import EEFirstArm, EEFirstGains
     from .ndob_arm import ComputedTorque, ComputedTorqueGains, NDOBArm, NDOBArmGains, PDGravity, PDGravityGains
 
     return {"ndob": (NDOBArm, NDOBArmGains), "asmc": (ArmASMC, ArmASMCGainsSpec),
-            "computed_torque": (ComputedTorque, ComputedTorqueGains), "pd_gravity": (PDGravity, PDGravityGains)}
+            "computed_torque": (ComputedTorque, ComputedTorqueGains), "pd_gravity": (PDGravity, PDGravityGains),
+            "ee_first": (EEFirstArm, EEFirstGains)}
 
 
 UAV_CONTROLLERS = ("open_loop", "ndobc", "asmc", "geometric", "pid")
-ARM_CONTROLLERS = ("open_loop", "ndob", "asmc", "computed_torque", "pd_gravity")
+ARM_CONTROLLERS = ("open_loop", "ndob", "asmc", "computed_torque", "pd_gravity", "ee_first")
 
 
 def validate_gains(schema: Any, data: dict, field: str):
@@ -100,6 +102,8 @@ def build_controller(uav_name: str, arm_name: str, *, platform, dt: float, uav_g
             arm = _OpenLoopArm(open_loop)
         else:
             cls, schema = _arm_entries()[arm_name]
+            if hasattr(cls, "check_arm"):  # a controller that needs more of the arm (ee_first: 3 joints)
+                cls.check_arm(platform.arm)
             gains = validate_gains(schema, arm_gains, "controller.arm_gains")
             arm = construct(cls, platform.arm, gains, "controller.arm_gains", dt=dt)
     return DecoupledController(uav, arm)
