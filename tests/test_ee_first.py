@@ -1,0 +1,272 @@
+"""The end-effector-first arm controller ``ee_first`` (issue 13): its acceleration model on a moving
+base, damped least squares, the null-space posture task, the moving-base torques, a short closed loop
+against the paper's NDOB arm, and its refusals."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from aeroarm.controllers import laws_ee
+from aeroarm.controllers.ee_first import EEFirstArm, EEFirstGains
+from aeroarm.errors import ConfigError
+from aeroarm.geometry import euler_zyx_to_R
+from aeroarm.models.platform import Platform
+from aeroarm.scenarios.build import load_and_build, run_built
+
+from ._urdf import serial_urdf, urdf_platform
+
+
+def _random_state(model, rng):
+    """A configuration, velocity and acceleration of a free-flyer + arm model (unit quaternion)."""
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    q[3:7] /= np.linalg.norm(q[3:7])
+    v = rng.uniform(-1.0, 1.0, model.nv)
+    a = rng.uniform(-3.0, 3.0, model.nv)
+    return q, v, a
+
+
+def _ee_world_velocity(model, data, frame, q, v):
+    pin.forwardKinematics(model, data, q, v)
+    return pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED).linear.copy()
+
+
+def test_ee_acceleration_on_a_moving_base_matches_finite_differences(octo, rng):
+    """(EE 2-3) against Pinocchio's floating-base model of the platform (UAV free flyer + arm): the
+    central difference of the EE's world velocity along the motion, and Pinocchio's classical
+    acceleration of the EE frame."""
+    model, info = octo.coupled_model()
+    data = model.createData()
+    ctrl = EEFirstArm(octo.arm, dt=0.001)
+    h = 1e-6
+    for _ in range(5):
+        q, v, a = _random_state(model, rng)
+        vp = _ee_world_velocity(model, data, info.ee_frame, pin.integrate(model, q, h * v), v + h * a)
+        vm = _ee_world_velocity(model, data, info.ee_frame, pin.integrate(model, q, -h * v), v - h * a)
+        fd = (vp - vm) / (2 * h)
+        pin.forwardKinematics(model, data, q, v, a)
+        exact = pin.getFrameClassicalAcceleration(model, data, info.ee_frame, pin.LOCAL_WORLD_ALIGNED).linear
+        # the law's inputs: base pose, twist and classical acceleration of its origin; the arm's joints
+        R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        v_lin_B, w_B = v[:3], v[3:6]
+        a_W = R @ (a[:3] + np.cross(w_B, v_lin_B))  # classical = spatial + w x v (body twist)
+        wd_B = a[3:6]
+        qa, qda, qdda = q[7:], v[6:], a[6:]
+        r_B, J_B, drift_B, rd_B = ctrl.ee_kinematics(qa, qda)
+        np.testing.assert_allclose(rd_B, J_B @ qda, atol=1e-12)
+        ours = laws_ee.point_acceleration(R, w_B, wd_B, a_W, r_B, J_B @ qda, drift_B, J_B @ qdda)
+        np.testing.assert_allclose(ours, exact, atol=1e-9)
+        np.testing.assert_allclose(ours, fd, atol=2e-5)
+        # and the velocity (EE 1)
+        v_W = R @ v_lin_B
+        np.testing.assert_allclose(laws_ee.point_velocity(R, w_B, v_W, r_B, J_B @ qda),
+                                   _ee_world_velocity(model, data, info.ee_frame, q, v), atol=1e-12)
+
+
+def test_target_motion_is_the_derivative_of_the_e2_target(octo):
+    """(EE 4): the velocity and acceleration of ``P_d + R_z(psi_d) fk(q_d)`` along a smooth path, against
+    central differences of the target itself."""
+    ctrl = EEFirstArm(octo.arm, dt=0.001)
+    q0 = octo.arm.q_home
+
+    def path(t):
+        P = np.array([0.4 * t, np.sin(t), 0.3 * t * t])
+        Pd = np.array([0.4, np.cos(t), 0.6 * t])
+        Pdd = np.array([0.0, -np.sin(t), 0.6])
+        psi, psid, psidd = 0.5 * np.sin(2 * t), np.cos(2 * t), -2 * np.sin(2 * t)
+        qd = q0 + 0.3 * np.sin(3 * t) * np.array([1.0, -1.0, 0.5])
+        qdd = 0.9 * np.cos(3 * t) * np.array([1.0, -1.0, 0.5])
+        qddd = -2.7 * np.sin(3 * t) * np.array([1.0, -1.0, 0.5])
+        r, _, acc, vel = ctrl.ee_kinematics(qd, qdd, qddd)
+        return laws_ee.ee_target_motion(P, Pd, Pdd, psi, psid, psidd, r, vel, acc)
+
+    h = 1e-5
+    for t in (0.1, 0.7, 1.3):
+        p, v, a = path(t)
+        pp, vp, _ = path(t + h)
+        pm, vm, _ = path(t - h)
+        np.testing.assert_allclose(v, (pp - pm) / (2 * h), atol=1e-7)
+        np.testing.assert_allclose(a, (vp - vm) / (2 * h), atol=1e-6)
+
+
+def test_dls_is_the_exact_solve_when_well_conditioned_and_bounded_and_flagged_at_a_singularity(octo):
+    arm = octo.arm
+    ctrl = EEFirstArm(arm, dt=0.001)
+    sigma_eps, lam_max = ctrl.P.sigma_eps, ctrl.P.lam_max
+    b = np.array([0.3, -0.2, 0.5])
+    # well conditioned (q_home): no damping, J# b is J^-1 b
+    _, J, _, _ = ctrl.ee_kinematics(arm.q_home, np.zeros(3))
+    Jp, lam2, smin = laws_ee.dls_inverse(J, sigma_eps, lam_max)
+    assert smin > sigma_eps and lam2 == 0.0
+    np.testing.assert_allclose(Jp @ b, np.linalg.solve(J, b), rtol=1e-12, atol=1e-12)
+    # singular: the arm stretched (q3 = 0) -> J has rank 2
+    q_sing = np.array([0.0, np.radians(-45.0), 0.0])
+    _, Js, _, _ = ctrl.ee_kinematics(q_sing, np.zeros(3))
+    assert np.linalg.svd(Js, compute_uv=False)[-1] < 1e-12
+    Jp, lam2, smin = laws_ee.dls_inverse(Js, sigma_eps, lam_max)
+    assert lam2 == pytest.approx(lam_max ** 2, rel=1e-9)
+    # |J# b| <= |b| / (2 lambda) for any b: bounded however large the demanded motion along the lost axis
+    for d in np.eye(3):
+        assert np.linalg.norm(Jp @ (100.0 * d)) <= 100.0 / (2 * np.sqrt(lam2)) * (1 + 1e-9)
+    # the damping grows continuously from 0 as sigma_min falls below sigma_eps
+    q_near = np.array([0.0, np.radians(-45.0), 0.03])
+    _, Jn, _, _ = ctrl.ee_kinematics(q_near, np.zeros(3))
+    _, lam2n, sminn = laws_ee.dls_inverse(Jn, sigma_eps, lam_max)
+    assert 0.0 < sminn < sigma_eps and 0.0 < lam2n < lam_max ** 2
+
+
+def _measurement(q, qd, R=np.eye(3), w=np.zeros(3), v=np.zeros(3), p=np.zeros(3), tau=None):
+    from aeroarm.controllers.base import Measurement
+    n = q.shape[0]
+    return Measurement(0.0, p, R, v, w, q, qd, np.zeros(3), np.zeros(3), np.zeros(n) if tau is None else tau)
+
+
+def _reference(q_d, p=np.zeros(3)):
+    from aeroarm.references.base import Reference
+    n = q_d.shape[0]
+    z3 = np.zeros(3)
+    return Reference(p, z3, z3, z3, z3, 0.0, 0.0, 0.0, z3, z3, z3, q_d, np.zeros(n), np.zeros(n))
+
+
+def test_torques_stay_bounded_and_the_log_says_so_at_a_singular_pose(octo):
+    """The arm stretched and the target beyond its reach: the DLS damping acts, is logged, and the
+    torques stay within what the arm can give (no blow-up)."""
+    arm = octo.arm
+    ctrl = EEFirstArm(arm, dt=0.001)
+    q_sing = np.array([0.0, np.radians(-45.0), 0.0])
+    far = _reference(q_sing, p=np.array([0.5, 0.0, 0.0]))  # 0.5 m further along the stretched arm
+    tau = ctrl.update(0.0, _measurement(q_sing, np.zeros(3)), far)
+    logged = ctrl.log_values()
+    assert logged["singular"][0] == 1.0 and logged["damping"][0] > 0.0
+    assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) < 10 * arm.tau_max)
+    # the same demand at a regular pose is solved exactly (no damping logged)
+    ctrl.reset()
+    ctrl.update(0.0, _measurement(arm.q_home, np.zeros(3)), _reference(arm.q_home, p=np.array([0.01, 0, 0])))
+    assert ctrl.log_values()["singular"][0] == 0.0 and ctrl.log_values()["damping"][0] == 0.0
+
+
+def _four_joint_arm(tmp_path):
+    # (the EE 0.15 m past the last joint, so that all four joints move it: a redundant arm)
+    f = urdf_platform(tmp_path, serial_urdf(4), q_home=[10.0, 30.0, -50.0, 40.0],
+                      tool={"offset": {"position": [0.15, 0.0, 0.0]}})
+    return Platform.from_file(f)
+
+
+def test_posture_task_of_a_redundant_arm_leaves_the_ee_task_unchanged(tmp_path):
+    """4 joints, a 3-D task: the posture (another joint target, other gains) changes ``qdd`` only in
+    the null space of ``J_p``: ``J_p qdd`` is the same, and ``J_p N = 0``."""
+    platform = _four_joint_arm(tmp_path)
+    arm = platform.arm
+    assert arm.n == 4
+    q = arm.q_home + np.array([0.05, -0.03, 0.02, 0.04])
+    qd = np.array([0.1, -0.2, 0.15, 0.05])
+    R = euler_zyx_to_R(0.1, -0.05, 0.3)
+    w = np.array([0.2, -0.1, 0.05])
+    # the law with two posture targets (and rates), all else equal
+    ctrl = EEFirstArm(arm, dt=0.001)
+    r_B, J_B, drift_B, _ = ctrl.ee_kinematics(q, qd)
+    H = arm.H(q)
+    h = ctrl.bias_torques(q, qd, R, w, np.zeros(3), np.zeros(3))
+    args = (np.zeros(3), np.zeros(3), np.zeros(3), R, np.zeros(3), w, q, qd, r_B, J_B, drift_B, H, h,
+            np.array([0.5, 0.0, -0.3]), np.zeros(3), np.zeros(3))
+    S0 = laws_ee.ee_initial_state(4)
+    qdds = []
+    for post, qd_post in ((arm.q_home, np.zeros(4)), (arm.q_home + np.array([0.3, -0.4, 0.5, -0.2]), np.ones(4))):
+        _, _, out = laws_ee.ee_first_step(ctrl.P, S0, *args, post, qd_post, np.zeros(4), np.zeros(4))
+        qdds.append(out.qdd)
+    assert np.linalg.norm(qdds[0] - qdds[1]) > 0.1  # the posture does act on the joints ...
+    np.testing.assert_allclose(J_B @ qdds[0], J_B @ qdds[1], atol=1e-10)  # ... and not on the EE
+    Jp, lam2, _ = laws_ee.dls_inverse(J_B, ctrl.P.sigma_eps, ctrl.P.lam_max)
+    assert lam2 == 0.0
+    np.testing.assert_allclose(J_B @ (np.eye(4) - Jp @ J_B), 0.0, atol=1e-12)
+
+
+def test_joint_limit_push_acts_only_inside_the_band():
+    lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    margin = np.array([0.2, 0.2])
+    out = laws_ee.limit_accel(np.array([0.9, 0.0]), np.array([0.5, 0.5]), lo, hi, margin, 100.0)
+    assert out[0] < -10.0 + 1e-12 and out[1] == 0.0  # -100 * 0.1 - 20 * 0.5
+    out = laws_ee.limit_accel(np.array([-0.95, 0.79]), np.array([-0.1, 0.0]), lo, hi, margin, 100.0)
+    assert out[0] > 15.0 and out[1] == 0.0
+
+
+def test_moving_base_torques_reduce_to_the_fixed_base_model_and_add_the_base_motion(octo, rng):
+    """``h`` (EE 9): with the base at rest it is ``C qd + G(q, R)``; with the base accelerating it
+    matches the floating-base platform model's RNEA of the arm joints."""
+    arm = octo.arm
+    ctrl = EEFirstArm(arm, dt=0.001)
+    q = arm.q_home + rng.uniform(-0.3, 0.3, 3)
+    qd = rng.uniform(-1.0, 1.0, 3)
+    R = euler_zyx_to_R(0.2, -0.1, 0.7)
+    np.testing.assert_allclose(ctrl.bias_torques(q, qd, R, np.zeros(3), np.zeros(3), np.zeros(3)),
+                               arm.C(q, qd) @ qd + arm.G(q, R), atol=1e-12)
+    w, wd, a_W = np.array([0.3, -0.2, 0.4]), np.array([1.0, 2.0, -0.5]), np.array([1.5, -0.7, 2.0])
+    model, _ = octo.coupled_model()
+    data = model.createData()
+    qf = np.concatenate([np.zeros(3), pin.Quaternion(R).coeffs(), q])
+    vf = np.concatenate([np.zeros(3), w, qd])
+    af = np.concatenate([R.T @ a_W, wd, np.zeros(3)])
+    ref = pin.rnea(model, data, qf, vf, af)[6:]
+    h = ctrl.bias_torques(q, qd, R, w, a_W, wd)
+    np.testing.assert_allclose(h, ref, atol=1e-12)
+    assert np.linalg.norm(h - (arm.C(q, qd) @ qd + arm.G(q, R))) > 0.05  # the base motion matters
+
+
+def test_observed_base_acceleration_is_the_filtered_difference():
+    v0, v1 = np.array([0.0, 1.0, 2.0]), np.array([0.01, 1.0, 1.98])
+    w0, w1 = np.zeros(3), np.array([0.0, 0.002, 0.0])
+    a, wd = laws_ee.base_accel_estimate(laws_ee.BASE_OBSERVED, 0.5, 0.001, True, v0, w0, np.zeros(3),
+                                        np.zeros(3), v1, w1, np.ones(3))
+    np.testing.assert_allclose(a, 0.5 * (v1 - v0) / 0.001)
+    np.testing.assert_allclose(wd, 0.5 * (w1 - w0) / 0.001)
+    a, wd = laws_ee.base_accel_estimate(laws_ee.BASE_COMMANDED, 0.5, 0.001, True, v0, w0, np.zeros(3),
+                                        np.zeros(3), v1, w1, np.ones(3))
+    np.testing.assert_array_equal(a, np.ones(3))
+    np.testing.assert_array_equal(wd, np.zeros(3))
+
+
+def _ee_errors(name, duration, plant, **sets):
+    overrides = [f"sim.duration={duration}", f"sim.plant={plant}", "sim.engine=python", "sim.log_rate=100"]
+    overrides += [f"{k}={v}" for k, v in sets.items()]
+    b = load_and_build(name, overrides)
+    r = run_built(b)
+    assert r.status == "completed", r.message
+    e = np.sqrt(sum((r[f"ee_{c}"] - r[f"ref_ee_{c}"]) ** 2 for c in "xyz"))
+    return e, r
+
+
+@pytest.mark.parametrize("plant", ["decoupled", "coupled"])
+def test_short_closed_loop_ee_error_is_a_tenth_of_ndobc(plant):
+    """1.5 s of the disturbed helix (the paper's disturbances and uncertainty): the end effector of
+    ``ee_first`` is within a tenth of the NDOB arm's mean error on the same run (today about 1/40)."""
+    e_ee, r = _ee_errors("helix_under_ee_first", 1.5, plant)
+    e_ndob, _ = _ee_errors("helix_under_ee_first", 1.5, plant, **{"controller.arm": "ndob"})
+    assert e_ndob.mean() > 0.02  # the NDOB arm leaves the tilt's swing: centimetres
+    assert e_ee.mean() < 0.1 * e_ndob.mean(), (e_ee.mean(), e_ndob.mean())
+    assert e_ee[r.t >= 0.5].max() < 0.005  # after the start: millimetres
+    assert np.all(r["arm_singular"] == 0.0)  # the helix stays away from the arm's singularities
+
+
+def test_compiled_engine_refuses_ee_first_with_a_clear_message():
+    from aeroarm import _jit
+    if not _jit.ENABLED:
+        pytest.skip("the compiled engine needs the kernels (AEROARM_JIT=0 here)")
+    with pytest.raises(ConfigError) as exc:
+        load_and_build("helix_under_ee_first", ["sim.engine=compiled", "sim.duration=0.01"])
+    assert exc.value.field.endswith("sim.engine") and "ee_first" in str(exc.value) and "python" in str(exc.value)
+
+
+def test_an_arm_with_too_few_joints_is_refused(tmp_path):
+    f = urdf_platform(tmp_path, serial_urdf(2))
+    with pytest.raises(ConfigError) as exc:
+        load_and_build({"platform": str(f), "sim": {"duration": 0.01, "engine": "python"},
+                        "controller": {"uav": "ndobc", "arm": "ee_first"}})
+    assert exc.value.field.endswith(": controller.arm") and "3 joints" in str(exc.value)
+
+
+def test_bad_gains_name_their_field():
+    with pytest.raises(ConfigError) as exc:
+        load_and_build("helix_under_ee_first", ["controller.arm_gains.omega_task=-1"])
+    assert exc.value.field.endswith(": controller.arm_gains.omega_task")
+    with pytest.raises(ConfigError) as exc:
+        load_and_build("helix_under_ee_first", ["controller.arm_gains.omega_o=400"])
+    assert exc.value.field.endswith(": controller.arm_gains.omega_o")
