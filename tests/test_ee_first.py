@@ -270,3 +270,34 @@ def test_bad_gains_name_their_field():
     with pytest.raises(ConfigError) as exc:
         load_and_build("helix_under_ee_first", ["controller.arm_gains.omega_o=400"])
     assert exc.value.field.endswith(": controller.arm_gains.omega_o")
+
+
+def test_the_law_compiles_with_numba_and_gives_the_python_numbers(octo):
+    """The law is written for the compiled engine: Numba compiles :func:`ee_first_step` and
+    :func:`base_accel_estimate` as they are (nopython) and they give the Python path's numbers."""
+    from aeroarm import _jit
+    if not _jit.ENABLED:
+        pytest.skip("Numba is off (AEROARM_JIT=0)")
+    import numba
+    arm = octo.arm
+    ctrl = EEFirstArm(arm, dt=0.001)
+    q = arm.q_home + 0.1
+    qd = np.array([0.3, -0.5, 0.8])
+    R = euler_zyx_to_R(0.1, -0.2, 0.4)
+    w = np.array([0.1, 0.2, -0.1])
+    r_B, J_B, drift_B, _ = ctrl.ee_kinematics(q, qd)
+    H = arm.H(q)
+    h = ctrl.bias_torques(q, qd, R, w, np.zeros(3), np.zeros(3))
+    S = laws_ee.ee_initial_state(3)._replace(started=True, y=np.array([0.01, -0.02, 0.03]))
+    args = (np.array([0.1, 0.0, 0.3]), np.array([0.0, 0.1, 0.0]), np.zeros(3), R, np.zeros(3), w, q, qd, r_B, J_B,
+            drift_B, H, h, np.array([0.6, 0.0, -0.3]), np.zeros(3), np.zeros(3), arm.q_home, np.zeros(3), np.zeros(3),
+            np.array([0.1, 0.2, 0.3]))
+    tau_c, S_c, o_c = numba.njit(laws_ee.ee_first_step)(ctrl.P, S, *args)
+    tau_p, S_p, o_p = laws_ee.ee_first_step(ctrl.P, S, *args)
+    np.testing.assert_allclose(tau_c, tau_p, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(o_c.qdd, o_p.qdd, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(S_c.y, S_p.y, rtol=1e-12, atol=1e-12)
+    est = (laws_ee.BASE_OBSERVED, 0.2, 0.001, True, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
+           np.array([1e-3, 0.0, 2e-3]), np.array([0.0, 1e-3, 0.0]), np.ones(3))
+    for x, y in zip(numba.njit(laws_ee.base_accel_estimate)(*est), laws_ee.base_accel_estimate(*est)):
+        np.testing.assert_allclose(x, y, rtol=1e-12)
