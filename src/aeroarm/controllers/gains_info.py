@@ -51,6 +51,7 @@ _EFFECTIVE: dict[tuple[str, str], dict[str, Callable[[Any], Any]]] = {
                       "k_m": _k_m, "q_nom": _attr("arm.q_home"), "Delta_m_hat0": _attr("P.Dm0")},
     ("arm", "computed_torque"): {"K_p": _attr("K_p"), "K_v": _attr("K_v")},
     ("arm", "pd_gravity"): {"K_p": _attr("K_p"), "K_v": _attr("K_v"), "q_nom": _attr("arm.q_home")},
+    ("arm", "ee_first"): {"K_p": _attr("P.K_p"), "K_d": _attr("P.K_d")},
 }
 
 
