@@ -301,3 +301,46 @@ def test_the_law_compiles_with_numba_and_gives_the_python_numbers(octo):
            np.array([1e-3, 0.0, 2e-3]), np.array([0.0, 1e-3, 0.0]), np.ones(3))
     for x, y in zip(numba.njit(laws_ee.base_accel_estimate)(*est), laws_ee.base_accel_estimate(*est)):
         np.testing.assert_allclose(x, y, rtol=1e-12)
+
+
+def _octo_with_four_joint_arm(tmp_path, q_home):
+    """The octorotor with a 4-joint URDF arm (z, y, y, y axes; limits +-1.5 rad) whose EE is 0.15 m past
+    the last joint."""
+    import yaml
+    from aeroarm.models.platform import PRESET_DIR
+    (tmp_path / "arm.urdf").write_text(serial_urdf(4))
+    d = yaml.safe_load((PRESET_DIR / "octo_s1000.yaml").read_text())
+    d["arm"] = {"urdf": "arm.urdf", "mount": {"position": [0.1, 0.0, -0.2]}, "q_home": list(q_home),
+                "tau_max": [5.0] * 4, "tool": {"offset": {"position": [0.15, 0.0, 0.0]}}}
+    f = tmp_path / "octo4.yaml"
+    f.write_text(yaml.safe_dump(d))
+    return f
+
+
+def _four_joint_helix(f, arm, **sets):
+    overrides = [f"platform={f}", "sim.duration=1.5", "sim.log_rate=100", "reference.arm_amplitude=[5,5,5,5]",
+                 "reference.arm_period=[12,10,8,9]", "disturbances.2.amplitude=[0.2,0.4,0.15,0.1]",
+                 "disturbances.2.frequency_hz=[0.5,0.8,1.0,0.7]", f"controller.arm={arm}"]
+    r = run_built(load_and_build("helix_under_ee_first", overrides + [f"{k}={v}" for k, v in sets.items()]))
+    assert r.status == "completed", r.message
+    e = np.sqrt(sum((r[f"ee_{c}"] - r[f"ref_ee_{c}"]) ** 2 for c in "xyz"))
+    return e, np.column_stack([r[f"q_{i}"] for i in range(1, 5)]), r
+
+
+def test_a_redundant_arm_tracks_the_ee_and_its_posture_keeps_the_joints_off_their_limits(tmp_path):
+    """The disturbed helix with a 4-joint arm: the EE error is a tenth of the NDOB arm's or less; and
+    with the last joint's home (= posture target) inside the band near its limit, the limit push keeps it
+    off its limit while the EE stays on target (without the band the task drives it to its limit)."""
+    f = _octo_with_four_joint_arm(tmp_path, [0.0, 30.0, -60.0, 40.0])
+    e_ee, q, r = _four_joint_helix(f, "ee_first")
+    e_ndob, _, _ = _four_joint_helix(f, "ndob")
+    assert e_ee.mean() < 0.1 * e_ndob.mean(), (e_ee.mean(), e_ndob.mean())
+    assert np.all(np.abs(q) < 1.5)
+    # the last joint at 80 deg: inside the 10 % band (0.3 rad) below its 1.5 rad limit
+    f = _octo_with_four_joint_arm(tmp_path, [0.0, 30.0, -60.0, 80.0])
+    assert np.radians(80.0) > 1.5 - 0.1 * 3.0
+    e_lim, q_lim, r = _four_joint_helix(f, "ee_first")
+    assert q_lim[:, 3].max() < 1.5 - 0.1  # held at least 0.1 rad off the limit (today 1.40 rad at most)
+    assert e_lim[r.t >= 0.5].max() < 0.005
+    _, q_free, _ = _four_joint_helix(f, "ee_first", **{"controller.arm_gains.limit_margin": 1e-6})
+    assert q_free[:, 3].max() > q_lim[:, 3].max() + 0.1  # without the band: to its limit (today 1.57 rad)
