@@ -344,3 +344,12 @@ def test_a_redundant_arm_tracks_the_ee_and_its_posture_keeps_the_joints_off_thei
     assert e_lim[r.t >= 0.5].max() < 0.005
     _, q_free, _ = _four_joint_helix(f, "ee_first", **{"controller.arm_gains.limit_margin": 1e-6})
     assert q_free[:, 3].max() > q_lim[:, 3].max() + 0.1  # without the band: to its limit (today 1.57 rad)
+
+
+def test_check_reports_the_ee_task_poles_and_refuses_a_short_arm(octo, tmp_path):
+    from aeroarm.controllers.gain_report import default_gains_lines
+    text = "\n".join(default_gains_lines(octo))
+    assert "ee_first task: K_p = 900 1/s^2, K_d = 60 1/s; poles -30, -30 1/s" in text
+    assert "sigma_min(J_p(q_home)) = 0.1854 m/rad" in text
+    short = Platform.from_file(urdf_platform(tmp_path, serial_urdf(2)))
+    assert "ee_first: refused with its defaults" in "\n".join(default_gains_lines(short))

@@ -106,12 +106,13 @@ def _uav_lines(platform) -> list[str]:
 
 def _arm_lines(arm) -> list[str]:
     from .asmc_arm import ArmASMC
+    from .ee_first import EEFirstArm
     from .ndob_arm import ComputedTorque, NDOBArm, PDGravity
 
     Hd = np.diag(arm.H(arm.q_home))
     out = [f"    arm (H_ii = diag H(q_home) = {_fmt(Hd, 'kg m^2')}):"]
     for name, build in (("ndob", NDOBArm), ("asmc", ArmASMC), ("computed_torque", ComputedTorque),
-                        ("pd_gravity", PDGravity)):
+                        ("pd_gravity", PDGravity), ("ee_first", EEFirstArm)):
         try:
             c = _build(build, arm, None, dt=CHECK_DT)
         except ConfigError as exc:
@@ -132,9 +133,18 @@ def _arm_lines(arm) -> list[str]:
         elif name == "computed_torque":
             out.append(f"    computed_torque K_p = {_fmt(c.K_p, '1/s^2')}, K_v = {_fmt(c.K_v, '1/s')}; "
                        + _poles([[1.0, kv, kp] for kp, kv in zip(c.K_p, c.K_v)]))
-        else:
+        elif name == "pd_gravity":
             out.append(f"    pd_gravity K_p = {_fmt(c.K_p, 'N m/rad')}, K_v = {_fmt(c.K_v, 'N m s/rad')}; "
                        + _poles([[H, kv, kp] for H, kp, kv in zip(Hd, c.K_p, c.K_v)]))
+        else:  # the EE task per world axis, e'' + K_d e' + K_p e = 0 (docs/controllers.md, EE 7)
+            P = c.P
+            _, J, _, _ = c.ee_kinematics(arm.q_home, np.zeros(arm.n))
+            smin = float(np.linalg.svd(J, compute_uv=False)[-1])
+            out.append(f"    ee_first task: K_p = {_fmt(P.K_p, '1/s^2')}, K_d = {_fmt(P.K_d, '1/s')}; "
+                       + _poles([[1.0, kd, kp] for kp, kd in zip(P.K_p, P.K_d)]))
+            out.append(f"           posture omega = {c.gains.omega_posture:g} rad/s, observer omega_o = "
+                       f"{c.gains.omega_o:g} rad/s; sigma_min(J_p(q_home)) = {smin:.4g} m/rad (DLS below "
+                       f"{P.sigma_eps:g})")
     return out
 
 
