@@ -353,3 +353,98 @@ def test_check_reports_the_ee_task_poles_and_refuses_a_short_arm(octo, tmp_path)
     assert "sigma_min(J_p(q_home)) = 0.1854 m/rad" in text
     short = Platform.from_file(urdf_platform(tmp_path, serial_urdf(2)))
     assert "ee_first: refused with its defaults" in "\n".join(default_gains_lines(short))
+
+
+# -- a prescribed base motion: the UAV hovering at the origin, forced to roll A sin(Omega t) -------------
+ROLL_A, ROLL_OMEGA = np.radians(10.0), 2 * np.pi  # rad, rad/s (1 Hz)
+
+
+def _forced_roll(arm, ctrl, T=1.5, dt=1e-3, sub=10):
+    """The arm on a base that rolls ``A sin(Omega t)`` about its x axis at a fixed point, integrated with
+    its exact moving-base dynamics (the floating-base RNEA, semi-implicit Euler at dt / sub) under
+    ``ctrl`` at ``dt`` (zero-order hold); no disturbance, the controller's model is the arm's. Returns
+    the times and ``|p_ee - p_ee,d|`` [m] against the fixed target ``fk(q_home)``."""
+    from aeroarm.controllers.base import Measurement
+    from aeroarm.controllers.ee_first import _floating_arm
+    from aeroarm.geometry import R_to_quat, Rx
+    fm, fd = _floating_arm(arm)
+    n = arm.n
+    q, qd, tau, z3 = arm.q_home.copy(), np.zeros(n), np.zeros(n), np.zeros(3)
+    ref = _reference(arm.q_home.copy())
+    target = arm.fk(arm.q_home)[0]
+    h = dt / sub
+    ts, es = [], []
+
+    def base(t):
+        return (Rx(ROLL_A * np.sin(ROLL_OMEGA * t)), np.array([ROLL_A * ROLL_OMEGA * np.cos(ROLL_OMEGA * t), 0, 0]),
+                np.array([-ROLL_A * ROLL_OMEGA ** 2 * np.sin(ROLL_OMEGA * t), 0, 0]))
+
+    for k in range(int(round(T / dt))):
+        t = k * dt
+        R, w, _ = base(t)
+        tau = np.asarray(ctrl.update(t, Measurement(t, z3.copy(), R, z3.copy(), w, q.copy(), qd.copy(), z3, z3,
+                                                    tau.copy()), ref), dtype=float)
+        ts.append(t)
+        es.append(np.linalg.norm(R @ arm.fk(q)[0] - target))
+        for s in range(sub):
+            R, w, wd = base(t + s * h)
+            hb = pin.rnea(fm, fd, np.concatenate([z3, R_to_quat(R), q]), np.concatenate([z3, w, qd]),
+                          np.concatenate([z3, wd, np.zeros(n)]))[6:]
+            qd = qd + h * np.linalg.solve(arm.H(q), tau - hb)
+            q = q + h * qd
+    return np.array(ts), np.array(es)
+
+
+def _predicted_error_without_feedforward(arm, ctrl):
+    """The EE error amplitude that the closed loop (EE 7) predicts when the base's angular acceleration
+    is left out (``base_accel: none``, no observer): the EE acceleration then misses, per unit of
+    ``wd = e_x``, ``d = e_x x r - J H^-1 tau_wd`` (the point's Euler term, less the joint acceleration
+    that the torques ``tau_wd`` of the base's angular acceleration, not fed forward, give), so
+    ``e'' + K_d e' + K_p e = A Omega^2 d sin(Omega t)`` and ``|e| = A Omega^2 |d| / |K_p - Omega^2 + i K_d Omega|``
+    (at q_home; the joints move less than a degree)."""
+    from aeroarm.controllers.ee_first import _floating_arm
+    fm, fd = _floating_arm(arm)
+    n, q = arm.n, arm.q_home
+    qf, vf = np.concatenate([np.zeros(3), [0.0, 0.0, 0.0, 1.0], q]), np.zeros(6 + n)
+    tau_wd = (pin.rnea(fm, fd, qf, vf, np.concatenate([np.zeros(3), [1.0, 0.0, 0.0], np.zeros(n)]))
+              - pin.rnea(fm, fd, qf, vf, np.zeros(6 + n)))[6:]
+    r, J, _, _ = ctrl.ee_kinematics(q, np.zeros(n))
+    d = np.cross([1.0, 0.0, 0.0], r) - J @ np.linalg.solve(arm.H(q), tau_wd)
+    K_p, K_d = ctrl.P.K_p[1], ctrl.P.K_d[1]  # (d lies along y)
+    return ROLL_A * ROLL_OMEGA ** 2 * np.linalg.norm(d) / abs(K_p - ROLL_OMEGA ** 2 + 1j * K_d * ROLL_OMEGA)
+
+
+def test_forced_roll_ee_first_stays_within_its_closed_loop_bound_and_the_ndob_arm_does_not(octo):
+    """The observed base acceleration lags the true one by about ``tau_a + dt`` (filter, difference and
+    hold), so its residual is ``Omega (tau_a + dt)`` of the whole term: the bound is that fraction of the
+    error without feed-forward, with a factor 2 for what the estimate leaves out (the observer's share)."""
+    from aeroarm.controllers.ndob_arm import NDOBArm
+    arm = octo.arm
+    ctrl = EEFirstArm(arm, dt=1e-3)
+    e_none = _predicted_error_without_feedforward(arm, EEFirstArm(arm, EEFirstGains(observer=False), dt=1e-3))
+    bound = 2.0 * e_none * ROLL_OMEGA * (ctrl.gains.accel_tau + 1e-3)  # ~0.07 mm
+    t, e = _forced_roll(arm, ctrl)
+    settled = t >= 0.75  # (poles at -30 1/s: the start has died out; then 3/4 of a period)
+    assert e[settled].max() < bound, (e[settled].max(), bound)
+    t, e_ndob = _forced_roll(arm, NDOBArm(arm, dt=1e-3))
+    r = arm.fk(arm.q_home)[0]
+    lever = ROLL_A * np.hypot(r[1], r[2])  # joints held: the EE swings with the base, ~3.5 cm
+    assert e_ndob[settled].max() > 100 * bound
+    assert e_ndob[settled].max() == pytest.approx(lever, rel=0.1)
+
+
+def test_base_motion_feedforward_off_grows_the_error_by_the_predicted_factor(octo):
+    """No observer (it would take up part of the missing term): without the base-acceleration feed-forward
+    the error is the closed loop's prediction; with the observed feed-forward it is smaller by about
+    ``1 / (Omega (tau_a + dt))`` (26 here)."""
+    arm = octo.arm
+    off = EEFirstArm(arm, EEFirstGains(observer=False, base_accel="none"), dt=1e-3)
+    on = EEFirstArm(arm, EEFirstGains(observer=False), dt=1e-3)
+    predicted = _predicted_error_without_feedforward(arm, off)  # ~1 mm
+    t, e_off = _forced_roll(arm, off)
+    _, e_on = _forced_roll(arm, on)
+    settled = t >= 0.75
+    assert e_off[settled].max() == pytest.approx(predicted, rel=0.1)
+    factor = 1.0 / (ROLL_OMEGA * (on.gains.accel_tau + 1e-3))
+    ratio = e_off[settled].max() / e_on[settled].max()
+    assert 0.5 * factor < ratio < 2.0 * factor, (ratio, factor)
