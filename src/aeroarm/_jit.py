@@ -183,14 +183,24 @@ def jitable(fn):
 UNIT_OPTIONS = {"error_model": "numpy", "fastmath": {"contract"}}
 
 
-def unit(fn):
+def unit(fn=None, *, allocates: bool = True):
     """``fn`` compiled as a unit of its own with :data:`UNIT_OPTIONS` (a Numba dispatcher, compiled for
     each argument type at its first call, from Python or from a kernel, which calls it and carries its
     code in its cache), or ``fn`` unchanged when the kernels are off. For the rigid-body algorithms and the
     integrators, whose degenerate states give non-finite numbers (as Pinocchio's do) that the loop's
     state checks catch; the controllers' laws stay :func:`jitable` (a division by zero there raises,
-    on both engines)."""
-    return numba.njit(**UNIT_OPTIONS)(fn) if ENABLED else fn
+    on both engines).
+
+    ``allocates=False``: a unit that makes no array (it works in the arrays it is given, and views of
+    them), compiled without Numba's runtime (its ``_nrt`` option), so that it keeps no reference counts on
+    those arrays: an atomic increment and decrement per array at every call and view, which made a third
+    of the articulated-body algorithm's time (``bench/bench_step_parts.py``). Its caller keeps the arrays
+    alive. Numba refuses, when it compiles, a unit so marked that allocates."""
+    def wrap(f):
+        if not ENABLED:
+            return f
+        return numba.njit(**(UNIT_OPTIONS if allocates else {**UNIT_OPTIONS, "_nrt": False}))(f)
+    return wrap if fn is None else wrap(fn)
 
 
 #: Argument kinds of a kernel signature -> (the Numba type, the conversion of a refused argument): a

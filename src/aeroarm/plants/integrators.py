@@ -195,7 +195,7 @@ def _R_of_quat(x, y, z, w):
             (2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)))
 
 
-@unit
+@unit(allocates=False)
 def rk4_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, work, rows, qs):
     """One RK4 step (Runge-Kutta-Munthe-Kaas, the module docstring) of ``M(q) v_dot + b = Q`` on the
     flat model, ``Q`` held: :func:`~aeroarm.dynamics.algorithms.aba` at four stages. ``work``:
@@ -225,7 +225,7 @@ def rk4_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, work, rows, qs):
     _integrate_flat(ji, q, th, q_new)
 
 
-@unit
+@unit(allocates=False)
 def euler_flat(ji, jf, q, v, Q, gravity, h, q_new, v_new, work, rows, qs):
     """Semi-implicit Euler on the manifold: ``v' = v + h a(q, v)``, ``q' = q (+) h v'`` (the same
     arguments as :func:`rk4_flat`)."""
