@@ -35,9 +35,8 @@ DT = 1e-3
 
 
 def floor_compiled(steps: int) -> float:
-    """Seconds per step of four compiled ABA calls (inside one compiled loop: no call overhead)."""
-    import numba
-
+    """Seconds per step of four compiled ABA calls (inside one compiled loop: no call overhead), compiled as
+    the plant's step is (``aeroarm._jit.unit(allocates=False)``: its error model, no reference counts)."""
     from aeroarm.dynamics import algorithms as A
     from aeroarm.dynamics.flat import flatten
 
@@ -45,10 +44,8 @@ def floor_compiled(steps: int) -> float:
     flat = flatten(b.plant.model)
     q, v, tau = b.plant.q.copy(), np.full(flat.nv, 0.1), np.full(flat.nv, 0.2)
 
-    @numba.njit
-    def loop(ji, jf, q, v, tau, g, n):
-        work = A.aba_work(ji.shape[0])
-        out = np.empty(v.shape[0])
+    @_jit.unit(allocates=False)
+    def loop(ji, jf, q, v, tau, g, n, out, work):
         s = 0.0
         for _ in range(n):
             for _stage in range(4):
@@ -57,9 +54,10 @@ def floor_compiled(steps: int) -> float:
         return s
 
     args = (flat.joint_int, flat.joint_float, q, v, tau, flat.gravity_rows())
-    loop(*args, 1)
+    scratch = (np.empty(flat.nv), A.aba_work(flat.joint_int.shape[0]))
+    loop(*args, 1, *scratch)
     t0 = time.perf_counter()
-    loop(*args, steps)
+    loop(*args, steps, *scratch)
     return (time.perf_counter() - t0) / steps
 
 

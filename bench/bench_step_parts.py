@@ -16,6 +16,7 @@ import time
 import numba
 import numpy as np
 
+from aeroarm._jit import unit
 from aeroarm.controllers import laws_ndob as L
 from aeroarm.controllers.actuators import actuate_into
 from aeroarm.disturbances.packed import add_packed
@@ -31,17 +32,19 @@ _rp, _rs = C._read_ndob_params, C._read_ndob_state
 _ap, _as = C._read_ndob_arm_params, C._read_ndob_arm_state
 
 
-@numba.njit
-def _aba4(ji, jf, q, v, g, n):
-    work = aba_work(ji.shape[0])
-    out = np.empty(v.shape[0])
-    tau = np.zeros(v.shape[0])
+@unit(allocates=False)  # (compiled as the plant's step is: its error model, no reference counts)
+def _aba4_loop(ji, jf, q, v, g, n, work, out, tau):
     s = 0.0
     for _ in range(n):
         for _stage in range(4):
             aba(ji, jf, q, v, tau, g, out, work)
             s += out[0]
     return s
+
+
+def _aba4(ji, jf, q, v, g, n):
+    nv = v.shape[0]
+    return _aba4_loop(ji, jf, q, v, g, n, aba_work(ji.shape[0]), np.empty(nv), np.zeros(nv))
 
 
 @numba.njit
