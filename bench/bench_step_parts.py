@@ -20,7 +20,7 @@ from aeroarm._jit import unit
 from aeroarm.controllers import laws_ndob as L
 from aeroarm.controllers.actuators import actuate_into
 from aeroarm.disturbances.packed import add_packed
-from aeroarm.dynamics.algorithms import aba, aba_work, joint_space_terms
+from aeroarm.dynamics.algorithms import aba, aba_work, joint_space_terms_into, joint_space_work
 from aeroarm.plants.integrators import rk4_flat
 from aeroarm.references.library import REF_OUT, reference_into
 from aeroarm.scenarios.build import load_and_build, run_built
@@ -76,9 +76,10 @@ def _arm_terms(cji, cjf, q, qd, n):
     k = q.shape[0]
     H, Cm, G = np.empty((k, k)), np.empty((k, k)), np.empty(k)
     g = np.array([0.0, 0.0, -9.81])
+    work = joint_space_work(cji.shape[0], k)
     s = 0.0
     for _ in range(n):
-        joint_space_terms(cji, cjf, q, qd, g, H, Cm, G)
+        joint_space_terms_into(cji, cjf, q, qd, g, H, Cm, G, work)
         s += G[0]
     return s
 

@@ -631,6 +631,17 @@ def coriolis_matrix(ji, jf, q, v, C):
     joint_space_terms(ji, jf, q, v, np.zeros(3), np.empty((nv, nv)), C, np.empty(nv))
 
 
+@jitable
+def joint_space_work(nj, nv):
+    """The arrays :func:`joint_space_terms_into` works in, for ``nj`` joints and ``nv`` velocities
+    (allocate once, reuse every call): the local and world placements, the world-frame subspaces, their
+    rates, the body velocities and inertias, and scratch."""
+    return (np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((3, 3)),
+            np.empty(3), np.empty((nv, 6)), np.empty((nv, 6)), np.empty((nj, 6)), np.empty((nj, 6, 6)),
+            np.empty((6, 6)), np.empty(6), np.empty((6, 6)), np.empty((6, 6)), np.empty(6), np.empty((6, nv)),
+            np.empty(6), np.empty((6, 6)), np.empty((5, 6)), np.empty((6, nv)), np.empty(nv, dtype=np.bool_))
+
+
 @unit
 def joint_space_terms(ji, jf, q, v, g_W, M, C, g):
     """The joint-space inertia ``M``, the Coriolis matrix ``C`` (:func:`coriolis_matrix`) and the
@@ -638,19 +649,23 @@ def joint_space_terms(ji, jf, q, v, g_W, M, C, g):
     Jacobians: ``M = sum_i J_i^T I_i J_i``, ``g = sum_i J_i^T I_i [-g_W; 0]`` (the force that holds
     body ``i`` against gravity; docs/models.md). What an arm controller needs at each step, at about
     the cost of ``C`` alone (the tests hold ``M`` to CRBA and ``g`` to RNEA)."""
+    joint_space_terms_into(ji, jf, q, v, g_W, M, C, g, joint_space_work(ji.shape[0], C.shape[0]))
+
+
+@unit(allocates=False)
+def joint_space_terms_into(ji, jf, q, v, g_W, M, C, g, work):
+    """:func:`joint_space_terms` in the arrays ``work`` (:func:`joint_space_work`): it makes no array."""
     nj = ji.shape[0]
     nv = C.shape[0]
-    Rl, pl, oR, op = _kinematics(ji, jf, q)
+    Rl, pl, oR, op, RJ, pJ, SWt, dSWt, vW, IW, S, col, T, Iloc, ag, IJ, fg, B, sc, Mi, anc = work
+    placements_into(ji, jf, q, Rl, pl, RJ, pJ)
+    world_placements(ji, Rl, pl, oR, op)
     # world-frame subspaces S^W (a row per column of J), their rates dS^W = v_j x S^W, body velocities v^W,
     # inertias I^W
-    SWt = np.zeros((nv, 6))
-    dSWt = np.zeros((nv, 6))
-    vW = np.zeros((nj, 6))
-    IW = np.zeros((nj, 6, 6))
-    S = np.empty((6, 6))
-    col = np.empty(6)
-    T = np.empty((6, 6))
-    Iloc = np.empty((6, 6))
+    SWt[:, :] = 0.0
+    dSWt[:, :] = 0.0
+    vW[:, :] = 0.0
+    IW[:, :, :] = 0.0
     for i in range(nj):
         joint_subspace(ji, jf, i, S)
         iv = ji[i, _IV]
@@ -671,15 +686,12 @@ def joint_space_terms(ji, jf, q, v, g_W, M, C, g):
     M[:, :] = 0.0
     for r in range(nv):
         g[r] = 0.0
-    ag = np.zeros(6)  # the acceleration that holds a body against gravity: [-g_W; 0]
-    for r in range(3):
+    for r in range(3):  # the acceleration that holds a body against gravity: [-g_W; 0]
         ag[r] = -g_W[r]
-    IJ = np.zeros((6, nv))
-    fg = np.empty(6)
-    B = np.empty((6, 6))
-    sc = np.zeros((5, 6))  # rows: I e_k, e_k, two products, I v
-    Mi = np.zeros((6, nv))
-    anc = np.zeros(nv, dtype=np.bool_)
+        ag[3 + r] = 0.0
+    IJ[:, :] = 0.0
+    sc[:, :] = 0.0  # rows: I e_k, e_k, two products, I v
+    Mi[:, :] = 0.0
     for i in range(nj):
         # B_i column by column: B e_k = 1/2 (v x* (I e_k) - I (v x e_k) + e_k x* (I v))
         _mat6_vec(IW[i], vW[i], sc[4])

@@ -33,7 +33,7 @@ import numpy as np
 from .._jit import jitable, kernel
 from ..controllers import laws_asmc, laws_ndob, open_loop, pid
 from ..controllers.actuators import actuate_into, lateral_unallocated
-from ..dynamics.algorithms import aba_work, frame_kinematics, joint_space_terms
+from ..dynamics.algorithms import aba_work, frame_kinematics, joint_space_terms_into, joint_space_work
 from ..dynamics.flat import FRAME_FLOAT, JOINT_FLOAT, JOINT_INT, flatten
 from ..disturbances.packed import add_packed as _add_disturbances
 from ..disturbances.packed import packed_error
@@ -243,10 +243,10 @@ def uav_control(cfg, uP, uS, uO, p, v_W, R, w, af, aM, ref, t, axis_sat):
 
 
 @jitable
-def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, q, qd, R, tau_app, ref, joint_sat, t):
+def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, jwork, q, qd, R, tau_app, ref, joint_sat, t):
     """The arm law of kind ``cfg.arm``: ``tau`` into ``cO[:n]``, the logged values into ``clog`` (``tau_app``:
     the applied torques). ``H, C, G``
-    are the controller's nominal arm at ``(q, qd)`` (:func:`~aeroarm.dynamics.algorithms.joint_space_terms`,
+    are the controller's nominal arm at ``(q, qd)`` (:func:`~aeroarm.dynamics.algorithms.joint_space_terms_into`,
     with the gravity of the measured attitude or of a level base)."""
     n = cfg.n
     if cfg.arm == ARM_OPEN_LOOP:  # the script's torques
@@ -261,7 +261,7 @@ def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, q, qd, R, tau_ap
         grav[0], grav[1], grav[2] = -g * R[2, 0], -g * R[2, 1], -g * R[2, 2]
     else:
         grav[0], grav[1], grav[2] = 0.0, 0.0, -g
-    joint_space_terms(cji, cjf, q, qd, grav, H, C, G)
+    joint_space_terms_into(cji, cjf, q, qd, grav, H, C, G, jwork)
     if cfg.arm == ARM_NDOB:
         tau, N, o = laws_ndob.ndob_arm_step(_read_ndob_arm_params(cP, n), _read_ndob_arm_state(cS, n), H, C, G, q, qd,
                                             qr, qdr, qddr, tau_app)
@@ -394,6 +394,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
     pv, pe, ve, p_ee, v_ee = np.empty(nv), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     R = np.empty((3, 3))
     H, C, G = np.empty((n, n)), np.empty((n, n)), np.empty(n)
+    jwork = joint_space_work(cji.shape[0], n)  # (the arm's H, C, G: in place)
     cgrav = np.empty(3)
     axis_sat = np.zeros(6, dtype=np.bool_)
     joint_sat = np.zeros(n, dtype=np.bool_)
@@ -439,7 +440,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             for i in range(ulog_idx.shape[0]):
                 ulog[i] = uO[ulog_idx[i]]
             if cfg.arm != ARM_NONE:
-                arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, q_arm, v_arm, R, app_tau, ref,
+                arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, jwork, q_arm, v_arm, R, app_tau, ref,
                             joint_sat, t)
                 for i in range(n):
                     cmd_tau[i] = cO[i]
