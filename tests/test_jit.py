@@ -285,3 +285,43 @@ def test_the_cache_key_covers_what_the_kernels_import_and_not_the_reports():
     names = {p.relative_to(Path(_jit.__file__).resolve().parent).as_posix() for p in hashed}
     assert not {"cli.py", "reproduce/pipeline.py", "reporting/plots.py", "sweep/run.py"} & names
     assert {"dynamics/flat.py", "layout.py", "simulation/compiled.py", "_jit.py"} <= names
+
+
+@pytest.mark.skipif(not _jit.ENABLED, reason="the compiled kernels need Numba")
+def test_kernels_load_once_and_into_the_cache_folder_from_many_threads(tmp_path, monkeypatch):
+    # The batch and the reproduction load kernels from worker threads: every thread must get the one compiled
+    # function, and the cache folder must be the configured one (two threads probing it under one file name
+    # made one of them fall back to a temporary folder).
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    monkeypatch.setenv(_jit.ENV_CACHE, str(tmp_path / "c"))
+    barrier = threading.Barrier(8)
+
+    def probe(_):
+        barrier.wait()
+        return _jit.cache_dir()
+
+    for _ in range(20):
+        with ThreadPoolExecutor(8) as pool:
+            got = set(pool.map(probe, range(8)))
+        assert len(got) == 1 and next(iter(got)).parent == tmp_path / "c"
+
+    def twice(x, out):
+        out[0] = 2.0 * x
+
+    k = _jit.Kernel(twice, "fb")
+    monkeypatch.setattr(_jit, "_CACHE_DIR", tmp_path / "k")
+    (tmp_path / "k").mkdir()
+    gate = threading.Barrier(4)
+
+    def load(_):
+        gate.wait()
+        return k.get()
+
+    with ThreadPoolExecutor(4) as pool:
+        fns = list(pool.map(load, range(4)))
+    assert all(f is fns[0] for f in fns)
+    out = np.zeros(1)
+    fns[0](1.5, out)
+    assert out[0] == 3.0

@@ -33,6 +33,7 @@ import math
 import os
 import sys
 import tempfile
+import threading
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
@@ -160,7 +161,7 @@ def cache_dir() -> Path:
     path = Path(base) / tag
     try:
         path.mkdir(parents=True, exist_ok=True)
-        probe = path / f".probe-{os.getpid()}"
+        probe = path / f".probe-{os.getpid()}-{threading.get_ident()}"
         probe.write_bytes(b"")
         probe.unlink()
     except OSError:
@@ -170,6 +171,7 @@ def cache_dir() -> Path:
 
 
 _CACHE_DIR: Path | None = None
+_GET_LOCK = threading.RLock()  # (Kernel.get)
 
 
 def jitable(fn):
@@ -243,18 +245,22 @@ class Kernel:
         if not ENABLED:
             return self.py_func
         if self._compiled is None:
-            global _CACHE_DIR
-            if _CACHE_DIR is None:
-                _CACHE_DIR = cache_dir()
-            sig = types.void(*[_KINDS[k][0](types) for k in self.kinds])
-            old = numba.config.CACHE_DIR
-            numba.config.CACHE_DIR = str(_CACHE_DIR)  # read when the dispatcher sets up its cache
-            try:
-                with warnings.catch_warnings():  # '@' on arrays of any layout: a 3 x 3 product, not a concern
-                    warnings.simplefilter("ignore", numba.NumbaPerformanceWarning)
-                    self._compiled = numba.njit(sig, cache=True, nogil=self.nogil)(self.py_func)
-            finally:
-                numba.config.CACHE_DIR = old
+            # One thread at a time (the batch and the reproduction load kernels from worker threads): the
+            # cache folder is found once, and Numba's CACHE_DIR is a process-wide setting changed here.
+            with _GET_LOCK:
+                if self._compiled is None:
+                    global _CACHE_DIR
+                    if _CACHE_DIR is None:
+                        _CACHE_DIR = cache_dir()
+                    sig = types.void(*[_KINDS[k][0](types) for k in self.kinds])
+                    old = numba.config.CACHE_DIR
+                    numba.config.CACHE_DIR = str(_CACHE_DIR)  # read when the dispatcher sets up its cache
+                    try:
+                        with warnings.catch_warnings():  # '@' on arrays of any layout: a 3 x 3 product
+                            warnings.simplefilter("ignore", numba.NumbaPerformanceWarning)
+                            self._compiled = numba.njit(sig, cache=True, nogil=self.nogil)(self.py_func)
+                    finally:
+                        numba.config.CACHE_DIR = old
         return self._compiled
 
     def __call__(self, *args):
