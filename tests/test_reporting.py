@@ -31,6 +31,8 @@ from aeroarm.reporting import (
     save_figure,
     write_table,
 )
+from aeroarm.reporting import plots
+from aeroarm.reporting.plots import decimate, figure_bytes, recycle, recycled_figures
 from aeroarm.scenarios.build import load_and_build, run_built, run_to_dir
 from aeroarm.simulation.result import SimResult
 
@@ -131,6 +133,77 @@ def test_plot_estimates_against_true_disturbance():
 
 
 # -- tables -------------------------------------------------------------------------------------------
+def _spiky(n: int = 30001):
+    """30 s at 1 kHz: a slow sine with two one-sample spikes that a stride steps over, and ends unlike
+    their neighbours."""
+    t = np.linspace(0.0, 30.0, n)
+    y = 0.01 * np.sin(2 * np.pi * 0.2 * t)
+    y[12345], y[777] = 5.0, -3.0
+    y[0], y[-1] = 0.7, -0.4
+    return t, y
+
+
+def test_decimate_keeps_each_lines_extrema_and_ends():
+    t, y = _spiky()
+    stride = int(np.ceil(t.size / 2000))
+    assert 5.0 not in y[::stride] and -3.0 not in y[::stride]  # a stride (every 16th sample) loses both
+    td, yd = decimate(t, y, 2000)
+    assert 1000 < td.size <= 2000 and np.all(np.diff(td) > 0)
+    assert np.array_equal(y[np.searchsorted(t, td)], yd)  # samples of the series, none made up
+    assert yd.max() == 5.0 and td[np.argmax(yd)] == t[12345]
+    assert yd.min() == -3.0 and td[np.argmin(yd)] == t[777]
+    assert (td[0], yd[0], td[-1], yd[-1]) == (t[0], 0.7, t[-1], -0.4)
+    # every stretch of 1/50 of the run keeps its own extrema to within one bucket's reach
+    for a in range(0, t.size - 600, 600):
+        seg = slice(a, a + 600)
+        inside = (td >= t[seg][0]) & (td <= t[seg][-1])
+        assert yd[inside].max() <= y[seg].max() and yd[inside].min() >= y[seg].min()
+        near = (td >= t[max(a - 40, 0)]) & (td <= t[min(a + 640, t.size - 1)])
+        assert yd[near].max() >= y[seg].max() and yd[near].min() <= y[seg].min()
+    # short series come back whole; a gap (NaN) stays a gap, the finite extrema stay
+    assert np.array_equal(decimate(t[:50], y[:50], 2000)[1], y[:50])
+    y_gap = y.copy()
+    y_gap[20000:20100] = np.nan
+    _, yg = decimate(t, y_gap, 2000)
+    assert np.isnan(yg).any() and np.nanmax(yg) == 5.0 and np.nanmin(yg) == -3.0
+    with pytest.raises(ValueError, match="max_points"):
+        decimate(t, y, 3)
+
+
+def test_long_lines_are_drawn_with_their_spikes():
+    t, y = _spiky()
+    cols = {"t": t, "p_x": y, "p_y": -y, "p_z": 0 * t}
+    fig, axes = plot_states(SimResult(cols, "completed", "", 30.0), groups=("position",), reference=False)
+    for ax, (top, bottom) in ((axes[0, 0], (5.0, -3.0)), (axes[0, 1], (3.0, -5.0))):
+        line = ax.get_lines()[0]
+        assert line.get_ydata().size <= 4000  # (plots.MAX_POINTS)
+        assert (line.get_ydata().max(), line.get_ydata().min()) == (top, bottom)
+        assert line.get_xdata()[-1] == 30.0
+
+
+def test_a_recycled_figure_renders_as_a_new_one(runs):
+    # Three figures of one layout (3 x 3 panels, titled) with other lines, legends and limits: drawn
+    # again into the figures handed back, each renders to the bytes of a new figure.
+    platform, ideal, dist = runs
+
+    def draw():
+        return [plot_states({"ideal": ideal, "disturbed": dist}, legends="first")[0], plot_controls(dist)[0],
+                plot_ideal_vs_disturbed(dist, ideal, title="other", groups=("attitude", "position"))[0]]
+
+    fresh = [figure_bytes(f, "png") for f in draw()]
+    plots._KEPT.clear()
+    with recycled_figures():
+        first = draw()
+        for f in first:
+            figure_bytes(f, "png")
+            recycle(f)
+        again = draw()
+        assert {id(f) for f in again} == {id(f) for f in first}
+        assert id(again[0]) == id(first[1]) and id(again[1]) == id(first[0])  # states over controls, and back
+        assert [figure_bytes(f, "png") for f in again] == fresh
+    assert all(new is not f for new in draw() for f in first)  # outside the block: new figures
+
+
 def test_write_table_csv_and_markdown(tmp_path):
     rows = [{"state": "x", "Mean": 0.123456789, "N": 3}, {"state": "roll", "Mean": 13.6, "N": 3}]
     c, m = write_table(rows, tmp_path / "t1")
@@ -195,6 +268,21 @@ def test_render_report_is_self_contained(runs, tmp_path):
         _check_png((out / "figures" / f"{stem}.png").read_bytes())
         _check_svg(out / "figures" / f"{stem}.svg")
     assert "| 5 | position is insensitive |" in (out / "tables" / "claims.md").read_text()
+
+
+def test_render_report_writes_the_figure_formats_asked_for(runs, tmp_path):
+    platform, ideal, dist = runs
+    fig, _ = plot_states(ideal)
+    render_report(tmp_path / "png", title="t", figures={"states": fig}, formats=("png",))
+    assert sorted(p.name for p in (tmp_path / "png" / "figures").iterdir()) == ["states.png"]
+    assert "figures/states.svg" not in (tmp_path / "png" / "index.html").read_text(encoding="utf-8")
+    render_report(tmp_path / "both", title="t", figures={"states": fig}, formats="png,svg")
+    assert sorted(p.name for p in (tmp_path / "both" / "figures").iterdir()) == ["states.png", "states.svg"]
+    _check_svg(tmp_path / "both" / "figures" / "states.svg")
+    for bad in (("svg",), ("png", "jpg"), "pdf"):
+        with pytest.raises(ConfigError, match="formats"):
+            render_report(tmp_path / "bad", title="t", figures={"states": fig}, formats=bad)
+    assert not (tmp_path / "bad").exists()
 
 
 def test_claims_refuse_an_unknown_verdict(tmp_path):

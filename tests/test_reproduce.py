@@ -82,7 +82,7 @@ def test_pipeline_writes_page_tables_claims_and_runs(short_run):
     assert __version__ in text
     assert "Findings" in text and "Resolved scenarios" in text
     assert "helix_under_ndobc__disturbed__decoupled" in text  # the resolved scenarios are shown
-    assert (out / "figures").is_dir() and list((out / "figures").glob("*.svg"))
+    assert (out / "figures").is_dir() and not list((out / "figures").glob("*.svg"))  # PNG only by default
     assert len(list((out / "figures").glob("*.png"))) == len(page.imgs)
     # Tables 1-4 with the paper's columns, CSV and Markdown, both windows
     for n in ("1", "2", "3", "4"):
@@ -116,6 +116,60 @@ def test_pipeline_writes_page_tables_claims_and_runs(short_run):
     held, total = res.hard["decoupled"]
     assert total == sum(1 for c in res.claims if c.part == HARD) and 0 <= held <= total
     assert res.wall_time_s > 0
+
+
+def test_the_analysis_of_the_kept_logs_is_that_of_the_files(short_run):
+    # The pipeline analyses the logs its run threads kept in memory; read back from the folders,
+    # the same runs give the same claims and tables, character for character.
+    from aeroarm.reporting import table_csv
+    from aeroarm.reporting.page import slug
+    from aeroarm.reproduce.data import RunData
+    from aeroarm.reproduce.pipeline import _analyse_plant
+    out, res, _ = short_run
+    part = _analyse_plant("decoupled", [r.job for r in res.runs], {r.job.name: RunData(r) for r in res.runs},
+                          Windows.for_duration(SHORT))
+    assert [c.as_row() for c in part.outcomes] == [c.as_row() for c in res.claims]
+    assert len(part.tables) >= 12
+    for name, data in part.tables:
+        assert table_csv(data) == (out / "tables" / f"{slug(name)}.csv").read_text(encoding="utf-8"), name
+
+
+def test_a_kept_log_is_the_log_in_the_folder(tmp_path):
+    from aeroarm.reproduce.jobs import execute_kept
+    from aeroarm.simulation.result import SimResult
+    job = paper_jobs(("coupled",), duration=0.2, extras=False)[1]
+    rec, kept = execute_kept(job, tmp_path)
+    disk = SimResult.load_parquet(rec.path / "log.parquet")
+    assert list(kept.columns) == list(disk.columns)
+    for k, v in kept.columns.items():
+        assert v.dtype == disk.columns[k].dtype and v.flags.c_contiguous, k
+        assert v.tobytes() == disk.columns[k].tobytes(), k
+    assert (kept.status, kept.message, kept.t_end) == (disk.status, disk.message, disk.t_end) == \
+           (rec.status, rec.message, rec.t_end)
+
+
+def test_figures_of_the_sent_columns_are_those_of_the_whole_logs(short_run):
+    # A worker draws from FigureRun (the columns the figures plot, the end-effector error and
+    # Delta^eq of the parent): every line of every figure is the one the whole log draws.
+    from aeroarm.reproduce import figures as F
+    from aeroarm.reproduce.data import RunData
+    out, res, _ = short_run
+    whole = {(r.job.scenario, r.job.case): RunData(r) for r in res.runs}
+    sent = {k: F.FigureRun(d) for k, d in whole.items()}
+    for draw in (F.helix_figures, F.hover_figures):
+        a, b = draw("decoupled", whole), draw("decoupled", sent)
+        assert [n for n, _ in a] == [n for n, _ in b] and len(a) in (16, 5)  # 4 helix scenarios x 4; hover 3 + 2
+        for (name, (fa, _)), (_, (fb, _)) in zip(a, b):
+            la = [(ln.get_label(), ln.get_xdata(), ln.get_ydata()) for ax in fa.axes for ln in ax.get_lines()]
+            lb = [(ln.get_label(), ln.get_xdata(), ln.get_ydata()) for ax in fb.axes for ln in ax.get_lines()]
+            assert len(la) == len(lb) > 0, name
+            for (na, xa, ya), (nb, xb, yb) in zip(la, lb):
+                assert na == nb and np.array_equal(xa, xb) and np.array_equal(ya, yb, equal_nan=True), (name, na)
+    # the lumped disturbances a worker computes from the columns sent are the parent's, bit for bit
+    for k, d in whole.items():
+        if k[1] == "disturbed":
+            assert sent[k]._lumped is not None and set(sent[k].lumped) == set(d.lumped)
+            assert all(sent[k].lumped[p].tobytes() == d.lumped[p].tobytes() for p in d.lumped), k
 
 
 def test_claims_have_hard_and_soft_parts_as_in_e3(short_run):
@@ -175,6 +229,9 @@ def test_bad_plants_duration_and_processes_are_refused(tmp_path):
         plants_of("all")
     with pytest.raises(ConfigError, match="processes"):
         reproduce(tmp_path, plants=("decoupled",), processes=0, duration=0.1, figures=False, extras=False)
+    with pytest.raises(ConfigError, match="formats"):
+        reproduce(tmp_path / "f", plants=("decoupled",), duration=0.1, formats=("png", "pdf"))
+    assert not (tmp_path / "f").exists()  # refused before anything is written
     assert plants_of("both") == ("decoupled", "coupled") and plants_of("coupled") == ("coupled",)
 
 

@@ -3,7 +3,7 @@
 The page is data plus a template (plain Python string templates, no Jinja2): every image is
 embedded as a ``data:`` URI (base64 PNG), the style sheet is inline, and there are no scripts,
 web fonts or network references. Tables are also written beside the page as CSV and Markdown,
-figures as PNG and SVG::
+figures as PNG (and SVG, as asked)::
 
     OUT/index.html
     OUT/tables/<name>.csv, <name>.md
@@ -23,6 +23,7 @@ import yaml
 
 from .. import __version__
 from ..config import atomic_write_bytes, atomic_write_text
+from ..errors import ConfigError
 from .plots import DPI, figure_bytes
 from .tables import table_html, write_table
 
@@ -168,8 +169,24 @@ def _claims_html(claims: list[Claim]) -> str:
     return f'<table class="claims"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>'
 
 
+#: The figure files a page can write beside it (the page itself embeds the PNG).
+FIGURE_FORMATS = ("png", "svg")
+
+
+def check_figure_formats(formats, field: str = "formats") -> tuple[str, ...]:
+    """``formats`` as a tuple of :data:`FIGURE_FORMATS`, ``png`` included (the page embeds it); a
+    ConfigError naming ``field`` otherwise."""
+    if isinstance(formats, str):
+        formats = [f for f in formats.replace(",", " ").split() if f]
+    out = tuple(dict.fromkeys(str(f).strip().lower() for f in formats))
+    if "png" not in out or any(f not in FIGURE_FORMATS for f in out):
+        raise ConfigError(field, formats, "png, optionally with svg (png,svg): the page embeds the PNG")
+    return out
+
+
 def render_report(out_dir: str | Path, *, title: str, sections=(), tables=None, figures=None, claims=(),
-                  scenarios=None, version: str | None = None, dpi: int = DPI) -> Path:
+                  scenarios=None, version: str | None = None, dpi: int = DPI,
+                  formats=FIGURE_FORMATS) -> Path:
     """Write ``out_dir/index.html``, one self-contained page, and the files beside it.
 
     Parameters
@@ -184,17 +201,20 @@ def render_report(out_dir: str | Path, *, title: str, sections=(), tables=None, 
     figures : mapping name -> figure entry, or sequence of (name, entry)
         A Figure, the ``(fig, axes)`` of a plot function, ``(fig, caption)`` or
         ``{"figure": fig, "caption": text}``; embedded as base64 PNG, also written as
-        ``figures/<name>.png`` and ``.svg``.
+        ``figures/<name>.<format>`` for each of ``formats``.
     claims : sequence of :class:`Claim` or mappings with keys ``id claim measured check holds plant``
         Also written as ``tables/claims.csv`` and ``.md``.
     scenarios : mapping name -> YAML text or dict (the resolved scenarios), shown in ``<pre>``
     version : str
         Package version shown on the page (default: this aeroarm's).
+    formats : sequence of ``"png"``, ``"svg"``
+        The figure files written beside the page (``png`` always: it is the one embedded).
 
     Returns
     -------
     Path of ``index.html``.
     """
+    formats = check_figure_formats(formats)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     version = __version__ if version is None else str(version)
@@ -228,11 +248,13 @@ def render_report(out_dir: str | Path, *, title: str, sections=(), tables=None, 
             fig, caption = _figure_and_caption(entry)
             png = figure_bytes(fig, "png", dpi=dpi)
             atomic_write_bytes(out / "figures" / f"{s}.png", png)
-            atomic_write_bytes(out / "figures" / f"{s}.svg", figure_bytes(fig, "svg", dpi=dpi))
+            for fmt in (f for f in formats if f != "png"):
+                atomic_write_bytes(out / "figures" / f"{s}.{fmt}", figure_bytes(fig, fmt, dpi=dpi))
             uri = "data:image/png;base64," + base64.b64encode(png).decode("ascii")
             cap = html.escape(str(name)) + (f": {html.escape(caption)}" if caption else "")
+            files = ", ".join(f"figures/{s}.{fmt}" for fmt in formats)
             chunk.append(f'<figure id="f-{s}"><img src="{uri}" alt="{html.escape(str(name))}">'
-                         f'<figcaption>{cap} <span class="files">(figures/{s}.png, figures/{s}.svg)</span>'
+                         f'<figcaption>{cap} <span class="files">({files})</span>'
                          "</figcaption></figure>")
         chunk.append("</section>")
         parts.append("".join(chunk))

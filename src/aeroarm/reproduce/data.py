@@ -52,10 +52,14 @@ class Windows:
 class RunData:
     """One finished run: its record, log, resolved scenario and platforms (loaded lazily)."""
 
-    def __init__(self, record: RunRecord):
+    def __init__(self, record: RunRecord, result: SimResult | None = None):
+        """``result``: the run's log when the caller has it in memory (the columns as
+        ``log.parquet`` holds them); else it is read from the folder when first asked for."""
         self.record = record
         self.path = Path(record.path)
         self.name = record.job.name
+        if result is not None:
+            self.__dict__["result"] = result  # (the cached property's value)
 
     @cached_property
     def result(self) -> SimResult:
@@ -97,6 +101,10 @@ class RunData:
     def plant_platform(self):
         """The plant's platform (the nominal one scaled by ``uncertainty``)."""
         return self._loaded[2]
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.platform.n_joints)
 
     @property
     def completed(self) -> bool:

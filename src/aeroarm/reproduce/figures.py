@@ -5,11 +5,17 @@ Helix (section 4.1), for each of the four scenarios: states ideal vs disturbed (
 disturbed run against the injected disturbance *and* the lumped disturbance in the controller's
 model ``Delta^eq`` (Figs. 5, 10; E.3 item 10), and the end-effector error (E.2). Hover sampling
 (section 4.2): NDOBC and ASMC side by side (states, controls, end-effector error) and the
-estimates of each. Long runs are decimated to :data:`MAX_POINTS` points per line.
+estimates of each. Long runs are drawn with at most :data:`MAX_POINTS` points per line
+(:func:`aeroarm.reporting.plots.decimate`: each line keeps its extrema and its ends).
+
+The figures are drawn in worker processes (:func:`render_task`), from :class:`FigureRun`: the log
+columns they plot and the end-effector error and lumped disturbances computed once in the parent,
+where the tables and claims read them too; PNG by default, SVG as well when asked.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,11 +28,15 @@ from ..reporting import (
     plot_ideal_vs_disturbed,
     plot_states,
 )
+from ..reporting.plots import decimate, recycle, recycled_figures
+from ..simulation.result import SimResult
 from .data import RunData
-from .jobs import DISTURBED, HELIX, HOVER, IDEAL, RunRecord
+from .jobs import DISTURBED, HELIX, HOVER, IDEAL
 
-#: Points per plotted line (a 30 s log at 1 kHz is drawn every 20th sample).
-MAX_POINTS = 1500
+#: Points per plotted line: a 30 s log at 1 kHz is drawn by the smallest and largest sample of each
+#: 30 samples (about 1000 buckets across a panel some 200 pixels wide: the eye cannot tell it from
+#: every sample).
+MAX_POINTS = 2000
 #: Resolution of the figures on the page and in the PNG files [dots per inch].
 DPI = 80
 
@@ -63,7 +73,7 @@ def estimates_figure(run: RunData, title: str, *, max_points: int = MAX_POINTS):
     """Estimates ``uav_Delta_p_hat``, ``uav_Delta_o_hat``, ``arm_Delta_m_hat`` of a run against
     ``Delta^eq`` (dashed) and the injected disturbance (dotted). Returns ``(fig, axes)``."""
     eq = run.lumped
-    n = run.platform.n_joints
+    n = run.n_joints
     est = [f"uav_Delta_p_hat_{i}" for i in (1, 2, 3)] + [f"uav_Delta_o_hat_{i}" for i in (1, 2, 3)]
     truths = [eq["p"][:, i] for i in range(3)] + [eq["o"][:, i] for i in range(3)]
     labels = [f"Δp_{a} (inertial)" for a in "xyz"] + [f"Δo_{a} (body)" for a in "xyz"]
@@ -76,16 +86,16 @@ def estimates_figure(run: RunData, title: str, *, max_points: int = MAX_POINTS):
         injected += [f"dist_m_{i + 1}" for i in range(n)]
         units += ["N m"] * n
     fig, axes = plot_estimates(run.result, est, truths, labels=labels, unit="N", title=title,
-                               truth_label="Δ^eq (controller's model)", max_points=max_points)
-    t = run.t
-    s = max(1, int(np.ceil(t.size / max_points)))
+                               truth_label="Δ^eq (controller's model)", max_points=max_points, legends="first")
     nc = axes.shape[1]
     for k, (col, unit) in enumerate(zip(injected, units)):
         ax = axes[k // nc, k % nc]
         if col in run.result.columns:
-            ax.plot(t[::s], run.col(col)[::s], color="tab:red", lw=0.9, ls=":", label="injected Δ")
+            ax.plot(*decimate(run.t, run.col(col), max_points), color="tab:red", lw=0.9, ls=":",
+                    label="injected Δ")
         ax.set_ylabel(f"disturbance [{unit}]")
-        ax.legend(fontsize=6, loc="best")
+        if k == 0:  # (one legend: lighten keeps the first panel's only)
+            ax.legend(fontsize=6, loc="best")
     return fig, axes
 
 
@@ -99,12 +109,13 @@ def helix_figures(plant: str, runs: dict, *, max_points: int = MAX_POINTS) -> li
         what = f"{_ACT[act]} helix, {_CTRL[ctrl]}, {plant} plant"
         out.append((f"{scen} {plant} states",
                     (plot_ideal_vs_disturbed(ideal.result, dist.result, title=f"States: {what}",
-                                             max_points=max_points)[0],
+                                             max_points=max_points, legends="first")[0],
                      ("ideal (solid) vs disturbed (dashed); positions [m], Euler angles [deg], joints [deg]; "
                       "reference dotted"))))
         out.append((f"{scen} {plant} controls",
                     (plot_controls({"ideal": ideal.result, "disturbed": dist.result},
-                                   title=f"Applied control signals: {what}", max_points=max_points)[0],
+                                   title=f"Applied control signals: {what}", max_points=max_points,
+                                   legends="first")[0],
                      "body force f [N], body moment M [N m], joint torques τ [N m], after allocation")))
         out.append((f"{scen} {plant} estimates",
                     (estimates_figure(dist, f"Disturbance estimates (disturbed run): {what}",
@@ -114,7 +125,7 @@ def helix_figures(plant: str, runs: dict, *, max_points: int = MAX_POINTS) -> li
                       "and the injected disturbance (dotted)"))))
         out.append((f"{scen} {plant} end-effector error",
                     (plot_ee_error({"ideal": ideal.ee, "disturbed": dist.ee},
-                                   title=f"End-effector error: {what}", max_points=max_points)[0],
+                                   title=f"End-effector error: {what}", max_points=max_points, legends="first")[0],
                      "e_ee = p_ee - p_ee,d against the level task target (E.2), inertial, cm")))
     return [(name, (lighten(fig), cap)) for name, (fig, cap) in out]
 
@@ -128,15 +139,16 @@ def hover_figures(plant: str, runs: dict, *, max_points: int = MAX_POINTS) -> li
     what = f"hover sampling (gust 8-11 s, grasp 12 s, cutting load 16-20 s, cut 20 s), {plant} plant"
     out = [
         (f"hover_sampling {plant} states",
-         (plot_states({k: r.result for k, r in have.items()}, title=f"States: {what}", max_points=max_points)[0],
+         (plot_states({k: r.result for k, r in have.items()}, title=f"States: {what}", max_points=max_points,
+                      legends="first")[0],
           "NDOBC (solid) vs ASMC (dashed), disturbed runs; positions [m], Euler angles [deg], joints [deg]")),
         (f"hover_sampling {plant} controls",
          (plot_controls({k: r.result for k, r in have.items()}, title=f"Applied control signals: {what}",
-                        max_points=max_points)[0],
+                        max_points=max_points, legends="first")[0],
           "body force f [N], body moment M [N m], joint torques τ [N m]")),
         (f"hover_sampling {plant} end-effector error",
          (plot_ee_error({k: r.ee for k, r in have.items()}, title=f"End-effector error: {what}",
-                        max_points=max_points)[0],
+                        max_points=max_points, legends="first")[0],
           "e_ee against the task target (E.2), cm; E.3 item 17 reads t in [6, 30] s")),
     ]
     for k, r in have.items():
@@ -149,23 +161,82 @@ def hover_figures(plant: str, runs: dict, *, max_points: int = MAX_POINTS) -> li
 
 
 # -- rendering in worker processes ------------------------------------------------------------------
+#: The log columns the figures draw: states and their references, applied controls, the estimates
+#: and the injected disturbances (the rest of a log stays in the parent) ...
+DRAWN_COLUMNS = re.compile(
+    r"^(t|p_[xyz]|roll|pitch|yaw|q_\d+|ref_p_[xyz]|ref_roll|ref_pitch|ref_yaw|ref_q_\d+"
+    r"|app_(f|M)_[xyz]|app_tau_\d+|uav_Delta_(p|o)_hat_\d+|arm_Delta_m_hat_\d+|dist_(p|o)_[xyz]|dist_m_\d+)$"
+)
+#: ... and, of a disturbed run, those its lumped disturbances Delta^eq are computed from (the rates
+#: and the attitude; :meth:`RunData.lumped`).
+LUMPED_COLUMNS = re.compile(r"^(v_[xyz]|w_[xyz]|quat_[xyzw]|qd_\d+)$")
+
+
+class FigureRun:
+    """What the figures of one run draw, small enough to send to a worker process: the log columns
+    of :data:`DRAWN_COLUMNS` (and, of a disturbed run, :data:`LUMPED_COLUMNS`) and the end-effector
+    error (E.2) of the parent's :class:`RunData`, where the tables read it too. A disturbed run's
+    lumped disturbances ``Delta^eq`` (its estimates figure) are the parent's if it has them, else
+    computed in the worker (:attr:`lumped`) and sent back with the figures, for the claims. Answers
+    what the figure functions ask of a :class:`RunData`: ``result``, ``t``, ``col``, ``ee``,
+    ``lumped``, ``n_joints``."""
+
+    def __init__(self, run: RunData):
+        job = run.record.job
+        self.record = run.record
+        self.key = (job.scenario, job.case)
+        self.name = run.name
+        self.disturbed = job.case == DISTURBED
+        res = run.result
+        sent = {k: v for k, v in res.columns.items()
+                if DRAWN_COLUMNS.match(k) or (self.disturbed and LUMPED_COLUMNS.match(k))}
+        self.result = SimResult(sent, res.status, res.message, res.t_end)
+        self.n_joints = run.n_joints
+        self.ee = run.ee if len(run.t) >= 2 else None  # (the figures leave out a run of fewer samples)
+        self._lumped = run.__dict__.get("lumped")  # (computed already, or None)
+
+    @property
+    def t(self) -> np.ndarray:
+        return np.asarray(self.result.columns["t"], dtype=float)
+
+    def col(self, name: str) -> np.ndarray:
+        return np.asarray(self.result.columns[name], dtype=float)
+
+    @property
+    def lumped(self) -> dict[str, np.ndarray]:
+        """:attr:`RunData.lumped` of the run: the same function of the same columns and platform (read
+        from the run folder's resolved scenario)."""
+        if self._lumped is None:
+            self._lumped = RunData(self.record, self.result).lumped
+        return self._lumped
+
+
 @dataclass(frozen=True)
 class FigureTask:
     """The figures of one group of runs of one plant: a helix scenario, or ``hover`` (both hover runs)."""
 
     plant: str
     group: str
-    records: tuple[RunRecord, ...]
+    runs: tuple[FigureRun, ...]
+
+
+@dataclass(frozen=True)
+class RenderedTask:
+    """What :func:`render_task` sends back: the rendered figures, and the lumped disturbances it
+    computed (run name -> :attr:`RunData.lumped`), for the parent's claims."""
+
+    figures: list
+    lumped: dict
 
 
 @dataclass(frozen=True)
 class RenderedFigure:
-    """A figure rendered to PNG and SVG bytes, with its name and caption."""
+    """A figure rendered to PNG (and SVG, when asked: else None) bytes, with its name and caption."""
 
     name: str
     caption: str
     png: bytes
-    svg: bytes
+    svg: bytes | None = None
 
 
 class Prerendered:
@@ -181,9 +252,11 @@ class Prerendered:
         self._fig = fig
 
     def savefig(self, buf, *, format: str, dpi=None, metadata=None) -> None:
-        if format not in ("png", "svg"):
-            raise ValueError(f"format {format!r}: expected 'png' or 'svg'")
-        buf.write(self._fig.png if format == "png" else self._fig.svg)
+        data = {"png": self._fig.png, "svg": self._fig.svg}.get(format)
+        if data is None:
+            raise ValueError(f"format {format!r}: this figure was rendered as "
+                             f"{'png and svg' if self._fig.svg is not None else 'png'} only")
+        buf.write(data)
 
     def get_layout_engine(self):
         return None
@@ -209,9 +282,17 @@ def figure_groups(jobs) -> dict[tuple[str, str], list]:
     return out
 
 
-def render_task(task: FigureTask, *, dpi: int = DPI) -> list[RenderedFigure]:
-    """Draw and render the figures of one task (this is what a worker process does)."""
-    runs = {(r.job.scenario, r.job.case): RunData(r) for r in task.records}
-    figs = hover_figures(task.plant, runs) if task.group == "hover" else helix_figures(task.plant, runs)
-    return [RenderedFigure(name, cap, figure_bytes(fig, "png", dpi=dpi), figure_bytes(fig, "svg", dpi=dpi))
-            for name, (fig, cap) in figs]
+def render_task(task: FigureTask, *, dpi: int = DPI, formats=("png",)) -> RenderedTask:
+    """Draw and render the figures of one task (this is what a worker process does): PNG, and SVG
+    if ``formats`` has it; each figure is recycled for the next one of its layout."""
+    runs = {r.key: r for r in task.runs}
+    had = {r.name for r in task.runs if r._lumped is not None}
+    svg = "svg" in formats
+    out = []
+    with recycled_figures():
+        figs = hover_figures(task.plant, runs) if task.group == "hover" else helix_figures(task.plant, runs)
+        for name, (fig, cap) in figs:
+            out.append(RenderedFigure(name, cap, figure_bytes(fig, "png", dpi=dpi),
+                                      figure_bytes(fig, "svg", dpi=dpi) if svg else None))
+            recycle(fig)
+    return RenderedTask(out, {r.name: r._lumped for r in task.runs if r._lumped is not None and r.name not in had})

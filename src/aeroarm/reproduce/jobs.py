@@ -23,9 +23,12 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ..config import read_yaml
 from ..errors import ConfigError
 from ..scenarios.build import library_path, run_to_dir
+from ..simulation.result import SimResult
 
 PLANTS = ("decoupled", "coupled")
 
@@ -136,12 +139,22 @@ def paper_jobs(plants: Sequence[str] = PLANTS, *, duration: float | None = None,
     return jobs
 
 
-def execute(job: RunJob, runs_dir: str | Path) -> RunRecord:
-    """Run one job into ``runs_dir/<job.name>/`` (this is what a worker process does)."""
+def execute_kept(job: RunJob, runs_dir: str | Path) -> tuple[RunRecord, SimResult]:
+    """Run one job into ``runs_dir/<job.name>/``; returns its record and its log as ``log.parquet``
+    holds it (each column one contiguous array), so that the caller need not read the file back.
+    Threads of one process run jobs side by side: the compiled loop releases the GIL."""
     out = Path(runs_dir) / job.name
     t0 = time.perf_counter()
     res, _ = run_to_dir(job.scenario, out, list(job.overrides))
-    return RunRecord(job, out, res.status, res.message, time.perf_counter() - t0, float(res.t_end))
+    rec = RunRecord(job, out, res.status, res.message, time.perf_counter() - t0, float(res.t_end))
+    kept = SimResult({k: np.ascontiguousarray(v) for k, v in res.columns.items()}, res.status, res.message,
+                     float(res.t_end), dict(res.meta))
+    return rec, kept
+
+
+def execute(job: RunJob, runs_dir: str | Path) -> RunRecord:
+    """Run one job into ``runs_dir/<job.name>/`` (this is what a worker process does)."""
+    return execute_kept(job, runs_dir)[0]
 
 
 def default_progress(done: int, total: int, label: str) -> None:

@@ -1,36 +1,50 @@
 """``aeroarm reproduce``: every scenario of the paper's section 4, Tables 1-4, the claims, one page.
 
-:func:`reproduce` runs the scenarios (:mod:`.jobs`) over worker processes, reads the run folders
-back (:mod:`.data`), computes Tables 1-4 and the end-effector statistics (:mod:`.tables`),
-evaluates the claims of spec Part 2 E.3 (:mod:`.claims`), draws the figures (:mod:`.figures`)
-and writes one self-contained page with :func:`aeroarm.reporting.render_report`::
+:func:`reproduce` runs the scenarios (:mod:`.jobs`), keeps their logs (:mod:`.data`), computes
+Tables 1-4 and the end-effector statistics (:mod:`.tables`), evaluates the claims of spec Part 2
+E.3 (:mod:`.claims`), draws the figures (:mod:`.figures`) and writes one self-contained page with
+:func:`aeroarm.reporting.render_report`. The runs go in threads of this process and the figures in
+worker processes, so that both cores draw while the runs go; each plant's tables and claims are
+computed as soon as its runs are done::
 
     OUT/index.html                  tables, figures, claims, findings, resolved scenarios
     OUT/claims.csv, OUT/claims.md   the claims (id, part, plant, holds, soft check, measured, ...)
     OUT/reproduce.json              claims, hard counts per plant, wall times
     OUT/tables/*.csv, *.md          Tables 1-4 (paper columns beside ours), E.2, runs
-    OUT/figures/*.png, *.svg
+    OUT/figures/*.png               (and *.svg with formats=("png", "svg"))
     OUT/runs/<scenario>__<case>__<plant>/   log.parquet, scenario.yaml, summary.json
 """
 
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 import time
 from collections.abc import Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import __version__
+from .. import __version__, _jit
 from ..config import atomic_write_text, check_output_dir
 from ..errors import ConfigError
 from ..metrics import UAV_STATES, joint_states, paper_table
 from ..reporting import Claim, render_report, write_table
+from ..reporting.page import check_figure_formats
+from ..simulation.result import SimResult
 from .claims import HARD, SOFT, ClaimOutcome, PlantRuns, evaluate_claims
 from .data import NOMINAL_DURATION, RunData, Windows
 from . import predictions
-from .figures import DPI, FigureTask, Prerendered, RenderedFigure, figure_groups, render_task
+from .figures import (
+    DPI,
+    FigureRun,
+    FigureTask,
+    Prerendered,
+    RenderedFigure,
+    RenderedTask,
+    figure_groups,
+    render_task,
+)
 from .jobs import (
     DISTURBED,
     HELIX,
@@ -44,8 +58,8 @@ from .jobs import (
     default_processes,
     default_progress,
     execute,
+    execute_kept,
     paper_jobs,
-    run_jobs,
 )
 from .tables import (
     ARM_TABLE_SOURCE,
@@ -88,124 +102,137 @@ class ReproduceResult:
         return all(r.status == "completed" for r in self.runs)
 
 
-# -- runs and figures over the worker processes -----------------------------------------------------
+# -- runs and figures over the workers -------------------------------------------------------------
 def expected_cost(job: RunJob) -> float:
     """A rough relative wall time of a run (scheduling only): a start from rest saturates the
     allocator on the decoupled plant (bounded least squares each step). With the compiled laws,
-    NDOBC and ASMC runs cost about the same (3.5-4.5 s each, measured)."""
+    NDOBC and ASMC runs cost about the same (measured)."""
     return 1.6 if job.case == IDEAL_REST and job.plant == "decoupled" else 1.0
 
 
 def run_order(jobs: Sequence[RunJob], groups: dict) -> list[RunJob]:
-    """The order in which runs start: figure group by figure group (so that each group's figures
-    can be drawn while later runs go on), the costliest group first; runs in no group (the extra
-    runs of the soft checks) last, so that the figures of the last groups overlap them."""
-    grouped = sorted(groups.values(), key=lambda m: sum(expected_cost(j) for j in m), reverse=True)
-    order = [j for members in grouped for j in sorted(members, key=expected_cost, reverse=True)]
-    seen = {j.name for j in order}
-    return order + sorted((j for j in jobs if j.name not in seen), key=expected_cost, reverse=True)
+    """The order in which runs start: plant by plant (so that one plant's analysis overlaps the
+    next plant's runs), and within a plant figure group by figure group (so that each group's
+    figures can be drawn while later runs go on), the costliest group first; a plant's runs in no
+    group (the extra runs of the soft checks) last, so that the figures of its last groups overlap
+    them."""
+    plants = list(dict.fromkeys(j.plant for j in jobs))
+    order: list[RunJob] = []
+    for plant in plants:
+        mine = {k: m for k, m in groups.items() if k[0] == plant}
+        grouped = sorted(mine.values(), key=lambda m: sum(expected_cost(j) for j in m), reverse=True)
+        part = [j for members in grouped for j in sorted(members, key=expected_cost, reverse=True)]
+        seen = {j.name for j in part}
+        order += part + sorted((j for j in jobs if j.plant == plant and j.name not in seen), key=expected_cost,
+                               reverse=True)
+    return order
+
+
+def _fork_context():
+    """Fork where the platform has it: the workers start with this process's modules (Matplotlib,
+    NumPy) already imported, and are started before any thread of this process."""
+    return mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
 
 
 class _Execution:
-    """Runs ``jobs`` and renders the figures of each group of runs as soon as its runs are done,
-    in one pool of worker processes (1: everything in this process).
+    """Runs ``jobs`` and renders the figures of each group of runs as soon as its runs are done.
 
-    At most one task per worker is handed to the pool at a time, and a group's figures go before
-    the next run, so that drawing overlaps the runs. :meth:`runs` returns when the last run is done
-    (figures may still be drawing: the caller analyses the runs meanwhile); :meth:`rendered` waits
-    for the figures and closes the pool.
+    With more than one worker: the runs go in threads of this process (the compiled loop releases
+    the GIL), their logs kept in memory for the analysis (:func:`~aeroarm.reproduce.jobs.execute_kept`:
+    no log is read back); the figures go in a pool of worker processes, started before the first
+    run, each task sent the columns it draws (:class:`~aeroarm.reproduce.figures.FigureRun`). With
+    the kernels off (``AEROARM_JIT=0``: the runs would hold the GIL) the runs go in that pool too and
+    their logs are read back. One worker: everything in this process, one after the other.
+
+    :meth:`runs` calls ``on_plant(plant)`` as soon as every run of a plant is done (the analysis of
+    one plant overlaps the runs of the next) and returns when the last run is done; :meth:`rendered`
+    waits for the figures and closes the pool.
     """
 
     def __init__(self, jobs: Sequence[RunJob], runs_dir: Path, *, processes: int | None, progress: Progress,
-                 figures: bool):
+                 figures: bool, formats: tuple[str, ...] = ("png",)):
         n = default_processes() if processes is None else int(processes)
         if n < 1:
             raise ConfigError("processes", processes, "a positive number of worker processes (or None)")
         self.jobs = list(jobs)
         self.runs_dir = runs_dir
         self.progress = progress
+        self.formats = tuple(formats)
         self.groups = figure_groups(self.jobs) if figures else {}
         self.n = min(n, max(len(self.jobs), 1))
-        self._rendered: dict[tuple[str, str], list[RenderedFigure]] = {}
-        self._pool = None
-        self._renders: dict = {}
-        #: Finished runs read back while the others go on (name -> RunData), for the analysis: by a
-        #: thread of this process, so that the loop hands out work as soon as a worker is free.
+        #: Finished runs (name -> RunData), for the analysis.
         self.data: dict[str, RunData] = {}
-        self._reader: ThreadPoolExecutor | None = None
+        self._rendered: dict[tuple[str, str], list[RenderedFigure]] = {}
+        self._renders: dict = {}  # future -> (plant, group), until collected
+        self._pool: ProcessPoolExecutor | None = None
+        self._threads: ThreadPoolExecutor | None = None
 
-    def runs(self) -> list[RunRecord]:
-        jobs, groups, total = self.jobs, self.groups, len(self.jobs)
+    def runs(self, on_plant=None) -> list[RunRecord]:
+        jobs, total = self.jobs, len(self.jobs)
+        pending = dict(self.groups)
+        left: dict[str, set[str]] = {}
+        for j in jobs:
+            left.setdefault(j.plant, set()).add(j.name)
+        records: dict[str, RunRecord] = {}
+
+        def finished(rec: RunRecord, result: SimResult | None) -> None:
+            records[rec.job.name] = rec
+            self.data[rec.job.name] = RunData(rec, result)
+            self.progress(len(records), total, f"{rec.job.name}: {rec.status} in {rec.wall_time_s:.1f} s")
+            for key, members in list(pending.items()):
+                if all(j.name in records for j in members):
+                    del pending[key]
+                    task = FigureTask(key[0], key[1], tuple(FigureRun(self.data[j.name]) for j in members))
+                    if self._pool is None:
+                        self._collect(key, render_task(task, formats=self.formats))
+                    else:
+                        self._renders[self._pool.submit(render_task, task, formats=self.formats)] = key
+            left[rec.job.plant].discard(rec.job.name)
+            if not left[rec.job.plant] and on_plant is not None:
+                self._collect_done()  # (the lumped disturbances the workers computed, for the claims)
+                on_plant(rec.job.plant)
+
+        todo = run_order(jobs, self.groups)
         if self.n == 1:
-            records = run_jobs(jobs, self.runs_dir, processes=1, progress=self.progress)
-            by_name = {r.job.name: r for r in records}
-            for key, members in groups.items():
-                self._rendered[key] = render_task(FigureTask(key[0], key[1],
-                                                             tuple(by_name[j.name] for j in members)))
-            return records
-        self._pool = pool = ProcessPoolExecutor(max_workers=self.n)
-        todo = run_order(jobs, groups)
-        pending = dict(groups)
-        ready: list[FigureTask] = []  # groups whose runs are all done, figures not yet handed out
-        done: dict[str, RunRecord] = {}
-        sims: dict = {}
-        renders = self._renders
-        self._reader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="aeroarm-read-back")
-        while todo or sims:
-            while len(sims) + sum(not f.done() for f in renders) < self.n and (ready or todo):
-                if ready:
-                    task = ready.pop(0)
-                    renders[pool.submit(render_task, task)] = (task.plant, task.group)
-                else:
-                    job = todo.pop(0)
-                    sims[pool.submit(execute, job, self.runs_dir)] = job
-            finished, _ = wait(list(sims) + [f for f in renders if not f.done()], return_when=FIRST_COMPLETED)
-            for fut in finished:
-                if fut not in sims:
-                    continue
-                del sims[fut]
-                rec = fut.result()
-                done[rec.job.name] = rec
-                self._reader.submit(self._read_back, rec)
-                self.progress(len(done), total, f"{rec.job.name}: {rec.status} in {rec.wall_time_s:.1f} s")
-                for key, members in list(pending.items()):
-                    if all(j.name in done for j in members):
-                        ready.append(FigureTask(key[0], key[1], tuple(done[j.name] for j in members)))
-                        del pending[key]
-        for task in ready:
-            renders[pool.submit(render_task, task)] = (task.plant, task.group)
-        return [done[j.name] for j in jobs]
+            for job in todo:
+                finished(*execute_kept(job, self.runs_dir))
+            return [records[j.name] for j in jobs]
+        self._pool = ProcessPoolExecutor(max_workers=self.n, mp_context=_fork_context())
+        self._pool.submit(int).result()  # (the workers start now: before the threads below)
+        if _jit.ENABLED:
+            self._threads = ThreadPoolExecutor(max_workers=self.n, thread_name_prefix="aeroarm-run")
+            sims = {self._threads.submit(execute_kept, job, self.runs_dir): job for job in todo}
+            for fut in as_completed(sims):
+                finished(*fut.result())
+        else:
+            sims = {self._pool.submit(execute, job, self.runs_dir): job for job in todo}
+            for fut in as_completed(sims):
+                finished(fut.result(), None)
+        return [records[j.name] for j in jobs]
 
-    def _read_back(self, rec: RunRecord) -> None:
-        """Load what the analysis reads of a finished run: its log, end-effector error, summary,
-        scenario and, for the fully actuated helix (linear predictions), the rebuilt controllers.
-        A run that cannot be read is left to the analysis, which reports it."""
-        d = RunData(rec)
-        try:
-            _ = d.result, d.ee, d.summary, d.scenario_text
-            if rec.job.scenario in (HELIX["full", "ndobc"], HELIX["full", "asmc"]):
-                _ = d.built
-        except Exception:  # noqa: BLE001 (the analysis reads it again and says what is wrong)
-            return
-        self.data[rec.job.name] = d
+    def _collect(self, key: tuple[str, str], done: RenderedTask) -> None:
+        """A group's figures, and the lumped disturbances their worker computed, given to the runs'
+        RunData that have none yet (the same function of the same columns: the claims read them)."""
+        self._rendered[key] = done.figures
+        for name, lumped in done.lumped.items():
+            self.data[name].__dict__.setdefault("lumped", lumped)
 
-    def read_back(self) -> dict[str, RunData]:
-        """The runs read back during the runs (waits for the reads still going)."""
-        if self._reader is not None:
-            self._reader.shutdown(wait=True)
-            self._reader = None
-        return self.data
+    def _collect_done(self) -> None:
+        for fut in [f for f in self._renders if f.done()]:
+            self._collect(self._renders.pop(fut), fut.result())
 
     def rendered(self) -> dict[tuple[str, str], list[RenderedFigure]]:
         try:
-            for fut, key in self._renders.items():
-                self._rendered[key] = fut.result()
+            for fut in list(self._renders):
+                self._collect(self._renders.pop(fut), fut.result())
         finally:
             self.close()
         return {k: self._rendered[k] for k in self.groups}
 
     def close(self) -> None:
-        self.read_back()
+        if self._threads is not None:
+            self._threads.shutdown(wait=True, cancel_futures=True)
+            self._threads = None
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
@@ -334,7 +361,7 @@ def _method_text(plants, w: Windows, duration, extras: bool, processes: int) -> 
 
 def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes: int | None = None,
               duration: float | None = None, progress: Progress | None = None, figures: bool = True,
-              extras: bool = True) -> ReproduceResult:
+              extras: bool = True, formats: Sequence[str] | str = ("png",)) -> ReproduceResult:
     """Run the paper's section 4 on each plant and write the report into ``out_dir``.
 
     Parameters
@@ -344,7 +371,8 @@ def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes:
     plants : sequence of ``"decoupled"``, ``"coupled"``
         The plants to run every scenario on (``sim.plant``).
     processes : int, optional
-        Worker processes (default ``os.cpu_count()``; 1 runs everything in this process).
+        Workers (default ``os.cpu_count()``): threads for the runs, processes for the figures;
+        1 runs everything in this process.
     duration : float, optional
         Shortens every run to ``duration`` s (a whole number of ``sim.dt``; for tests).
     progress : callable ``(done, total, label)``, optional
@@ -354,6 +382,9 @@ def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes:
         Draw the figures (the slow part of the report; tables and claims do not need them).
     extras : bool
         Make the extra runs of the soft checks of E.3 items 9 and 14.
+    formats : ``("png",)`` or ``("png", "svg")`` (or ``"png,svg"``)
+        The figure files written into ``figures/``: PNG (the page embeds it) and, when asked, SVG
+        (it costs about as much again to render).
 
     Returns
     -------
@@ -361,64 +392,88 @@ def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes:
     """
     t_start = time.perf_counter()
     plants = check_plants(plants)
+    formats = check_figure_formats(formats)
     out = check_output_dir(out_dir, "out_dir")  # before any run
     out.mkdir(parents=True, exist_ok=True)
     progress = default_progress if progress is None else progress
     jobs = paper_jobs(plants, duration=duration, extras=extras)
-    work = _Execution(jobs, out / "runs", processes=processes, progress=progress, figures=figures)
+    w = Windows.for_duration(duration)
+    work = _Execution(jobs, out / "runs", processes=processes, progress=progress, figures=figures, formats=formats)
+    parts: dict[str, _PlantPart] = {}
     try:
-        records = work.runs()
-        result = _analyse(out, plants, records, work, duration=duration, extras=extras, t_start=t_start,
-                          processes=processes)
+        records = work.runs(on_plant=lambda plant: parts.__setitem__(
+            plant, _analyse_plant(plant, [r for r in jobs if r.plant == plant], work.data, w)))
+        result = _write_report(out, plants, records, parts, work, w, duration=duration, extras=extras,
+                               t_start=t_start, processes=processes, formats=formats)
     finally:
         work.close()
     return result
 
 
-def _analyse(out: Path, plants, records, work: _Execution, *, duration, extras, t_start, processes):
-    """Tables, claims and the page from the finished runs (the figures come from ``work``)."""
-    w = Windows.for_duration(duration)
+@dataclass
+class _PlantPart:
+    """The analysis of one plant's runs: its tables, claims, notes and rows of the shared tables."""
 
+    tables: list
+    per_plant: dict
+    outcomes: list
+    notes: list
+    run_rows: list
+    ee_rows: list
+    ee_diff: list
+    scenarios: list
+
+
+def _analyse_plant(plant: str, jobs: Sequence[RunJob], data: dict[str, RunData], w: Windows) -> _PlantPart:
+    """Tables, claims and rows of one plant from its finished runs (``data``: name -> RunData)."""
     notes: list[str] = []
-    per_plant: dict[str, dict] = {}
-    outcomes: list[ClaimOutcome] = []
     tables: list[tuple[str, object]] = []
+    run_rows, ee_rows, ee_diff, scenarios = [], [], [], []
+    runs = {(j.scenario, j.case): data[j.name] for j in jobs}
+    t_tabs, s_tabs, full = _plant_tables(plant, runs, w, notes)
+    per_plant = {"tables": t_tabs, "settle": s_tabs, "full": full}
+    P = PlantRuns(plant, runs, t_tabs, s_tabs, full, w)
+    outcomes = evaluate_claims(P)
+    for num in ("1", "2", "3", "4"):
+        if num in t_tabs:
+            tables.append((f"Table {num} ({plant})", with_paper(t_tabs[num], num)))
+    for num in ("1", "2", "3", "4"):
+        if num in s_tabs:
+            tables.append((f"Table {num}, t >= {w.settle:g} s ({plant})", with_paper(s_tabs[num], num)))
+    for ctrl, tab in full.items():
+        tables.append((f"Fully actuated helix, {ctrl.upper()} ({plant})", _rows_full(tab)))
+    for ctrl, tab in full.items():
+        try:
+            rows = _rows_vs_linear(tab, runs[HELIX["full", ctrl], DISTURBED])
+        except (ValueError, KeyError) as exc:
+            notes.append(f"Fully actuated helix, {ctrl.upper()} ({plant}): no linear prediction ({exc}).")
+            continue
+        tables.append((f"Fully actuated helix, {ctrl.upper()} ({plant}): Mean against the linear closed "
+                       "loop (analysis.linear)", rows))
+    for run in runs.values():
+        run_rows.append(_run_row(run))
+        if len(run.t):
+            ee_rows.append(ee_summary_row(run))
+        scenarios.append((run.name, run.scenario_text))
+    for scen in HELIX.values():
+        i, d = runs.get((scen, IDEAL)), runs.get((scen, DISTURBED))
+        if i is not None and d is not None and i.completed and d.completed:
+            ee_diff += [{"plant": plant, **row} for row in ee_difference_rows(scen, i, d)]
+    return _PlantPart(tables, per_plant, outcomes, notes, run_rows, ee_rows, ee_diff, scenarios)
+
+
+def _write_report(out: Path, plants, records, parts: dict[str, _PlantPart], work: _Execution, w: Windows, *,
+                  duration, extras, t_start, processes, formats) -> ReproduceResult:
+    """The page, claims and JSON from the plants' analyses (the figures come from ``work``)."""
+    notes = [n for p in plants for n in parts[p].notes]
+    per_plant = {p: parts[p].per_plant for p in plants}
+    outcomes: list[ClaimOutcome] = [c for p in plants for c in parts[p].outcomes]
+    tables: list[tuple[str, object]] = [t for p in plants for t in parts[p].tables]
+    run_rows = [r for p in plants for r in parts[p].run_rows]
+    ee_rows = [r for p in plants for r in parts[p].ee_rows]
+    ee_diff = [r for p in plants for r in parts[p].ee_diff]
+    scenarios = [x for p in plants for x in parts[p].scenarios]
     figs: list = []
-    run_rows, ee_rows, ee_diff = [], [], []
-    scenarios = []
-    read = work.read_back()
-    for plant in plants:
-        runs = {(r.job.scenario, r.job.case): read.get(r.job.name) or RunData(r) for r in records
-                if r.job.plant == plant}
-        t_tabs, s_tabs, full = _plant_tables(plant, runs, w, notes)
-        per_plant[plant] = {"tables": t_tabs, "settle": s_tabs, "full": full}
-        P = PlantRuns(plant, runs, t_tabs, s_tabs, full, w)
-        outcomes += evaluate_claims(P)
-        for num in ("1", "2", "3", "4"):
-            if num in t_tabs:
-                tables.append((f"Table {num} ({plant})", with_paper(t_tabs[num], num)))
-        for num in ("1", "2", "3", "4"):
-            if num in s_tabs:
-                tables.append((f"Table {num}, t >= {w.settle:g} s ({plant})", with_paper(s_tabs[num], num)))
-        for ctrl, tab in full.items():
-            tables.append((f"Fully actuated helix, {ctrl.upper()} ({plant})", _rows_full(tab)))
-        for ctrl, tab in full.items():
-            try:
-                rows = _rows_vs_linear(tab, runs[HELIX["full", ctrl], DISTURBED])
-            except (ValueError, KeyError) as exc:
-                notes.append(f"Fully actuated helix, {ctrl.upper()} ({plant}): no linear prediction ({exc}).")
-                continue
-            tables.append((f"Fully actuated helix, {ctrl.upper()} ({plant}): Mean against the linear closed "
-                           "loop (analysis.linear)", rows))
-        for run in runs.values():
-            run_rows.append(_run_row(run))
-            if len(run.t):
-                ee_rows.append(ee_summary_row(run))
-            scenarios.append((run.name, run.scenario_text))
-        for scen in HELIX.values():
-            i, d = runs.get((scen, IDEAL)), runs.get((scen, DISTURBED))
-            if i is not None and d is not None and i.completed and d.completed:
-                ee_diff += [{"plant": plant, **row} for row in ee_difference_rows(scen, i, d)]
 
     rendered = work.rendered()  # the figures drawn meanwhile in the worker processes
     for plant in plants:
@@ -458,7 +513,7 @@ def _analyse(out: Path, plants, records, work: _Execution, *, duration, extras, 
               for c in outcomes]
     write_table([c.as_row() for c in outcomes], out / "claims")
     index = render_report(out, title=TITLE, sections=sections, tables=tables, figures=figs, claims=claims,
-                          scenarios=scenarios, version=__version__, dpi=DPI)
+                          scenarios=scenarios, version=__version__, dpi=DPI, formats=formats)
     wall = time.perf_counter() - t_start
     result = ReproduceResult(index, out, tuple(outcomes), hard, wall, tuple(records))
     _write_json(out / "reproduce.json", result)
@@ -489,13 +544,14 @@ def plants_of(plant: str) -> tuple[str, ...]:
 
 
 def main_reproduce(out: str | Path, plant: str = "both", *, processes: int | None = None,
-                   duration: float | None = None) -> int:
+                   duration: float | None = None, formats: Sequence[str] | str = ("png",)) -> int:
     """Entry point of ``aeroarm reproduce --out DIR [--plant decoupled|coupled|both]``.
 
     Prints where the report is and how many hard claims hold per plant; returns 0 when every run
     completed (claims that do not hold are results, reported on the page), 1 when a run ended early.
+    ``formats``: the figure files, as :func:`reproduce` takes them.
     """
-    res = reproduce(out, plants=plants_of(plant), processes=processes, duration=duration)
+    res = reproduce(out, plants=plants_of(plant), processes=processes, duration=duration, formats=formats)
     print(f"report: {res.index_html}")
     for p, (held, total) in res.hard.items():
         failed = sorted({c.id for c in res.claims if c.plant == p and c.part == HARD and c.holds == "no"},
