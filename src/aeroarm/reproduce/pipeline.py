@@ -48,6 +48,7 @@ from .figures import (
 from .jobs import (
     DISTURBED,
     HELIX,
+    HOVER,
     IDEAL,
     IDEAL_REST,
     PLANTS,
@@ -128,6 +129,20 @@ def run_order(jobs: Sequence[RunJob], groups: dict) -> list[RunJob]:
     return order
 
 
+def _prepared(d: RunData) -> RunData:
+    """``d`` with what its plant's analysis reads already loaded (its summary and resolved scenario,
+    platform, end-effector error and, for the linear predictions, its rebuilt controllers): done
+    while the other runs go. A run that cannot be read is left to the analysis, which reports it."""
+    try:
+        _ = d.summary, d.scenario_text, d.platform, d.ee
+        job = d.record.job
+        if job.case == DISTURBED and job.scenario in (HELIX["full", "ndobc"], HELIX["full", "asmc"], *HOVER.values()):
+            _ = d.built  # (the linear predictions: the table beside Table 1-4's, claims 16 and 17)
+    except Exception:  # noqa: BLE001 (the analysis reads it again and says what is wrong)
+        pass
+    return d
+
+
 def _fork_context():
     """Fork where the platform has it: the workers start with this process's modules (Matplotlib,
     NumPy) already imported, and are started before any thread of this process."""
@@ -177,7 +192,7 @@ class _Execution:
 
         def finished(rec: RunRecord, result: SimResult | None) -> None:
             records[rec.job.name] = rec
-            self.data[rec.job.name] = RunData(rec, result)
+            self.data[rec.job.name] = _prepared(RunData(rec, result))
             self.progress(len(records), total, f"{rec.job.name}: {rec.status} in {rec.wall_time_s:.1f} s")
             for key, members in list(pending.items()):
                 if all(j.name in records for j in members):
@@ -200,6 +215,11 @@ class _Execution:
         self._pool = ProcessPoolExecutor(max_workers=self.n, mp_context=_fork_context())
         self._pool.submit(int).result()  # (the workers start now: before the threads below)
         if _jit.ENABLED:
+            # Every kernel loaded (from the cache) in this thread first: Kernel.get sets up the cache
+            # folder and numba.config.CACHE_DIR, which two threads getting their first kernel at once
+            # can race on (and then compile everything into a fresh temporary folder).
+            for kernel in _jit.kernels().values():
+                kernel.get()
             self._threads = ThreadPoolExecutor(max_workers=self.n, thread_name_prefix="aeroarm-run")
             sims = {self._threads.submit(execute_kept, job, self.runs_dir): job for job in todo}
             for fut in as_completed(sims):
