@@ -9,8 +9,9 @@ estimates of each. Long runs are drawn with at most :data:`MAX_POINTS` points pe
 (:func:`aeroarm.reporting.plots.decimate`: each line keeps its extrema and its ends).
 
 The figures are drawn in worker processes (:func:`render_task`), from :class:`FigureRun`: the log
-columns they plot and the end-effector error and lumped disturbances computed once in the parent,
-where the tables and claims read them too; PNG by default, SVG as well when asked.
+columns they plot and the end-effector error computed in the parent (where the tables read it
+too); a worker computes a disturbed run's lumped disturbances for its estimates figure and sends
+them back for claim 10. PNG by default, SVG as well when asked.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from .data import RunData
 from .jobs import DISTURBED, HELIX, HOVER, IDEAL
 
 #: Points per plotted line: a 30 s log at 1 kHz is drawn by the smallest and largest sample of each
-#: 30 samples (about 1000 buckets across a panel some 200 pixels wide: the eye cannot tell it from
+#: 31 samples (about 1000 buckets across a panel some 200 pixels wide: the eye cannot tell it from
 #: every sample).
 MAX_POINTS = 2000
 #: Resolution of the figures on the page and in the PNG files [dots per inch].
@@ -94,7 +95,7 @@ def estimates_figure(run: RunData, title: str, *, max_points: int = MAX_POINTS):
             ax.plot(*decimate(run.t, run.col(col), max_points), color="tab:red", lw=0.9, ls=":",
                     label="injected Δ")
         ax.set_ylabel(f"disturbance [{unit}]")
-        if k == 0:  # (one legend: lighten keeps the first panel's only)
+        if k == 0:  # (one legend, in the first panel)
             ax.legend(fontsize=6, loc="best")
     return fig, axes
 
