@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing as mp
+import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
@@ -143,6 +144,10 @@ def _prepared(d: RunData) -> RunData:
     return d
 
 
+#: The interpreter's switch interval while the run threads go [s] (Python's default: 5 ms).
+RUN_SWITCH_INTERVAL_S = 0.001
+
+
 def _fork_context():
     """Fork where the platform has it: the workers start with this process's modules (Matplotlib,
     NumPy) already imported, and are started before any thread of this process."""
@@ -221,9 +226,16 @@ class _Execution:
             for kernel in _jit.kernels().values():
                 kernel.get()
             self._threads = ThreadPoolExecutor(max_workers=self.n, thread_name_prefix="aeroarm-run")
-            sims = {self._threads.submit(execute_kept, job, self.runs_dir): job for job in todo}
-            for fut in as_completed(sims):
-                finished(*fut.result())
+            # A run thread takes the GIL back between chunks of its loop; while this thread analyses
+            # and sends figures, it would wait up to the switch interval (5 ms) each time.
+            interval = sys.getswitchinterval()
+            sys.setswitchinterval(min(interval, RUN_SWITCH_INTERVAL_S))
+            try:
+                sims = {self._threads.submit(execute_kept, job, self.runs_dir): job for job in todo}
+                for fut in as_completed(sims):
+                    finished(*fut.result())
+            finally:
+                sys.setswitchinterval(interval)
         else:
             sims = {self._pool.submit(execute, job, self.runs_dir): job for job in todo}
             for fut in as_completed(sims):
