@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-# demo: the paper's reproduction on both plants (about 1 minute on 2 cores). Both targets first compile
+# demo: the paper's reproduction on both plants (under a minute on 2 cores with warm kernels). Both targets first compile
 # the laws into their cache (python -m aeroarm._jit: about 15 s after an install or a change, else 1 s).
 demo: $(STAMP)
 	$(PY) -m aeroarm._jit

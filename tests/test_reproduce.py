@@ -235,6 +235,16 @@ def test_bad_plants_duration_and_processes_are_refused(tmp_path):
     assert plants_of("both") == ("decoupled", "coupled") and plants_of("coupled") == ("coupled",)
 
 
+def test_reproduce_cli_refuses_a_figure_format_in_one_line_before_writing(tmp_path, capsys):
+    from aeroarm.cli import main
+
+    out = tmp_path / "o"
+    assert main(["reproduce", "--out", str(out), "--formats", "png,jpg"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--formats: got 'png,jpg'" in err[0] and "png,svg" in err[0], err
+    assert not out.exists()
+
+
 def test_ideal_case_drops_disturbances_and_uncertainty():
     b = load_and_build("hover_sampling_asmc", list(case_overrides("hover_sampling_asmc", "ideal")))
     assert b.spec.disturbances == [] and b.plant_platform is b.platform

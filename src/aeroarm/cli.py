@@ -184,10 +184,13 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
+    from .reporting.page import check_figure_formats
     from .reproduce import main_reproduce
 
+    check_figure_formats(args.formats, "--formats")  # (before anything is written)
     check_output_dir(args.out, "--out")
-    return int(main_reproduce(args.out, args.plant, processes=args.processes, duration=args.duration))
+    return int(main_reproduce(args.out, args.plant, processes=args.processes, duration=args.duration,
+                              formats=args.formats))
 
 
 def _cmd_schema(args) -> int:
@@ -358,6 +361,7 @@ def build_parser() -> argparse.ArgumentParser:
     rr.add_argument("--processes", type=int, default=None, help="worker processes (default: the CPU count)")
     rr.add_argument("--duration", type=float, default=None,
                     help="shorten every run to this many seconds (claim windows scale with it; default: 30 s)")
+    rr.add_argument("--formats", default="png", help="figure files: png, or png,svg (default: png)")
     rr.set_defaults(func=_cmd_reproduce)
 
     rp = sub.add_parser("report", help="one self-contained HTML page for a set of run folders")

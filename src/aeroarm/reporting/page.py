@@ -176,11 +176,12 @@ FIGURE_FORMATS = ("png", "svg")
 def check_figure_formats(formats, field: str = "formats") -> tuple[str, ...]:
     """``formats`` as a tuple of :data:`FIGURE_FORMATS`, ``png`` included (the page embeds it); a
     ConfigError naming ``field`` otherwise."""
+    given = formats  # (the message names the value as the caller wrote it)
     if isinstance(formats, str):
         formats = [f for f in formats.replace(",", " ").split() if f]
     out = tuple(dict.fromkeys(str(f).strip().lower() for f in formats))
     if "png" not in out or any(f not in FIGURE_FORMATS for f in out):
-        raise ConfigError(field, formats, "png, optionally with svg (png,svg): the page embeds the PNG")
+        raise ConfigError(field, given, "png, optionally with svg (png,svg): the page embeds the PNG")
     return out
 
 
