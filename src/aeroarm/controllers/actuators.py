@@ -119,13 +119,15 @@ class Actuators:
     """Turns a :class:`Command` into the wrench and torques the plant receives: :func:`actuate_into`,
     as Python or as the kernel :data:`ACTUATE` (``compiled``)."""
 
-    def __init__(self, platform: Platform, mode: str = "rotors", *, compiled: bool = False):
+    def __init__(self, platform: Platform, mode: str = "rotors", *, compiled: bool = False,
+                 priority: str = "yaw_last"):
+        """``priority``: the allocator's priority order (``sim.allocation_priority``, fully actuated rotors)."""
         if mode not in ("rotors", "ideal_wrench"):
             raise ValueError(f"actuator_model: got {mode!r}, expected 'rotors' or 'ideal_wrench'")
         self.mode = mode
         self.uav = platform.uav
         self.compiled = bool(compiled) and _jit.ENABLED
-        self.allocator = platform.allocator(compiled=compiled) if mode == "rotors" else None
+        self.allocator = platform.allocator(compiled=compiled, priority=priority) if mode == "rotors" else None
         n = platform.n_joints
         self.tau_max = np.asarray(platform.arm.tau_max, dtype=float) if platform.arm is not None else np.zeros(0)
         self.f_max = float(np.sum(self.uav.T_max * np.maximum(self.uav.axes[:, 2], 0.0)))

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg.lapack import dgels as _dgels
-from scipy.optimize import lsq_linear
+from scipy.optimize import linprog, lsq_linear
 
 from .. import _jit
 from .._jit import jitable, kernel, matvec
@@ -40,6 +40,17 @@ RESIDUAL_TOL = 1e-9
 #: Priorities (spec C.3): under-actuated (f, Mx, My, Mz); fully actuated (fx, fy, fz, Mx, My, Mz).
 PRIORITY_UNDER = np.array([100.0, 100.0, 100.0, 1.0])
 PRIORITY_FULL = np.array([10.0, 10.0, 100.0, 100.0, 100.0, 1.0])
+#: The priority orders a fully actuated layout may use (``sim.allocation_priority``), as weights on
+#: ``[fx, fy, fz, Mx, My, Mz]``: which axes the allocator gives up first when the demand lies outside
+#: the thrust box. ``yaw_last``: spec C.3 (yaw first, then the lateral force; :data:`PRIORITY_FULL`);
+#: ``attitude_first``: the lateral force goes first and the whole attitude, yaw included, is held (for a
+#: controller that keeps its lateral demand feasible, ``lateral: tilt``); ``position_first``: the
+#: attitude goes before the position (the user asks the allocator to give up attitude).
+PRIORITIES_FULL = {
+    "yaw_last": PRIORITY_FULL,
+    "attitude_first": np.array([10.0, 10.0, 100.0, 100.0, 100.0, 100.0]),
+    "position_first": np.array([100.0, 100.0, 100.0, 10.0, 10.0, 1.0]),
+}
 #: A bound's multiplier counts as negative below ``-MULTIPLIER_TOL max|A^T b|`` (active set).
 MULTIPLIER_TOL = 1e-12
 
@@ -118,6 +129,25 @@ def bounded_lsq_into(A, b, lo, hi, x0, max_iter, x):
             return True
         state[worst] = 0
     return False
+
+
+def lateral_authority(uav: Multirotor, w_hover: np.ndarray, n_directions: int = 72) -> float:
+    """The largest lateral body force [N] the rotors give in every horizontal direction while they also
+    produce ``w_hover``'s ``f_z`` and moment (6,) within their thrust limits: ``min_a max s`` with
+    ``B T = w_hover + s [cos a, sin a, 0, 0, 0, 0]``, ``T_min <= T <= T_max`` (a linear program per
+    direction, ``n_directions`` over the circle). 0 for a layout whose rotors give no lateral force."""
+    n = uav.n_rotors
+    B = np.asarray(uav.B, dtype=float)
+    w_hover = np.asarray(w_hover, dtype=float)
+    bounds = [(float(lo), float(hi)) for lo, hi in zip(uav.T_min, uav.T_max)] + [(0.0, None)]
+    c = np.zeros(n + 1)
+    c[-1] = -1.0  # maximise s
+    best = np.inf
+    for a in np.linspace(0.0, 2.0 * np.pi, n_directions, endpoint=False):
+        d = np.array([np.cos(a), np.sin(a), 0.0, 0.0, 0.0, 0.0])
+        res = linprog(c, A_eq=np.hstack([B, -d[:, None]]), b_eq=w_hover, bounds=bounds, method="highs")
+        best = min(best, float(res.x[-1]) if res.status == 0 else 0.0)
+    return best
 
 
 def bounded_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,
@@ -220,8 +250,14 @@ class Allocation:
 class Allocator:
     """Wrench to rotor thrusts for a :class:`Multirotor` (immutable after construction)."""
 
-    def __init__(self, uav: Multirotor, *, hover_thrusts: np.ndarray | None = None, compiled: bool = False):
+    def __init__(self, uav: Multirotor, *, hover_thrusts: np.ndarray | None = None, compiled: bool = False,
+                 priority: str = "yaw_last"):
+        """``priority``: the order of :data:`PRIORITIES_FULL` (fully actuated layouts; an under-actuated
+        one always uses :data:`PRIORITY_UNDER`)."""
+        if priority not in PRIORITIES_FULL:
+            raise ValueError(f"allocation priority: got {priority!r}, expected one of {', '.join(PRIORITIES_FULL)}")
         self.uav = uav
+        self.priority = priority
         #: True: :meth:`solve` runs :data:`ALLOCATE` (the compiled engine); False: the same source in Python.
         self.compiled = bool(compiled) and _jit.ENABLED
         self.rows = uav.wrench_rows
@@ -231,7 +267,7 @@ class Allocator:
         w_ref = 0.5 * np.abs(B) @ uav.T_max
         w_ref = np.where(w_ref > 1e-12, w_ref, 1.0)
         self.w_ref = w_ref
-        prio = PRIORITY_FULL if uav.fully_actuated else PRIORITY_UNDER
+        prio = PRIORITIES_FULL[priority] if uav.fully_actuated else PRIORITY_UNDER
         self.sqrtW = np.sqrt(prio / w_ref[self.rows] ** 2)
         n = uav.n_rotors
         if hover_thrusts is None:

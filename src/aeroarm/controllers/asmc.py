@@ -20,10 +20,10 @@ import numpy as np
 from pydantic import Discriminator, Field, Tag, model_validator
 
 from .. import _jit
-from ..config import Strict
 from ..references.base import Reference
 from . import laws_asmc as _laws
 from .base import FloatParamsCache, Measurement, attitude_target, check_dt, saturation_mask, uav_model
+from .ndobc import LateralMixin, lateral_limit
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
@@ -32,7 +32,7 @@ PosVec3 = tuple[Positive, Positive, Positive]
 NonNegVec3 = tuple[NonNeg, NonNeg, NonNeg]
 
 
-class ASMCOptions(Strict):
+class ASMCOptions(LateralMixin):
     """Options shared by :class:`ASMCPoles` and :class:`ASMCGains` (spec A.2-A.5, Table D)."""
 
     attitude_outer: Literal["consistent", "paper"] = "consistent"  # A.5; "paper" = eq. (48) literally
@@ -195,6 +195,9 @@ class ASMC:
         inf3 = np.full(3, np.inf)
         f_max = float(np.sum(np.asarray(uav.T_max) * np.maximum(np.asarray(uav.axes)[:, 2], 0.0)))
         m = float(uav.mass)
+        tilt, f_lat_max = lateral_limit(model, uav, float(g), gn)
+        #: [N] the lateral body force the law asks for at most (``lateral: tilt``; 0 when level)
+        self.f_lat_max = f_lat_max
         self.params = _laws.UAVParams(
             m=m, g=float(g), J=np.array(uav.J, dtype=float), fully_actuated=bool(uav.fully_actuated),
             thrust_norm=gn.thrust_mode == "norm", paper_outer=gn.attitude_outer == "paper",
@@ -206,6 +209,7 @@ class ASMC:
             eps_o=float(gn.eps_o), bound_o=a(bound_o) if gn.projection else inf3, wn=float(gn.filter_wn),
             zeta=float(gn.filter_zeta), dt=self.dt, f_max=f_max, az_min=gn.az_min_ratio * m * float(g),
             tan_tilt_max=math.tan(math.radians(gn.tilt_max_deg)), freeze=bool(gn.freeze_on_saturation),
+            lateral_tilt=tilt, f_lat_max=f_lat_max, lateral_soft=float(gn.lateral_soft),
         )
         self._psi_ref = np.zeros(3)
         self.reset()

@@ -269,6 +269,64 @@ def _attitude_from_euler(rpy, rpy_d, rpy_dd):
 
 
 @jitable
+def soft_limit(x: float, x_max: float, soft: float) -> float:
+    """A saturation of ``x >= 0`` at ``x_max`` with two continuous derivatives: ``x`` up to
+    ``x0 = (1 - soft) x_max``, then ``x0 + (x_max - x0) tanh((x - x0) / (x_max - x0))`` (slope 1 and
+    curvature 0 at ``x0``, tending to ``x_max``). ``soft = 0``: the hard ``min(x, x_max)``."""
+    x0 = (1.0 - soft) * x_max
+    if x <= x0:
+        return x
+    w = x_max - x0
+    if w <= 0.0:
+        return x_max
+    return x0 + w * math.tanh((x - x0) / w)
+
+
+@jitable
+def lateral_tilt(F, psi: float, f_lat_max: float, soft: float):
+    """Saturation-aware full pose (option ``lateral: tilt``): roll and pitch that tilt ``b3`` toward the
+    desired force ``F`` (inertial, 3-sequence) [N] just enough that its lateral part fits.
+
+    With ``h = |F_xy|`` and ``phi = atan2(h, F_z)`` the angle of ``F`` from ``e3``, the lateral part left
+    in the tilted frame is ``L = soft_limit(h, f_lat_max, soft)`` (``<= f_lat_max``); the tilt
+    ``theta = phi - asin(L / |F|)`` toward ``u = F_xy / h`` gives ``|F| sin(phi - theta) = L``, i.e.
+    ``b3d = cos(theta) e3 + sin(theta) u``. ``theta = 0`` while ``h <= (1 - soft) f_lat_max``; with
+    ``soft = 0`` it is the smallest tilt with ``|F| sin(phi - theta) <= f_lat_max``. Roll and pitch are
+    those of ``b3d`` at heading ``psi`` (ZYX, as (46)-(47)): ``R(roll, pitch, psi) e3 = b3d``, so the
+    yaw of ``R_d`` is ``psi`` itself. Returns ``(roll, pitch, theta, L)`` [rad, rad, rad, N].
+    """
+    Fx, Fy, Fz = float(F[0]), float(F[1]), float(F[2])
+    h = math.sqrt(Fx * Fx + Fy * Fy)
+    L = soft_limit(h, f_lat_max, soft)
+    if h <= L:  # it fits: level
+        return 0.0, 0.0, 0.0, h
+    n = math.sqrt(h * h + Fz * Fz)
+    theta = math.atan2(h, Fz) - math.asin(min(1.0, L / n))  # |F| sin(phi - theta) = L
+    st = math.sin(theta)
+    b3x, b3y, b3z = st * Fx / h, st * Fy / h, math.cos(theta)
+    c, s = math.cos(psi), math.sin(psi)
+    bx, by = c * b3x + s * b3y, -s * b3x + c * b3y  # b3d in the heading frame Rz(psi)^T b3d
+    roll = math.asin(max(-1.0, min(1.0, -by)))  # (46) form
+    pitch = math.atan2(bx, b3z)  # (47) form
+    return roll, pitch, theta, L
+
+
+@jitable
+def filtered_rates(x, x_prev, xd_f, xdd_f, dt, alpha, first):
+    """First and second time derivatives of a 3-vector signal by filtered differences (as
+    :func:`numeric_rates`, on a vector): ``xd_k = xd_{k-1} + alpha ((x_k - x_{k-1}) / dt - xd_{k-1})``,
+    ``xdd_k = xdd_{k-1} + alpha ((xd_k - xd_{k-1}) / dt - xdd_{k-1})``; zero on the first sample."""
+    if first:
+        return _Z3T, _Z3T
+    xd = (xd_f[0] + alpha * ((x[0] - x_prev[0]) / dt - xd_f[0]), xd_f[1] + alpha * ((x[1] - x_prev[1]) / dt - xd_f[1]),
+          xd_f[2] + alpha * ((x[2] - x_prev[2]) / dt - xd_f[2]))
+    xdd = (xdd_f[0] + alpha * ((xd[0] - xd_f[0]) / dt - xdd_f[0]),
+           xdd_f[1] + alpha * ((xd[1] - xd_f[1]) / dt - xdd_f[1]),
+           xdd_f[2] + alpha * ((xd[2] - xd_f[2]) / dt - xdd_f[2]))
+    return xd, xdd
+
+
+@jitable
 def _log_rows(Rr):
     """:func:`aeroarm.geometry.so3_log` of three rows of floats, special cases included (angle near 0:
     the skew part; near pi: the axis from the symmetric part, as there). Returns a 3-tuple."""
@@ -420,6 +478,9 @@ class UAVParams(NamedTuple):
     tan_tilt: float  # tan of the tilt clip
     Az_min: float  # [N] floor of the vertical force demand (under-actuated)
     alpha_f: float  # numeric-mode filter coefficient dt / (tau_f + dt)
+    lateral_tilt: bool = False  # fully actuated: `lateral: tilt` (lateral_tilt) instead of the level R_d
+    f_lat_max: float = 0.0  # [N] lateral body force the law asks the rotors for at most (tilt)
+    lateral_soft: float = 0.0  # width of soft_limit, a fraction of f_lat_max
 
 
 class UAVState(NamedTuple):
@@ -444,6 +505,9 @@ class UAVState(NamedTuple):
     R_d_prev: np.ndarray  # numeric mode: last R_d and filter states
     w_f: np.ndarray
     wd_f: np.ndarray
+    tilt: tuple = _Z3T  # `lateral: tilt`: the last (roll, pitch, 0) of lateral_tilt [rad] and its rates
+    tilt_d: tuple = _Z3T
+    tilt_dd: tuple = _Z3T
 
 
 class UAVOut(NamedTuple):
@@ -465,7 +529,8 @@ class UAVOut(NamedTuple):
 
 def uav_initial_state() -> UAVState:
     z = np.zeros(3)
-    return UAVState(False, z, z, np.eye(3), z, z, z, z, z, z, z, z, (1.0, 0.0, 0.0), np.eye(3), z, z)
+    return UAVState(False, z, z, np.eye(3), z, z, z, z, z, z, z, z, (1.0, 0.0, 0.0), np.eye(3), z, z, _Z3T, _Z3T,
+                    _Z3T)
 
 
 @jitable
@@ -524,7 +589,16 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
              m * a_d[1] - kx[1] * e_P[1] - kv[1] * e_v[1],
              m * (a_d[2] + g) - kx[2] * e_P[2] - kv[2] * e_v[2])
     # -- desired attitude (D.2 under-actuated; P31 fully actuated) -------------------------------
-    if P.fully_actuated:
+    tilt, tilt_d, tilt_dd = S.tilt, S.tilt_d, S.tilt_dd
+    if P.fully_actuated and P.lateral_tilt:  # saturation-aware full pose (lateral_tilt)
+        rpy, rpy_d, rpy_dd = _v(rpy), _v(rpy_d), _v(rpy_dd)
+        roll_t, pitch_t, _, _ = lateral_tilt(A, rpy[2], P.f_lat_max, P.lateral_soft)
+        tilt = (roll_t, pitch_t, 0.0)
+        tilt_d, tilt_dd = filtered_rates(tilt, S.tilt, S.tilt_d, S.tilt_dd, dt, P.alpha_f, not S.started)
+        R_d, w_d, w_d_dot = _attitude_from_euler(_add(rpy, tilt), _add(rpy_d, tilt_d), _add(rpy_dd, tilt_dd))
+        f_B = _mtv(R_d, A)  # F in the tilted R_d: its lateral part is at most f_lat_max
+        b1_prev = S.b1_prev
+    elif P.fully_actuated:
         f_B = _mtv(R, A)  # (31)
         R_d, w_d, w_d_dot = _attitude_from_euler(rpy, rpy_d, rpy_dd)
         b1_prev = S.b1_prev
@@ -566,7 +640,7 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
     M_B, e_R, e_w, n_o = _attitude_law(P.J, P.K_R, P.K_w, R, w, R_d, w_d, w_d_dot, Do_hat, RtRd)  # (26)-(28)
     Dp_a, Do_a = np.array(Dp_hat), np.array(Do_hat)
     S_new = UAVState(True, np.array(y_p), np.array(y_o), R, e_v, a_d, e, Dp_a, n_o, Do_a, e_w, e_R, b1_prev, R_d,
-                     w_f, wd_f)
+                     w_f, wd_f, tilt, tilt_d, tilt_dd)
     f_B, M_B = np.array(f_B), np.array(M_B)
     out = UAVOut(f_B, M_B, Dp_a, Do_a, np.array(A), np.array(R_d), np.array(w_d), np.array(w_d_dot),
                  np.array(e_P), np.array(e_v), np.array(e_R), np.array(e_w))
@@ -577,10 +651,11 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
 #: The packed parameters, state and outputs of :data:`UAV_KERNEL` (:mod:`aeroarm.layout`).
 UAV_PARAMS = Layout(UAVParams, m=(), g=(), J=(3, 3), J_inv=(3, 3), k1=3, k2=3, kx=3, kv=3, K_dp=3, beta_p=3,
                     K_R=3, K_w=3, K_do=3, beta_o=3, c=(), Dp0=3, Do0=3, dt=(), fully_actuated="bool",
-                    observers="bool", omega_mode="int", tan_tilt=(), Az_min=(), alpha_f=())
+                    observers="bool", omega_mode="int", tan_tilt=(), Az_min=(), alpha_f=(), lateral_tilt="bool",
+                    f_lat_max=(), lateral_soft=())
 UAV_STATE = Layout(UAVState, started="bool", y_p=3, y_o=3, prev_R=(3, 3), prev_e_v=3, prev_a_d=3, prev_e=3,
                    prev_Dp=3, prev_n_o=3, prev_Do=3, prev_e_w=3, prev_e_R=3, b1_prev="tuple3", R_d_prev=(3, 3),
-                   w_f=3, wd_f=3)
+                   w_f=3, wd_f=3, tilt="tuple3", tilt_d="tuple3", tilt_dd="tuple3")
 #: The outputs: :class:`UAVOut`, then the desired attitude as roll, pitch, yaw and as a quaternion.
 UAV_OUT = Layout(name="ndobc_out", f_B=3, M_B=3, Dp_hat=3, Do_hat=3, A=3, R_d=(3, 3), w_d=3, w_d_dot=3, e_P=3,
                  e_v=3, e_R=3, e_w=3, rpy_d=3, quat_d=4)

@@ -62,7 +62,42 @@ class AttitudeGainsMixin(Strict):
         return _vec3(K_R), _vec3(K_w)
 
 
-class NDOBCGains(AttitudeGainsMixin):
+LateralMode = Literal["level", "tilt"]
+
+
+class LateralMixin(Strict):
+    """The saturation-aware full pose of a fully actuated UAV (docs/controllers.md, "Saturation-aware full
+    pose"). ``level`` (the paper, P31 / A.7): ``R_d`` from the reference (level by default) and the whole
+    force demand asked of the rotors in the body frame. ``tilt``: where the lateral part of the demand
+    exceeds ``f_lat_max = lateral_margin`` times the lateral force the rotors give in every direction at
+    hover (:func:`lateral_limit`), ``b3d`` tilts toward the demand just enough that the rest fits
+    (:func:`~aeroarm.controllers.laws_ndob.lateral_tilt`), yaw kept; level again when it fits."""
+
+    lateral: LateralMode = "level"
+    lateral_margin: Annotated[float, Field(gt=0.0, le=1.0)] = 0.7  # fraction of the lateral authority used
+    lateral_soft: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.2  # smooth-saturation width / f_lat_max
+
+
+def lateral_limit(model, uav, g: float, gains: LateralMixin, field: str = "gains.lateral") -> tuple[bool, float]:
+    """``(tilt, f_lat_max)`` [N] for the gains' ``lateral`` option: ``lateral_margin`` times
+    :func:`~aeroarm.controllers.allocation.lateral_authority` at the hover wrench of the controller's
+    model (a Platform's :meth:`static_hover_wrench`, else ``m g`` through the CoM). ``tilt`` on an
+    under-actuated UAV, or on a layout without lateral authority, is refused (ConfigError naming ``field``)."""
+    if gains.lateral == "level":
+        return False, 0.0
+    if not uav.fully_actuated:
+        raise ConfigError(field, gains.lateral, "level on an under-actuated UAV (its attitude follows the thrust)")
+    from .allocation import lateral_authority
+
+    hover = getattr(model, "static_hover_wrench", None)
+    w = np.asarray(hover(), dtype=float) if hover is not None else np.array([0.0, 0.0, uav.mass * g, 0.0, 0.0, 0.0])
+    f_lat = gains.lateral_margin * lateral_authority(uav, w)
+    if not f_lat > 0.0:
+        raise ConfigError(field, gains.lateral, "level: the rotors give no lateral force at hover")
+    return True, float(f_lat)
+
+
+class NDOBCGains(AttitudeGainsMixin, LateralMixin):
     """NDOBC gains (spec Part 2 Table D ``ndobc.pos``, ``ndobc.att``; Part 1 D names). Per axis.
 
     ``k2`` defaults to ``k2_over_m * m`` (Table D: ``8 m`` = 60 N s/m for 7.5 kg). ``K_R``,
@@ -98,7 +133,7 @@ class NDOBCGains(AttitudeGainsMixin):
         return self
 
 
-class GeometricGains(AttitudeGainsMixin):
+class GeometricGains(AttitudeGainsMixin, LateralMixin):
     """Gains of Lee's geometric controller; the defaults equal NDOBC's loop without observers.
 
     ``k_x`` and ``k_v`` default to ``k1 k2 = 32 m`` [N/m] and ``m k1 + k2 = 12 m`` [N s/m] (NDOBC's
@@ -269,6 +304,9 @@ class NDOBC(_UAVController):
         self.dt = dt
         self.fully_actuated = bool(uav.fully_actuated)
         tau_f = gains.numeric_tau if gains.numeric_tau is not None else 3.0 * dt
+        tilt, f_lat_max = lateral_limit(model, uav, g, gains)
+        #: [N] the lateral body force the law asks for at most (``lateral: tilt``; 0 when level)
+        self.f_lat_max = f_lat_max
         self.P = laws.UAVParams(
             m=m, g=g, J=J, J_inv=np.linalg.inv(J), k1=k1, k2=k2, kx=k1 * k2, kv=m * k1 + k2,
             K_dp=K_dp, beta_p=_vec3(gains.beta_p), K_R=K_R, K_w=K_w, K_do=K_do, beta_o=beta_o,
@@ -276,7 +314,7 @@ class NDOBC(_UAVController):
             Dp0=np.array(gains.Delta_p_hat0, dtype=float), Do0=np.array(gains.Delta_o_hat0, dtype=float),
             dt=dt, fully_actuated=self.fully_actuated, observers=True, omega_mode=_OMEGA[gains.omega_d],
             tan_tilt=math.tan(math.radians(gains.tilt_max_deg)), Az_min=AZ_MIN_FRACTION * m * g,
-            alpha_f=dt / (tau_f + dt),
+            alpha_f=dt / (tau_f + dt), lateral_tilt=tilt, f_lat_max=f_lat_max, lateral_soft=float(gains.lateral_soft),
         )
         self.reset()
 
@@ -306,11 +344,14 @@ class Geometric(_UAVController):
         tau_f = gains.numeric_tau if gains.numeric_tau is not None else 3.0 * dt
         nan3 = np.full(3, np.nan)
         z = np.zeros(3)
+        tilt, f_lat_max = lateral_limit(model, uav, g, gains)
+        self.f_lat_max = f_lat_max
         self.P = laws.UAVParams(
             m=m, g=g, J=J, J_inv=np.linalg.inv(J), k1=nan3, k2=nan3, kx=kx, kv=kv, K_dp=z, beta_p=z,
             K_R=K_R, K_w=K_w, K_do=z, beta_o=z, c=0.0, Dp0=z, Do0=z, dt=dt,
             fully_actuated=self.fully_actuated, observers=False, omega_mode=_OMEGA[gains.omega_d],
             tan_tilt=math.tan(math.radians(gains.tilt_max_deg)),
-            Az_min=AZ_MIN_FRACTION * m * g, alpha_f=dt / (tau_f + dt),
+            Az_min=AZ_MIN_FRACTION * m * g, alpha_f=dt / (tau_f + dt), lateral_tilt=tilt, f_lat_max=f_lat_max,
+            lateral_soft=float(gains.lateral_soft),
         )
         self.reset()

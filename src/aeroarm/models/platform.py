@@ -68,12 +68,12 @@ class Platform:
         rows = self.uav.wrench_rows
         return np.linalg.pinv(self.uav.B[rows]) @ w[rows]
 
-    def allocator(self, *, compiled: bool = False):
+    def allocator(self, *, compiled: bool = False, priority: str = "yaw_last"):
         """The rotor allocator of this platform, regularised toward its hover thrusts (``compiled``: its
-        kernel, for the compiled engine)."""
+        kernel, for the compiled engine; ``priority``: its priority order, ``sim.allocation_priority``)."""
         from ..controllers.allocation import Allocator
 
-        return Allocator(self.uav, hover_thrusts=self.hover_thrusts(), compiled=compiled)
+        return Allocator(self.uav, hover_thrusts=self.hover_thrusts(), compiled=compiled, priority=priority)
 
     def static_hover_wrench(self, q: np.ndarray | None = None) -> np.ndarray:
         """Body wrench ``[f; M]`` (6,) whose force is the total weight through the system CoM."""

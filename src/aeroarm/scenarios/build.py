@@ -460,7 +460,8 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
                     lim.joint_rate_bound, **_joint_limits(truth, sim))
     if engine == "compiled":  # a component the compiled loop does not have: refused now, nothing run or written
         check_supported(plant, controller, reference, disturbances)
-    return Built(spec, platform, plant, controller, reference, Actuators(truth, sim.actuator_model, compiled=engine == "compiled"),
+    return Built(spec, platform, plant, controller, reference, Actuators(truth, sim.actuator_model, compiled=engine == "compiled",
+                                                                       priority=sim.allocation_priority),
                  disturbances, initial, simcfg, limits, base, truth)
 
 

@@ -25,6 +25,10 @@ class SimSpec(Strict):
     # coupled: UAV and arm as one multibody; decoupled: apart
     plant: Literal["decoupled", "coupled"] = "coupled"
     actuator_model: Literal["rotors", "ideal_wrench"] = "rotors"  # rotors: allocation and thrust limits
+    # Fully actuated rotors: which axes the allocator gives up first when the demand is outside the thrust
+    # limits (controllers.allocation.PRIORITIES_FULL): yaw_last (spec C.3: yaw, then the lateral force),
+    # attitude_first (the lateral force; roll, pitch and yaw held), position_first (the attitude goes first).
+    allocation_priority: Literal["yaw_last", "attitude_first", "position_first"] = "yaw_last"
     integrator: Literal["rk4", "euler"] = "rk4"  # fixed-step integrator of the plant
     # compiled: the plant step in one kernel on flat arrays (aeroarm.dynamics); python: the readable
     # reference on Pinocchio. None: compiled when the kernels are on (Numba, AEROARM_JIT), else python.
