@@ -131,23 +131,25 @@ def bounded_lsq_into(A, b, lo, hi, x0, max_iter, x):
     return False
 
 
-def lateral_authority(uav: Multirotor, w_hover: np.ndarray, n_directions: int = 72) -> float:
-    """The largest lateral body force [N] the rotors give in every horizontal direction while they also
-    produce ``w_hover``'s ``f_z`` and moment (6,) within their thrust limits: ``min_a max s`` with
-    ``B T = w_hover + s [cos a, sin a, 0, 0, 0, 0]``, ``T_min <= T <= T_max`` (a linear program per
-    direction, ``n_directions`` over the circle). 0 for a layout whose rotors give no lateral force."""
+def lateral_authority(uav: Multirotor, w_hover: np.ndarray, n_directions: int = 72) -> np.ndarray:
+    """The largest lateral body force [N] the rotors give in each of ``n_directions`` horizontal body
+    directions ``beta_k = 2 pi k / n_directions`` (from the body x axis toward y) while they also produce
+    ``w_hover``'s ``f_z`` and moment (6,) within their thrust limits: ``max s`` with
+    ``B T = w_hover + s [cos beta_k, sin beta_k, 0, 0, 0, 0]``, ``T_min <= T <= T_max`` (a linear program
+    per direction). 0 where no such thrusts exist (a layout whose rotors give no lateral force)."""
     n = uav.n_rotors
     B = np.asarray(uav.B, dtype=float)
     w_hover = np.asarray(w_hover, dtype=float)
     bounds = [(float(lo), float(hi)) for lo, hi in zip(uav.T_min, uav.T_max)] + [(0.0, None)]
     c = np.zeros(n + 1)
     c[-1] = -1.0  # maximise s
-    best = np.inf
-    for a in np.linspace(0.0, 2.0 * np.pi, n_directions, endpoint=False):
+    out = np.zeros(n_directions)
+    for k in range(n_directions):
+        a = 2.0 * np.pi * k / n_directions
         d = np.array([np.cos(a), np.sin(a), 0.0, 0.0, 0.0, 0.0])
         res = linprog(c, A_eq=np.hstack([B, -d[:, None]]), b_eq=w_hover, bounds=bounds, method="highs")
-        best = min(best, float(res.x[-1]) if res.status == 0 else 0.0)
-    return best
+        out[k] = float(res.x[-1]) if res.status == 0 else 0.0
+    return out
 
 
 def bounded_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,

@@ -195,9 +195,8 @@ class ASMC:
         inf3 = np.full(3, np.inf)
         f_max = float(np.sum(np.asarray(uav.T_max) * np.maximum(np.asarray(uav.axes)[:, 2], 0.0)))
         m = float(uav.mass)
-        tilt, f_lat_max = lateral_limit(model, uav, float(g), gn)
-        #: [N] the lateral body force the law asks for at most (``lateral: tilt``; 0 when level)
-        self.f_lat_max = f_lat_max
+        #: The lateral force limit of ``lateral: tilt`` (:func:`~aeroarm.controllers.ndobc.lateral_limit`)
+        self.lateral = lat = lateral_limit(model, uav, float(g), gn)
         self.params = _laws.UAVParams(
             m=m, g=float(g), J=np.array(uav.J, dtype=float), fully_actuated=bool(uav.fully_actuated),
             thrust_norm=gn.thrust_mode == "norm", paper_outer=gn.attitude_outer == "paper",
@@ -209,7 +208,8 @@ class ASMC:
             eps_o=float(gn.eps_o), bound_o=a(bound_o) if gn.projection else inf3, wn=float(gn.filter_wn),
             zeta=float(gn.filter_zeta), dt=self.dt, f_max=f_max, az_min=gn.az_min_ratio * m * float(g),
             tan_tilt_max=math.tan(math.radians(gn.tilt_max_deg)), freeze=bool(gn.freeze_on_saturation),
-            lateral_tilt=tilt, f_lat_max=f_lat_max, lateral_soft=float(gn.lateral_soft),
+            lateral_tilt=lat.tilt, f_lat_max=lat.f_lat_max, lateral_soft=float(gn.lateral_soft),
+            f_lat_slope=lat.slope, f_hover=lat.f_hover,
         )
         self._psi_ref = np.zeros(3)
         self.reset()

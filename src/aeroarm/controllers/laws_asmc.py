@@ -25,7 +25,7 @@ from .._jit import get3, get33, jitable, kernel, matvec, put3, some
 from ..geometry import as_floats as _v  # arrays in, floats computed on
 from ..geometry import euler_zyx_of
 from ..layout import Layout
-from .laws_ndob import _attitude_from_euler, _mtv, lateral_tilt
+from .laws_ndob import _attitude_from_euler, _mtv, lateral_limit_at, lateral_tilt
 
 E3 = np.array([0.0, 0.0, 1.0])
 TWO_PI = 2.0 * math.pi
@@ -310,8 +310,10 @@ class UAVParams(NamedTuple):
     adapt_sign_p: float = 1.0
     adapt_sign_o: float = 1.0
     lateral_tilt: bool = False  # fully actuated: `lateral: tilt` (laws_ndob.lateral_tilt) instead of level
-    f_lat_max: float = 0.0  # [N] lateral body force asked of the rotors at most (tilt)
+    f_lat_max: float = 0.0  # [N] lateral body force asked of the rotors at most, at hover (tilt)
     lateral_soft: float = 0.0  # width of laws_ndob.soft_limit, a fraction of f_lat_max
+    f_lat_slope: float = 0.0  # [N/N] d f_lat_max / d|F| (laws_ndob.lateral_limit_at)
+    f_hover: float = 0.0  # [N] the thrust at which f_lat_max holds
 
 
 class UAVState(NamedTuple):
@@ -511,7 +513,8 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
                Rr[0][2] * A[0] + Rr[1][2] * A[1] + Rr[2][2] * A[2])
         rpy_raw = (float(rpy_ref[0]), float(rpy_ref[1]), psi_ref)  # A.7: Phi_d (level by default)
         if prm.lateral_tilt:  # saturation-aware full pose: tilt toward A until its lateral part fits
-            roll_t, pitch_t, _, _ = lateral_tilt(A, psi_ref, prm.f_lat_max, prm.lateral_soft)
+            f_lat = lateral_limit_at(A, prm.f_lat_max, prm.f_lat_slope, prm.f_hover)
+            roll_t, pitch_t, _, _ = lateral_tilt(A, psi_ref, f_lat, prm.lateral_soft)
             rpy_raw = (rpy_raw[0] + roll_t, rpy_raw[1] + pitch_t, psi_ref)
             R_t = _attitude_from_euler(rpy_raw, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))[0]
             f_B = _mtv(R_t, A)  # A in the tilted Phi_d's frame: its lateral part is at most f_lat_max
@@ -563,7 +566,8 @@ UAV_PARAMS = Layout(UAVParams, name="asmc_uav_params", m=(), g=(), J=(3, 3), ful
                     thrust_norm="bool", paper_outer="bool", lam_p=3, k_v=3, k_p=3, gamma_p=3, k_s_p="optional3",
                     eps_p=(), bound_p=3, k_phi=3, lam_o=3, k_po=3, k_i=3, gamma_o=3, k_s_o="optional3", eps_o=(),
                     bound_o=3, wn=(), zeta=(), dt=(), f_max=(), az_min=(), tan_tilt_max=(), freeze="bool",
-                    adapt_sign_p=(), adapt_sign_o=(), lateral_tilt="bool", f_lat_max=(), lateral_soft=())
+                    adapt_sign_p=(), adapt_sign_o=(), lateral_tilt="bool", f_lat_max=(),
+                    lateral_soft=(), f_lat_slope=(), f_hover=())
 UAV_STATE = Layout(UAVState, name="asmc_uav_state", dhat_p=3, dhat_o=3, chi=3, f1_x=3, f1_v=3, f2_x=3, f2_v=3,
                    started="bool")
 #: The outputs: the command, then :class:`UAVDiag`.

@@ -35,6 +35,8 @@ EPS_DEGENERATE = 1e-6
 OMEGA_ANALYTIC, OMEGA_NUMERIC, OMEGA_FF = 0, 1, 2
 
 _Z3 = np.zeros(3)
+#: Body directions at which ``lateral: tilt`` samples the lateral authority (every 5 deg; the least is used).
+N_LAT = 72
 _Z3T = (0.0, 0.0, 0.0)
 
 
@@ -283,6 +285,16 @@ def soft_limit(x: float, x_max: float, soft: float) -> float:
 
 
 @jitable
+def lateral_limit_at(F, f_lat_hover: float, slope: float, f_hover: float) -> float:
+    """``f_lat_max`` [N] for the force demand ``F`` (3-sequence) [N]: the lateral authority, linear in the
+    thrust ``|F|`` about the hover thrust ``f_hover`` (``f_lat_hover + slope (|F| - f_hover)``, ``slope``
+    [N/N] < 0 on tilted rotors: more thrust leaves less room for lateral force), at least 0. ``|F|``
+    bounds the thrust along any ``b3d``, so the value is on the safe side."""
+    n = math.sqrt(float(F[0]) ** 2 + float(F[1]) ** 2 + float(F[2]) ** 2)
+    return max(0.0, f_lat_hover + slope * (n - f_hover))
+
+
+@jitable
 def lateral_tilt(F, psi: float, f_lat_max: float, soft: float):
     """Saturation-aware full pose (option ``lateral: tilt``): roll and pitch that tilt ``b3`` toward the
     desired force ``F`` (inertial, 3-sequence) [N] just enough that its lateral part fits.
@@ -479,8 +491,10 @@ class UAVParams(NamedTuple):
     Az_min: float  # [N] floor of the vertical force demand (under-actuated)
     alpha_f: float  # numeric-mode filter coefficient dt / (tau_f + dt)
     lateral_tilt: bool = False  # fully actuated: `lateral: tilt` (lateral_tilt) instead of the level R_d
-    f_lat_max: float = 0.0  # [N] lateral body force the law asks the rotors for at most (tilt)
+    f_lat_max: float = 0.0  # [N] lateral body force the law asks the rotors for at most, at hover (tilt)
     lateral_soft: float = 0.0  # width of soft_limit, a fraction of f_lat_max
+    f_lat_slope: float = 0.0  # [N/N] d f_lat_max / d|F| (lateral_limit_at)
+    f_hover: float = 0.0  # [N] the thrust at which f_lat_max holds
 
 
 class UAVState(NamedTuple):
@@ -592,7 +606,8 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
     tilt, tilt_d, tilt_dd = S.tilt, S.tilt_d, S.tilt_dd
     if P.fully_actuated and P.lateral_tilt:  # saturation-aware full pose (lateral_tilt)
         rpy, rpy_d, rpy_dd = _v(rpy), _v(rpy_d), _v(rpy_dd)
-        roll_t, pitch_t, _, _ = lateral_tilt(A, rpy[2], P.f_lat_max, P.lateral_soft)
+        f_lat = lateral_limit_at(A, P.f_lat_max, P.f_lat_slope, P.f_hover)
+        roll_t, pitch_t, _, _ = lateral_tilt(A, rpy[2], f_lat, P.lateral_soft)
         tilt = (roll_t, pitch_t, 0.0)
         tilt_d, tilt_dd = filtered_rates(tilt, S.tilt, S.tilt_d, S.tilt_dd, dt, P.alpha_f, not S.started)
         R_d, w_d, w_d_dot = _attitude_from_euler(_add(rpy, tilt), _add(rpy_d, tilt_d), _add(rpy_dd, tilt_dd))
@@ -652,7 +667,7 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
 UAV_PARAMS = Layout(UAVParams, m=(), g=(), J=(3, 3), J_inv=(3, 3), k1=3, k2=3, kx=3, kv=3, K_dp=3, beta_p=3,
                     K_R=3, K_w=3, K_do=3, beta_o=3, c=(), Dp0=3, Do0=3, dt=(), fully_actuated="bool",
                     observers="bool", omega_mode="int", tan_tilt=(), Az_min=(), alpha_f=(), lateral_tilt="bool",
-                    f_lat_max=(), lateral_soft=())
+                    f_lat_max=(), lateral_soft=(), f_lat_slope=(), f_hover=())
 UAV_STATE = Layout(UAVState, started="bool", y_p=3, y_o=3, prev_R=(3, 3), prev_e_v=3, prev_a_d=3, prev_e=3,
                    prev_Dp=3, prev_n_o=3, prev_Do=3, prev_e_w=3, prev_e_R=3, b1_prev="tuple3", R_d_prev=(3, 3),
                    w_f=3, wd_f=3, tilt="tuple3", tilt_d="tuple3", tilt_dd="tuple3")

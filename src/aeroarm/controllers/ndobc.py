@@ -18,7 +18,7 @@ function :func:`~aeroarm.controllers.laws_ndob.uav_step`; these classes hold its
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Optional, Union
+from typing import Annotated, Literal, NamedTuple, Optional, Union
 
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat, model_validator
@@ -78,23 +78,41 @@ class LateralMixin(Strict):
     lateral_soft: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.2  # smooth-saturation width / f_lat_max
 
 
-def lateral_limit(model, uav, g: float, gains: LateralMixin, field: str = "gains.lateral") -> tuple[bool, float]:
-    """``(tilt, f_lat_max)`` [N] for the gains' ``lateral`` option: ``lateral_margin`` times
-    :func:`~aeroarm.controllers.allocation.lateral_authority` at the hover wrench of the controller's
-    model (a Platform's :meth:`static_hover_wrench`, else ``m g`` through the CoM). ``tilt`` on an
-    under-actuated UAV, or on a layout without lateral authority, is refused (ConfigError naming ``field``)."""
+#: ``lateral_limit`` takes the slope of the lateral authority between the hover thrust and this multiple of it.
+LATERAL_SLOPE_SPAN = 1.2
+
+
+class LateralLimit(NamedTuple):
+    """What ``lateral: tilt`` knows of the rotors (:func:`lateral_limit`); ``tilt`` False: level."""
+
+    tilt: bool
+    f_lat_max: float  # [N] in every body direction at the hover thrust f_hover, margin applied
+    slope: float  # [N/N] d f_lat_max / d thrust, margin applied
+    f_hover: float  # [N]
+
+
+def lateral_limit(model, uav, g: float, gains: LateralMixin, field: str = "gains.lateral") -> LateralLimit:
+    """The lateral force limit of ``lateral: tilt``: ``lateral_margin`` times
+    :func:`~aeroarm.controllers.allocation.lateral_authority` (the least over the body directions) at the hover wrench ``w_h`` of the controller's
+    model (a Platform's :meth:`static_hover_wrench`, else ``m g`` through the CoM), and its slope in the thrust
+    (the secant to ``LATERAL_SLOPE_SPAN w_h``: the law evaluates the limit at the thrust it asks for, as a
+    heavier or disturbed UAV needs more). ``tilt`` on an under-actuated UAV, or on a layout without lateral
+    authority, is refused (ConfigError naming ``field``)."""
     if gains.lateral == "level":
-        return False, 0.0
+        return LateralLimit(False, 0.0, 0.0, 0.0)
     if not uav.fully_actuated:
         raise ConfigError(field, gains.lateral, "level on an under-actuated UAV (its attitude follows the thrust)")
     from .allocation import lateral_authority
 
     hover = getattr(model, "static_hover_wrench", None)
     w = np.asarray(hover(), dtype=float) if hover is not None else np.array([0.0, 0.0, uav.mass * g, 0.0, 0.0, 0.0])
-    f_lat = gains.lateral_margin * lateral_authority(uav, w)
-    if not f_lat > 0.0:
+    a0 = float(np.min(lateral_authority(uav, w, laws.N_LAT)))  # the least over the body directions
+    a1 = float(np.min(lateral_authority(uav, LATERAL_SLOPE_SPAN * w, laws.N_LAT)))
+    if not a0 > 0.0:
         raise ConfigError(field, gains.lateral, "level: the rotors give no lateral force at hover")
-    return True, float(f_lat)
+    f_hover = float(np.linalg.norm(w[:3]))
+    k = gains.lateral_margin
+    return LateralLimit(True, k * a0, k * (a1 - a0) / ((LATERAL_SLOPE_SPAN - 1.0) * f_hover), f_hover)
 
 
 class NDOBCGains(AttitudeGainsMixin, LateralMixin):
@@ -304,9 +322,8 @@ class NDOBC(_UAVController):
         self.dt = dt
         self.fully_actuated = bool(uav.fully_actuated)
         tau_f = gains.numeric_tau if gains.numeric_tau is not None else 3.0 * dt
-        tilt, f_lat_max = lateral_limit(model, uav, g, gains)
-        #: [N] the lateral body force the law asks for at most (``lateral: tilt``; 0 when level)
-        self.f_lat_max = f_lat_max
+        #: The lateral force limit of ``lateral: tilt`` (:func:`lateral_limit`)
+        self.lateral = lat = lateral_limit(model, uav, g, gains)
         self.P = laws.UAVParams(
             m=m, g=g, J=J, J_inv=np.linalg.inv(J), k1=k1, k2=k2, kx=k1 * k2, kv=m * k1 + k2,
             K_dp=K_dp, beta_p=_vec3(gains.beta_p), K_R=K_R, K_w=K_w, K_do=K_do, beta_o=beta_o,
@@ -314,7 +331,8 @@ class NDOBC(_UAVController):
             Dp0=np.array(gains.Delta_p_hat0, dtype=float), Do0=np.array(gains.Delta_o_hat0, dtype=float),
             dt=dt, fully_actuated=self.fully_actuated, observers=True, omega_mode=_OMEGA[gains.omega_d],
             tan_tilt=math.tan(math.radians(gains.tilt_max_deg)), Az_min=AZ_MIN_FRACTION * m * g,
-            alpha_f=dt / (tau_f + dt), lateral_tilt=tilt, f_lat_max=f_lat_max, lateral_soft=float(gains.lateral_soft),
+            alpha_f=dt / (tau_f + dt), lateral_tilt=lat.tilt, f_lat_max=lat.f_lat_max, lateral_soft=float(gains.lateral_soft),
+            f_lat_slope=lat.slope, f_hover=lat.f_hover,
         )
         self.reset()
 
@@ -344,14 +362,13 @@ class Geometric(_UAVController):
         tau_f = gains.numeric_tau if gains.numeric_tau is not None else 3.0 * dt
         nan3 = np.full(3, np.nan)
         z = np.zeros(3)
-        tilt, f_lat_max = lateral_limit(model, uav, g, gains)
-        self.f_lat_max = f_lat_max
+        self.lateral = lat = lateral_limit(model, uav, g, gains)
         self.P = laws.UAVParams(
             m=m, g=g, J=J, J_inv=np.linalg.inv(J), k1=nan3, k2=nan3, kx=kx, kv=kv, K_dp=z, beta_p=z,
             K_R=K_R, K_w=K_w, K_do=z, beta_o=z, c=0.0, Dp0=z, Do0=z, dt=dt,
             fully_actuated=self.fully_actuated, observers=False, omega_mode=_OMEGA[gains.omega_d],
             tan_tilt=math.tan(math.radians(gains.tilt_max_deg)),
-            Az_min=AZ_MIN_FRACTION * m * g, alpha_f=dt / (tau_f + dt), lateral_tilt=tilt, f_lat_max=f_lat_max,
-            lateral_soft=float(gains.lateral_soft),
+            Az_min=AZ_MIN_FRACTION * m * g, alpha_f=dt / (tau_f + dt), lateral_tilt=lat.tilt, f_lat_max=lat.f_lat_max,
+            lateral_soft=float(gains.lateral_soft), f_lat_slope=lat.slope, f_hover=lat.f_hover,
         )
         self.reset()
