@@ -48,7 +48,7 @@ PRIORITY_FULL = np.array([10.0, 10.0, 100.0, 100.0, 100.0, 1.0])
 #: attitude goes before the position (the user asks the allocator to give up attitude).
 PRIORITIES_FULL = {
     "yaw_last": PRIORITY_FULL,
-    "attitude_first": np.array([10.0, 10.0, 100.0, 100.0, 100.0, 100.0]),
+    "attitude_first": np.array([1.0, 1.0, 100.0, 100.0, 100.0, 100.0]),
     "position_first": np.array([100.0, 100.0, 100.0, 10.0, 10.0, 1.0]),
 }
 #: A bound's multiplier counts as negative below ``-MULTIPLIER_TOL max|A^T b|`` (active set).

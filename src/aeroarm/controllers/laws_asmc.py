@@ -25,7 +25,7 @@ from .._jit import get3, get33, jitable, kernel, matvec, put3, some
 from ..geometry import as_floats as _v  # arrays in, floats computed on
 from ..geometry import euler_zyx_of
 from ..layout import Layout
-from .laws_ndob import _attitude_from_euler, _mtv, lateral_limit_at, lateral_tilt
+from .laws_ndob import lateral_limit_at, lateral_tilt
 
 E3 = np.array([0.0, 0.0, 1.0])
 TWO_PI = 2.0 * math.pi
@@ -516,8 +516,7 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
             f_lat = lateral_limit_at(A, prm.f_lat_max, prm.f_lat_slope, prm.f_hover)
             roll_t, pitch_t, _, _ = lateral_tilt(A, psi_ref, f_lat, prm.lateral_soft)
             rpy_raw = (rpy_raw[0] + roll_t, rpy_raw[1] + pitch_t, psi_ref)
-            R_t = _attitude_from_euler(rpy_raw, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))[0]
-            f_B = _mtv(R_t, A)  # A in the tilted Phi_d's frame: its lateral part is at most f_lat_max
+            # f_B stays (58) R^T A: its lateral part in the body fits once R follows the tilted Phi_d
     else:
         if prm.thrust_norm:
             f = math.sqrt(A[0] * A[0] + A[1] * A[1] + A[2] * A[2])

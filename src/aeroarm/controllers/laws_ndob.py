@@ -611,7 +611,7 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
         tilt = (roll_t, pitch_t, 0.0)
         tilt_d, tilt_dd = filtered_rates(tilt, S.tilt, S.tilt_d, S.tilt_dd, dt, P.alpha_f, not S.started)
         R_d, w_d, w_d_dot = _attitude_from_euler(_add(rpy, tilt), _add(rpy_d, tilt_d), _add(rpy_dd, tilt_dd))
-        f_B = _mtv(R_d, A)  # F in the tilted R_d: its lateral part is at most f_lat_max
+        f_B = _mtv(R, A)  # (31): F itself; its lateral part in the body fits once R follows the tilted R_d
         b1_prev = S.b1_prev
     elif P.fully_actuated:
         f_B = _mtv(R, A)  # (31)
