@@ -158,3 +158,16 @@ def test_tilt_keeps_yaw_over_a_lateral_demand_peak(name, hexa):
     assert yaw_tilt < 1.0 and T.min() >= hexa.uav.T_min.min() - 1e-9 and T.max() <= hexa.uav.T_max.max() + 1e-9
     assert yaw_level > 10.0  # without the mode the allocator gives yaw up
     assert ee_tilt < 0.1 * ee_level  # and position tracking beats the yaw-first allocator
+
+
+def test_auto_priority_holds_the_attitude_when_the_controller_tilts():
+    # sim.allocation_priority: auto (the default) is attitude_first under lateral: tilt, else spec C.3's yaw_last
+    for lateral, want in (("tilt", "attitude_first"), ("level", "yaw_last")):
+        for name in ("helix_full_ndobc", "helix_full_asmc"):
+            b = load_and_build(name, ["sim.engine=python", f"controller.uav_gains.lateral={lateral}"])
+            assert b.actuators.allocator.priority == want, (name, lateral)
+    b = load_and_build("helix_full_ndobc", ["sim.engine=python", "controller.uav_gains.lateral=tilt",
+                                            "sim.allocation_priority=position_first"])
+    assert b.actuators.allocator.priority == "position_first"
+    with pytest.raises(ConfigError, match="allocation_priority"):
+        load_and_build("helix_full_ndobc", ["sim.allocation_priority=yaw_first"])

@@ -73,8 +73,8 @@ class LateralMixin(Strict):
     hover (:func:`lateral_limit`), ``b3d`` tilts toward the demand just enough that the rest fits
     (:func:`~aeroarm.controllers.laws_ndob.lateral_tilt`), yaw kept; level again when it fits."""
 
-    lateral: LateralMode = "level"
-    lateral_margin: Annotated[float, Field(gt=0.0, le=1.0)] = 0.7  # fraction of the lateral authority used
+    lateral: LateralMode = "level"  # fully actuated: level (the paper) or tilt (saturation-aware full pose)
+    lateral_margin: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0  # fraction of the lateral authority used
     lateral_soft: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.2  # smooth-saturation width / f_lat_max
 
 

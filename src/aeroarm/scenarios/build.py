@@ -461,8 +461,18 @@ def build(spec: ScenarioSpec, base: Path) -> Built:
     if engine == "compiled":  # a component the compiled loop does not have: refused now, nothing run or written
         check_supported(plant, controller, reference, disturbances)
     return Built(spec, platform, plant, controller, reference, Actuators(truth, sim.actuator_model, compiled=engine == "compiled",
-                                                                       priority=sim.allocation_priority),
+                                                                       priority=allocation_priority(sim, controller)),
                  disturbances, initial, simcfg, limits, base, truth)
+
+
+def allocation_priority(sim, controller) -> str:
+    """``sim.allocation_priority`` resolved: ``auto`` is ``attitude_first`` when the UAV controller runs the
+    saturation-aware full pose (``lateral: tilt``, which keeps its lateral demand feasible, so nothing need be
+    given up but the lateral force), else spec C.3's ``yaw_last``."""
+    if sim.allocation_priority != "auto":
+        return sim.allocation_priority
+    lateral = getattr(getattr(controller, "uav", None), "lateral", None)
+    return "attitude_first" if getattr(lateral, "tilt", False) else "yaw_last"
 
 
 #: The hard stops' default (``sim.joint_stop_*`` None): ``omega dt`` of each joint's stop on its own inertia.

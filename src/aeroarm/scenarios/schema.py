@@ -28,7 +28,8 @@ class SimSpec(Strict):
     # Fully actuated rotors: which axes the allocator gives up first when the demand is outside the thrust
     # limits (controllers.allocation.PRIORITIES_FULL): yaw_last (spec C.3: yaw, then the lateral force),
     # attitude_first (the lateral force; roll, pitch and yaw held), position_first (the attitude goes first).
-    allocation_priority: Literal["yaw_last", "attitude_first", "position_first"] = "yaw_last"
+    # auto: attitude_first when the UAV controller runs lateral: tilt, else yaw_last (the paper's).
+    allocation_priority: Literal["auto", "yaw_last", "attitude_first", "position_first"] = "auto"
     integrator: Literal["rk4", "euler"] = "rk4"  # fixed-step integrator of the plant
     # compiled: the plant step in one kernel on flat arrays (aeroarm.dynamics); python: the readable
     # reference on Pinocchio. None: compiled when the kernels are on (Numba, AEROARM_JIT), else python.
