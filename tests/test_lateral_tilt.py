@@ -138,9 +138,10 @@ def test_the_priority_order_decides_what_the_allocator_gives_up(hexa):
 
 def lateral_peak_run(name, lateral):
     """The fully actuated scenario on the coupled plant for 2.5 s with a lateral force of 30 N peak (at 1.25 s)
-    beyond what the tilted rotors give at hover (about 20 N), the spec C.3 allocator (yaw given up first)."""
+    beyond what the tilted rotors give at hover (about 20 N); the allocator's default priority (``auto``: spec
+    C.3's, yaw given up first, when level; attitude_first under tilt)."""
     b = load_and_build(name, ["sim.plant=coupled", "sim.engine=python", "sim.duration=2.5",
-                              "sim.allocation_priority=yaw_last", f"controller.uav_gains.lateral={lateral}",
+                              f"controller.uav_gains.lateral={lateral}",
                               "disturbances.0.amplitude=[0.0, 30.0, 0.0]", "disturbances.0.frequency_hz=[0.2, 0.2, 0.2]",
                               Unset("disturbances.2"), Unset("disturbances.1")])
     r = run_built(b)
