@@ -12,6 +12,8 @@ import math
 import numpy as np
 import pytest
 
+from aeroarm import _jit
+
 from aeroarm.controllers import laws_ndob as laws
 from aeroarm.controllers.allocation import PRIORITIES_FULL, Allocator, lateral_authority
 from aeroarm.controllers.asmc import ASMC, ASMCPoles
@@ -172,3 +174,23 @@ def test_auto_priority_holds_the_attitude_when_the_controller_tilts():
     assert b.actuators.allocator.priority == "position_first"
     with pytest.raises(ConfigError, match="allocation_priority"):
         load_and_build("helix_full_ndobc", ["sim.allocation_priority=yaw_first"])
+
+
+@pytest.mark.skipif(not _jit.ENABLED, reason="the compiled engine needs Numba (a dependency)")
+@pytest.mark.parametrize("name", ["helix_full_ndobc", "helix_full_asmc"])
+def test_tilt_runs_agree_between_engines(name):
+    # the new parameter fields (f_lat_max, f_lat_slope, f_hover, ...) and state (tilt, tilt_d, tilt_dd) reach
+    # the compiled whole-loop kernel through the layouts: both engines alike while the tilt is engaged
+    from .test_engine import TOL, worst_column
+
+    runs = {}
+    for engine in _jit.ENGINES:
+        b = load_and_build(name, ["sim.plant=coupled", f"sim.engine={engine}", "sim.duration=1.5",
+                                  "controller.uav_gains.lateral=tilt", "disturbances.0.amplitude=[0.0, 30.0, 0.0]",
+                                  "disturbances.0.frequency_hz=[0.2, 0.2, 0.2]"])
+        runs[engine] = run_built(b)
+    a, p = runs["compiled"], runs["python"]
+    assert a.status == p.status == "completed"
+    assert np.degrees(np.hypot(p["uav_rpy_d_1"], p["uav_rpy_d_2"])).max() > 1.0  # the tilt engaged
+    worst, where = worst_column(a, p)
+    assert worst < TOL, (worst, where)
