@@ -164,7 +164,7 @@ def test_asmc_state_and_diagnostics_read_back():
     prm = c.params
     a = laws_asmc.pack_uav_params(prm)
     flag = laws_asmc.UAV_PARAMS.k_s_p
-    assert a.size == laws_asmc.UAV_PARAMS.size() == 66 and a[flag] == 0.0  # no switching term: its flag is off
+    assert a.size == laws_asmc.UAV_PARAMS.size() == 70 and a[flag] == 0.0  # no switching term: its flag is off
     a = laws_asmc.pack_uav_params(prm._replace(k_s_p=np.array([1.0, 2.0, 3.0])))
     assert a[flag] == 1.0 and a[flag + 1:flag + 4].tolist() == [1.0, 2.0, 3.0]
     assert laws_asmc.UAV_PARAMS.unpack(a).k_s_p.tolist() == [1.0, 2.0, 3.0] and laws_asmc.UAV_PARAMS.unpack(
@@ -173,8 +173,8 @@ def test_asmc_state_and_diagnostics_read_back():
 
 def test_packing_checks_sizes():
     P = load_and_build(scenario("octo", "decoupled", "ndobc", "ndob")).controller.uav.P
-    assert laws_ndob.pack_uav_params(P).size == laws_ndob.UAV_PARAMS.size() == 64
-    with pytest.raises(ValueError, match="UAVParams packs to 66 floats in 24 fields, expected 64 in 24"):
+    assert laws_ndob.pack_uav_params(P).size == laws_ndob.UAV_PARAMS.size() == 69
+    with pytest.raises(ValueError, match="UAVParams packs to 71 floats in 29 fields, expected 69 in 29"):
         laws_ndob.pack_uav_params(P._replace(c=np.zeros(3)))
     with pytest.raises(ValueError, match="ArmState packs to 16 floats in 5 fields, expected 19 in 5"):
         S = laws_ndob.arm_initial_state(3)

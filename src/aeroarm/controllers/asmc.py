@@ -205,11 +205,12 @@ class ASMC:
             eps_p=float(gn.eps_p), bound_p=a(bound_p) if gn.projection else inf3, k_phi=a(gn.k_phi),
             lam_o=a(gn.lambda_o), k_po=a(gn.k_po), k_i=a(gn.k_i), gamma_o=a(gn.gamma_o),
             k_s_o=a(gn.k_s_o) if any(gn.k_s_o) else None,
-            eps_o=float(gn.eps_o), bound_o=a(bound_o) if gn.projection else inf3, wn=float(gn.filter_wn),
-            zeta=float(gn.filter_zeta), dt=self.dt, f_max=f_max, az_min=gn.az_min_ratio * m * float(g),
+            eps_o=float(gn.eps_o), bound_o=a(bound_o) if gn.projection else inf3,
+            cmd_filter=(float(gn.filter_wn), float(gn.filter_zeta), self.dt), dt=self.dt, f_max=f_max,
+            az_min=gn.az_min_ratio * m * float(g),
             tan_tilt_max=math.tan(math.radians(gn.tilt_max_deg)), freeze=bool(gn.freeze_on_saturation),
-            lateral_tilt=lat.tilt, f_lat_max=lat.f_lat_max, lateral_soft=float(gn.lateral_soft),
-            f_lat_slope=lat.slope, f_hover=lat.f_hover,
+            lateral=((lat.f_lat_max - lat.slope * lat.f_hover, lat.slope, float(gn.lateral_soft)) if lat.tilt
+                     else (0.0, 0.0, 0.0)),
         )
         self._psi_ref = np.zeros(3)
         self.reset()

@@ -300,8 +300,7 @@ class UAVParams(NamedTuple):
     k_s_o: np.ndarray | None
     eps_o: float
     bound_o: np.ndarray
-    wn: float  # command filter natural frequency [rad/s]
-    zeta: float
+    cmd_filter: tuple  # A.5 command filter: (natural frequency [rad/s], damping ratio, its step dt [s])
     dt: float  # control period [s]
     f_max: float  # largest total thrust [N] (under-actuated clamp)
     az_min: float  # A_z lower clamp [N]
@@ -309,11 +308,10 @@ class UAVParams(NamedTuple):
     freeze: bool  # freeze adaptation on saturation
     adapt_sign_p: float = 1.0
     adapt_sign_o: float = 1.0
-    lateral_tilt: bool = False  # fully actuated: `lateral: tilt` (laws_ndob.lateral_tilt) instead of level
-    f_lat_max: float = 0.0  # [N] lateral body force asked of the rotors at most, at hover (tilt)
-    lateral_soft: float = 0.0  # width of laws_ndob.soft_limit, a fraction of f_lat_max
-    f_lat_slope: float = 0.0  # [N/N] d f_lat_max / d|F| (laws_ndob.lateral_limit_at)
-    f_hover: float = 0.0  # [N] the thrust at which f_lat_max holds
+    # Fully actuated, `lateral: tilt`: (c0 [N], k [N/N], soft), the limit f_lat_max = max(0, c0 + k |A|) of
+    # laws_ndob.lateral_limit_at (c0 = f_lat_max - k f_hover) and the width of laws_ndob.soft_limit; c0 = 0:
+    # level (the paper). (One field: a record of more than 30 fields is not readable in a kernel.)
+    lateral: tuple = (0.0, 0.0, 0.0)
 
 
 class UAVState(NamedTuple):
@@ -512,9 +510,10 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
                Rr[0][1] * A[0] + Rr[1][1] * A[1] + Rr[2][1] * A[2],
                Rr[0][2] * A[0] + Rr[1][2] * A[1] + Rr[2][2] * A[2])
         rpy_raw = (float(rpy_ref[0]), float(rpy_ref[1]), psi_ref)  # A.7: Phi_d (level by default)
-        if prm.lateral_tilt:  # saturation-aware full pose: tilt toward A until its lateral part fits
-            f_lat = lateral_limit_at(A, prm.f_lat_max, prm.f_lat_slope, prm.f_hover)
-            roll_t, pitch_t, _, _ = lateral_tilt(A, psi_ref, f_lat, prm.lateral_soft)
+        c0, k_lat, soft = prm.lateral
+        if c0 > 0.0:  # saturation-aware full pose: tilt toward A until its lateral part fits
+            f_lat = lateral_limit_at(A, c0, k_lat, 0.0)
+            roll_t, pitch_t, _, _ = lateral_tilt(A, psi_ref, f_lat, soft)
             rpy_raw = (rpy_raw[0] + roll_t, rpy_raw[1] + pitch_t, psi_ref)
             # f_B stays (58) R^T A: its lateral part in the body fits once R follows the tilted Phi_d
     else:
@@ -545,8 +544,9 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
         w_d = _outer_t(_v(prm.k_phi), rpy, f1_x, f1_v)  # (48) corrected
         f2_x, f2_v = (_v(st.f2_x), _v(st.f2_v)) if st.started else (w_d, (0.0, 0.0, 0.0))
         w_d_dot = f2_v  # the w_d filter supplies only w_d'
-        f1_x, f1_v = _filter3_t(prm.wn, prm.zeta, prm.dt, f1_x, f1_v, u1)
-        f2_x, f2_v = _filter3_t(prm.wn, prm.zeta, prm.dt, f2_x, f2_v, w_d)
+        wn, zeta, dt_f = prm.cmd_filter
+        f1_x, f1_v = _filter3_t(wn, zeta, dt_f, f1_x, f1_v, u1)
+        f2_x, f2_v = _filter3_t(wn, zeta, dt_f, f2_x, f2_v, w_d)
     f1_x, f1_v, f2_x, f2_v = np.array(f1_x), np.array(f1_v), np.array(f2_x), np.array(f2_v)
     M_B, S_o, e_w, chi, dhat_o = _attitude_asmc_t(_v(prm.J), _v(prm.lam_o), _v(prm.k_po), _v(prm.k_i),
                                                   _v(prm.gamma_o), None if prm.k_s_o is None else _v(prm.k_s_o),
@@ -564,9 +564,8 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
 UAV_PARAMS = Layout(UAVParams, name="asmc_uav_params", m=(), g=(), J=(3, 3), fully_actuated="bool",
                     thrust_norm="bool", paper_outer="bool", lam_p=3, k_v=3, k_p=3, gamma_p=3, k_s_p="optional3",
                     eps_p=(), bound_p=3, k_phi=3, lam_o=3, k_po=3, k_i=3, gamma_o=3, k_s_o="optional3", eps_o=(),
-                    bound_o=3, wn=(), zeta=(), dt=(), f_max=(), az_min=(), tan_tilt_max=(), freeze="bool",
-                    adapt_sign_p=(), adapt_sign_o=(), lateral_tilt="bool", f_lat_max=(),
-                    lateral_soft=(), f_lat_slope=(), f_hover=())
+                    bound_o=3, cmd_filter="tuple3", dt=(), f_max=(), az_min=(), tan_tilt_max=(), freeze="bool",
+                    adapt_sign_p=(), adapt_sign_o=(), lateral="tuple3")
 UAV_STATE = Layout(UAVState, name="asmc_uav_state", dhat_p=3, dhat_o=3, chi=3, f1_x=3, f1_v=3, f2_x=3, f2_v=3,
                    started="bool")
 #: The outputs: the command, then :class:`UAVDiag`.

@@ -112,7 +112,8 @@ def lateral_limit(model, uav, g: float, gains: LateralMixin, field: str = "gains
         raise ConfigError(field, gains.lateral, "level: the rotors give no lateral force at hover")
     f_hover = float(np.linalg.norm(w[:3]))
     k = gains.lateral_margin
-    return LateralLimit(True, k * a0, k * (a1 - a0) / ((LATERAL_SLOPE_SPAN - 1.0) * f_hover), f_hover)
+    slope = min(0.0, (a1 - a0) / ((LATERAL_SLOPE_SPAN - 1.0) * f_hover))  # never more room with more thrust
+    return LateralLimit(True, k * a0, k * slope, f_hover)
 
 
 class NDOBCGains(AttitudeGainsMixin, LateralMixin):
