@@ -181,7 +181,9 @@ def test_auto_priority_holds_the_attitude_when_the_controller_tilts():
 def test_tilt_runs_agree_between_engines(name):
     # the new parameter fields (f_lat_max, f_lat_slope, f_hover, ...) and state (tilt, tilt_d, tilt_dd) reach
     # the compiled whole-loop kernel through the layouts: both engines alike while the tilt is engaged
-    from .test_engine import TOL, worst_column
+    # (TOL_WHOLE: the tilt's filtered second difference, alpha^2 / dt^2 ~ 6e4 here, amplifies the engines'
+    # rounding differences in the plant, about 1e-13, into the moment: measured 1.6e-10)
+    from .test_engine import TOL_WHOLE, worst_column
 
     runs = {}
     for engine in _jit.ENGINES:
@@ -193,4 +195,4 @@ def test_tilt_runs_agree_between_engines(name):
     assert a.status == p.status == "completed"
     assert np.degrees(np.hypot(p["uav_rpy_d_1"], p["uav_rpy_d_2"])).max() > 1.0  # the tilt engaged
     worst, where = worst_column(a, p)
-    assert worst < TOL, (worst, where)
+    assert worst < TOL_WHOLE, (worst, where)
