@@ -129,8 +129,9 @@ def uav_attitude_sensitivity(uav_ctrl, J_plant, omega) -> np.ndarray:
     if name == "asmc":
         P = uav_ctrl.params
         Jn = np.diag(P.J)
+        wn, zeta = P.cmd_filter[0], P.cmd_filter[1]  # A.5 command filter
         return np.array([asmc_attitude_sensitivity(omega[i], Jp[i], Jn[i], P.k_phi[i], P.lam_o[i], P.k_po[i],
-                                                   P.k_i[i], P.gamma_o[i], P.wn, P.zeta) for i in range(3)])
+                                                   P.k_i[i], P.gamma_o[i], wn, zeta) for i in range(3)])
     raise ValueError(f"controller {name!r}: expected ndobc or asmc")
 
 
