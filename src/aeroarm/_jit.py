@@ -142,14 +142,22 @@ def kernel_sources() -> list[Path]:
     return sorted(modules[m] for m in seen)
 
 
+_HASH: list[str] = []
+_HASH_LOCK = threading.Lock()
+
+
 def _source_hash() -> str:
-    """A hash of the kernels' sources (:func:`kernel_sources`: names and bytes), in a fixed order."""
-    root = Path(__file__).resolve().parent
-    h = hashlib.sha256()
-    for path in kernel_sources():
-        h.update(str(path.relative_to(root)).encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()[:16]
+    """A hash of the kernels' sources (:func:`kernel_sources`: names and bytes), in a fixed order; computed
+    once per process, by one thread (CPython 3.11's ``ast.parse`` is not safe from several threads at once)."""
+    with _HASH_LOCK:
+        if not _HASH:
+            root = Path(__file__).resolve().parent
+            h = hashlib.sha256()
+            for path in kernel_sources():
+                h.update(str(path.relative_to(root)).encode())
+                h.update(path.read_bytes())
+            _HASH.append(h.hexdigest()[:16])
+        return _HASH[0]
 
 
 def cache_dir() -> Path:
