@@ -6,6 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from aeroarm import _jit
+
 from aeroarm.controllers import laws_ee
 from aeroarm.controllers.ee_first import EEFirstArm, EEFirstGains
 from aeroarm.errors import ConfigError
@@ -248,11 +250,11 @@ def test_short_closed_loop_ee_error_is_a_tenth_of_ndobc(plant):
 
 def test_compiled_engine_refuses_ee_first_with_a_clear_message():
     from aeroarm import _jit
-    if not _jit.ENABLED:
-        pytest.skip("the compiled engine needs the kernels (AEROARM_JIT=0 here)")
     with pytest.raises(ConfigError) as exc:
         load_and_build("helix_under_ee_first", ["sim.engine=compiled", "sim.duration=0.01"])
-    assert exc.value.field.endswith("sim.engine") and "ee_first" in str(exc.value) and "python" in str(exc.value)
+    assert exc.value.field.endswith("sim.engine") and "python" in str(exc.value)
+    # with the kernels on, the refusal names the controller; off, it says the compiled engine is off
+    assert ("ee_first" if _jit.ENABLED else "kernels are off") in str(exc.value)
 
 
 def test_an_arm_with_too_few_joints_is_refused(tmp_path):
@@ -272,12 +274,10 @@ def test_bad_gains_name_their_field():
     assert exc.value.field.endswith(": controller.arm_gains.omega_o")
 
 
+@pytest.mark.skipif(not _jit.ENABLED, reason="the compiled kernels need Numba (a dependency)")
 def test_the_law_compiles_with_numba_and_gives_the_python_numbers(octo):
     """The law is written for the compiled engine: Numba compiles :func:`ee_first_step` and
     :func:`base_accel_estimate` as they are (nopython) and they give the Python path's numbers."""
-    from aeroarm import _jit
-    if not _jit.ENABLED:
-        pytest.skip("Numba is off (AEROARM_JIT=0)")
     import numba
     arm = octo.arm
     ctrl = EEFirstArm(arm, dt=0.001)
