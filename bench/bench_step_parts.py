@@ -20,7 +20,7 @@ from aeroarm._jit import unit
 from aeroarm.controllers import laws_ndob as L
 from aeroarm.controllers.actuators import actuate_into
 from aeroarm.disturbances.packed import add_packed
-from aeroarm.dynamics.algorithms import aba, aba_work, joint_space_terms_into, joint_space_work
+from aeroarm.dynamics.algorithms import aba, aba_work, frame_work, joint_space_terms_into, joint_space_work
 from aeroarm.plants.integrators import rk4_flat
 from aeroarm.references.library import REF_OUT, reference_into
 from aeroarm.scenarios.build import load_and_build, run_built
@@ -29,7 +29,7 @@ from aeroarm.simulation.loop import state_code
 
 SETS = ["sim.plant=coupled", "sim.engine=compiled", "sim.log_rate=100"]
 _rp, _rs = C._read_ndob_params, C._read_ndob_state
-_ap, _as = C._read_ndob_arm_params, C._read_ndob_arm_state
+_ap, _as, _ao = C._read_ndob_arm_params, C._read_ndob_arm_state, C._read_ndob_arm_out
 
 
 @unit(allocates=False)  # (compiled as the plant's step is: its error model, no reference counts)
@@ -65,7 +65,7 @@ def _uav(uP, uS, q, v, n):
     z = np.zeros(3)
     s = 0.0
     for _ in range(n):
-        _, _, _, o = L.uav_step(_rp(uP, 0), _rs(uS, 0), (q[0:3], v[0:3], R, v[3:6]), (z, z),
+        _, _, _, o = L.uav_step_floats(_rp(uP, 0), _rs(uS, 0), (q[0:3], v[0:3], R, v[3:6]), (z, z),
                                 (z, z, z, z, z, 0.0, 0.0, 0.0, z, z, z))
         s += o.f_B[2]
     return s
@@ -85,13 +85,15 @@ def _arm_terms(cji, cjf, q, qd, n):
 
 
 @numba.njit
-def _arm_law(cP, cS, q, qd, n):
+def _arm_law(cP, cS, cO, q, qd, n):
     k = q.shape[0]
     H, Cm, G = np.eye(k) * 0.05, np.zeros((k, k)), np.ones(k)
+    work = np.empty((k + 3, k))
     s = 0.0
-    for _ in range(n):
-        tau, _, _ = L.ndob_arm_step(_ap(cP, k), _as(cS, k), H, Cm, G, q, qd, q, qd, qd, qd)
-        s += tau[0]
+    for _ in range(n):  # (as the compiled loop calls it: into the packed state and outputs)
+        S, o = _as(cS, k), _ao(cO, k)
+        L.ndob_arm_into(_ap(cP, k), S, H, Cm, G, q, qd, q, qd, qd, qd, o, S.y, S.prev_n, work)
+        s += o.tau[0]
     return s
 
 
@@ -137,9 +139,10 @@ def _ee(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, n):
     R = np.eye(3)
     J, Jp = np.empty((6, v.shape[0])), np.empty((6, 3))
     pe, ve, p, w = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    fwork, pfwork = frame_work(ji.shape[0]), frame_work(pji.shape[0])
     s = 0.0
     for _ in range(n):
-        C.ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p, w, pe, ve)
+        C.ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p, w, pe, ve, fwork, pfwork)
         s += p[0]
     return s
 
@@ -171,7 +174,7 @@ def main() -> None:
         "RK4 step": lambda n: _rk4(a["ji"], a["jf"], q, v, a["gravity"], n),
         "UAV law (NDOBC)": lambda n: _uav(a["uP"], a["uS"], q, v, n),
         "arm M, C, g": lambda n: _arm_terms(a["cji"], a["cjf"], qa, va, n),
-        "arm law (NDOB)": lambda n: _arm_law(a["cP"], a["cS"], qa, va, n),
+        "arm law (NDOB)": lambda n: _arm_law(a["cP"], a["cS"], a["cO"].copy(), qa, va, n),
         "actuators + allocation": lambda n: _actuate(a["tau_max"], *a["alloc"], n),
         "disturbances": lambda n: _dist(d.kinds, d.p_off, d.params, d.s_off, d.state, q, v, n),
         "reference": lambda n: _ref(int(a["rkind"]), a["rparams"], 3, REF_OUT.size(3), n),

@@ -201,7 +201,7 @@ def test_bounded_lsq_gives_up_and_allocator_falls_back(octo, monkeypatch):
 @pytest.mark.parametrize("name", ["octo", "hexa"])
 def test_compiled_allocator_equals_the_python_one(name, request):
     # One source (allocate_into, bounded_lsq_into), run as a kernel or as Python: the same thrusts
-    # within rounding (the kernel's least squares is NumPy's SVD-based lstsq, Python's LAPACK's QR),
+    # within rounding (the kernel's least squares is a Householder QR of its own, Python's LAPACK's dgels),
     # the same flags, on random demands inside and far outside the thrust box.
     from aeroarm.controllers.allocation import Allocator
 
@@ -221,3 +221,35 @@ def test_compiled_allocator_equals_the_python_one(name, request):
         assert np.array_equal(a.axis_saturated, b.axis_saturated)
         saturated += a.saturated
     assert 50 < saturated < 350  # both branches exercised
+
+
+@pytest.mark.skipif(not _jit.ENABLED, reason="the compiled least squares needs Numba (a dependency)")
+def test_the_kernels_least_squares_on_chosen_columns_equals_numpy(rng):
+    # lstsq_cols_into in a kernel is a Householder QR of its own (no LAPACK call, no array made): on random
+    # tall matrices and random subsets of their columns it gives NumPy's lstsq to rounding, as the Python
+    # form (LAPACK's dgels) does; rank-deficient columns raise LinAlgError in both.
+    import numba
+
+    from aeroarm.controllers.allocation import lstsq_cols_into
+
+    @numba.njit
+    def solve(A, cols, k, b, x, QR):
+        lstsq_cols_into(A, cols, k, b, x, QR)
+
+    for _ in range(200):
+        m, n = rng.integers(4, 14), rng.integers(1, 8)
+        n = min(n, m)
+        A, b = rng.normal(size=(m, n)), rng.normal(size=m)
+        k = int(rng.integers(1, n + 1))
+        cols = rng.permutation(n).astype(np.int64)
+        ref = np.linalg.lstsq(A[:, cols[:k]], b, rcond=None)[0]
+        for f in (solve, lstsq_cols_into):
+            x = np.full(n, 7.0)
+            f(A, cols, k, b, x, np.full((m + 2, max(m, n)), np.nan))
+            assert np.allclose(x[:k], ref, rtol=1e-10, atol=1e-12)
+            assert np.all(x[k:] == 7.0)  # (only the first k entries are written)
+    A = rng.normal(size=(6, 3))
+    A[:, 2] = 0.0
+    for f in (solve, lstsq_cols_into):
+        with pytest.raises(np.linalg.LinAlgError):
+            f(A, np.arange(3, dtype=np.int64), 3, np.ones(6), np.empty(3), np.empty((8, 6)))

@@ -136,3 +136,39 @@ def test_a_numerical_error_in_a_law_ends_the_kernel_run_with_controller_error(mo
     assert res.status == "controller_error"
     assert res.message.startswith("t = 0.100 s: controller ndobc+ndob: ") and "ZeroDivisionError" in res.message
     assert res.columns["t"].tolist() == pytest.approx([0.01 * k for k in range(10)])
+
+
+_ALLOCS = r"""
+import json, sys
+from numba.core.runtime import rtsys
+from aeroarm.scenarios.build import load_and_build, run_built
+out = {}
+for name, sets in json.loads(sys.argv[1]):
+    run_built(load_and_build(name, sets + ["sim.duration=0.05"]))  # (the kernels loaded, the first chunk made)
+    b = load_and_build(name, sets + ["sim.duration=1.0"])
+    s0 = rtsys.get_allocation_stats()
+    run_built(b)
+    s1 = rtsys.get_allocation_stats()
+    out[name + " " + " ".join(sets)] = (s1.alloc - s0.alloc) / 1000.0
+print(json.dumps(out))
+"""
+
+
+def test_the_compiled_loop_makes_no_array_per_step():
+    # Numba's runtime counts the arrays a kernel makes (NUMBA_NRT_STATS). A step of the compiled loop makes
+    # none (its laws, allocation, dynamics and end-effector kinematics work in arrays made once per chunk): a
+    # 1 s run (1000 steps) makes a few dozen per chunk of logged rows, about 0.26 a step, far below one a step.
+    # Before the laws wrote into their buffers, NDOBC + NDOB made 44 arrays a step, ASMC 6.
+    import json
+    import os
+    import subprocess
+    import sys
+    cases = [["helix_full_ndobc", ["sim.plant=coupled"]], ["helix_full_ndobc", ["sim.plant=decoupled"]],
+             ["helix_under_asmc", ["sim.plant=coupled"]], ["hover_sampling_ndobc", ["sim.plant=coupled"]]]
+    env = {**os.environ, "NUMBA_NRT_STATS": "1"}
+    res = subprocess.run([sys.executable, "-c", _ALLOCS, json.dumps(cases)], env=env, capture_output=True,
+                         text=True, timeout=900)
+    assert res.returncode == 0, res.stderr[-2000:]
+    per_step = json.loads(res.stdout.strip().splitlines()[-1])
+    assert len(per_step) == len(cases)
+    assert all(v < 0.5 for v in per_step.values()), per_step

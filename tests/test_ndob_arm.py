@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from aeroarm import _jit
 from aeroarm.controllers import laws_ndob as laws
 from aeroarm.controllers.actuators import Actuators
 from aeroarm.controllers.base import Measurement
@@ -281,7 +282,7 @@ def test_observer_recovers_a_constant_joint_torque(hexa, observer, monkeypatch):
     res = run_arm(hexa, c, js, 0.4, arm.q_home, dist=[ConstantJointTorque(D)])
     assert estimate_within(res, D, t_s)
     assert not estimate_within(res, D, 0.5 * t_s)
-    flip_argument(monkeypatch, "arm_observer_rate", 4)  # -Dm_hat inside (35)
+    flip_argument(monkeypatch, "arm_observer_rate_into", 4)  # -Dm_hat inside (35)
     bad = run_arm(hexa, NDOBArm(arm, NDOBArmGains(observer=observer), dt=DT), js, 0.4, arm.q_home,
                   dist=[ConstantJointTorque(D)])
     assert not estimate_within(bad, D, t_s)
@@ -325,7 +326,7 @@ def test_observer_lyapunov_function_decreases_and_a_wrong_sign_breaks_it(hexa, m
     V = observer_lyapunov(res, arm, c.P.K_o, D)
     assert V[-1] < 1e-6 * V[0]  # e^(-2 omega_o t) down to the sampling floor (~3e-8 V0: tau is held)
     assert np.diff(V).max() <= 1e-6 * V[0]
-    flip_argument(monkeypatch, "arm_observer_rate", 4)
+    flip_argument(monkeypatch, "arm_observer_rate_into", 4)
     bad = NDOBArm(arm, dt=DT)
     res = run_arm(hexa, bad, js, 0.3, q0, qd0, dist=[ConstantJointTorque(D)])
     V = observer_lyapunov(res, arm, bad.P.K_o, D)
@@ -378,12 +379,63 @@ def test_attitude_gravity_on_the_decoupled_plant_is_a_model_mismatch_when_the_ua
 
 
 
-def test_solve_small_equals_numpy_solve_bit_for_bit(rng):
-    # The observer's H^-1 solve calls LAPACK's dgesv directly; it must be numpy.linalg.solve exactly.
-    for _ in range(200):
-        A = rng.normal(size=(3, 3))
-        H = A @ A.T + 0.1 * np.eye(3)
-        b = rng.normal(size=3)
-        assert np.array_equal(laws.solve_small(H, b), np.linalg.solve(H, b))
-    with pytest.raises(np.linalg.LinAlgError):
-        laws.solve_small(np.zeros((3, 3)), np.ones(3))
+@pytest.mark.parametrize("compiled", [False, True] if _jit.ENABLED else [False])
+def test_the_small_solve_equals_numpy_and_refuses_a_singular_matrix(rng, compiled):
+    # The observer's H^-1 solve (solve_small_into) is an LU with partial pivoting of its own, the same function
+    # on both engines (no LAPACK call, no array made in a kernel): numpy.linalg.solve to rounding on SPD
+    # matrices and on general ones that need pivoting, for 1 to 6 unknowns; LinAlgError on a singular matrix.
+    def solve(H, b):
+        x, lu = np.empty(b.shape[0]), np.empty(H.shape)
+        (_solve_compiled if compiled else laws.solve_small_into)(H, b, x, lu)
+        return x
+
+    for n in range(1, 7):
+        for _ in range(30):
+            A = rng.normal(size=(n, n))
+            b = rng.normal(size=n)
+            for H in (A @ A.T + 0.1 * np.eye(n), A):
+                x = solve(H, b)
+                assert np.allclose(x, np.linalg.solve(H, b), rtol=1e-10, atol=1e-12 * np.abs(x).max())
+    P = np.array([[0.0, 1.0], [1.0, 0.0]])  # needs a row swap: without pivoting it divides by zero
+    assert np.array_equal(solve(P, np.array([2.0, 3.0])), [3.0, 2.0])
+    for H in (np.zeros((3, 3)), np.array([[1.0, 2.0], [2.0, 4.0]]), np.full((2, 2), np.nan)):
+        with pytest.raises(np.linalg.LinAlgError):
+            solve(H, np.ones(H.shape[0]))
+
+
+if _jit.ENABLED:
+    import numba
+
+    @numba.njit
+    def _solve_compiled(H, b, x, lu):
+        laws.solve_small_into(H, b, x, lu)
+
+
+def test_the_law_into_the_packed_state_equals_the_law_on_arrays(rng):
+    # The compiled loop runs ndob_arm_into on views of its packed state and outputs (the state's y and C qd + G
+    # written over the previous ones, which the law reads first); ndob_arm_step runs it into new arrays.
+    n = 3
+    P = laws.ArmParams(rng.uniform(1, 5, n), rng.uniform(1, 5, n), rng.uniform(1, 5, n),
+                       np.diag(rng.uniform(1, 5, n)), rng.normal(size=n), 0.001)
+    S = laws.arm_initial_state(n)
+    Sa, Pa = laws.pack_arm_state(S), laws.pack_arm_params(P)
+    rd, wd = laws.ARM_STATE.reader(), laws.ARM_STATE.writer(("started",))
+    read_out = laws.ARM_OUT.reader()
+    for _ in range(4):
+        A = rng.normal(size=(n, n))
+        H, C, G = A @ A.T + np.eye(n), rng.normal(size=(n, n)), rng.normal(size=n)
+        args = tuple(rng.normal(size=n) for _ in range(6))
+        tau, S, o = laws.ndob_arm_step(P, S, H, C, G, *args)
+        # the same step on the packed arrays, as arm_control does it
+        Sv, out = rd(Sa, n), np.empty(laws.ARM_OUT.size(n))
+        ov = read_out(out, n)
+        laws.ndob_arm_into(laws.ARM_PARAMS.reader()(Pa, n), Sv, H, C, G, *args, ov, Sv.y, Sv.prev_n,
+                           np.empty((n + 3, n)))
+        wd(Sa, (True,), n)
+        Sv.prev_Dm[:] = ov.Dm_hat
+        Sv.prev_H[:] = H
+        assert np.allclose(ov.tau, tau, rtol=1e-13, atol=1e-13)
+        assert np.allclose(ov.Dm_hat, o.Dm_hat, rtol=1e-13, atol=1e-13)
+        got = laws.unpack_arm_state(Sa, n)
+        for a, b in zip(got, S):
+            assert np.allclose(a, b, rtol=1e-13, atol=1e-13)

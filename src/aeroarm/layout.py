@@ -165,8 +165,9 @@ class Layout:
     def reader(self):
         """A compiled-callable ``read(a, n)`` giving the record of a packed array: floats, flags and
         integers as scalars, 3-vectors and 3 x 3 matrices as tuples (as the laws take them), run-time
-        sized fields as views of ``a`` (no copy, no allocation in a kernel's step: the laws read their
-        parameters and state and return new arrays, never writing into what they were given)."""
+        sized fields as views of ``a`` (no copy, no allocation in a kernel's step). A law that writes into
+        such a view writes into ``a`` (the allocation-free laws, e.g. ``ndob_arm_into``, update their state
+        so)."""
         if self._reader is None:
             if self.record is None:
                 raise ValueError(f"{self.name}: a reader needs a record type")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _jit
-from .._jit import jitable, kernel, matvec
+from .._jit import jitable, kernel
 from ..models.platform import Platform
 from .allocation import allocate_into
 from .base import Command
@@ -60,19 +60,20 @@ def actuate_into(rotors, fully_actuated, f_max, tau_max, B, Br, rows, K, k0, A, 
         joint_sat[i] = abs(x) > tau_max[i]
         app_tau[i] = min(max(x, -tau_max[i]), tau_max[i]) if joint_sat[i] else x
     if rotors:
-        w_d = np.empty(6)
-        for k in range(3):
-            w_d[k] = f[k]
-            w_d[3 + k] = M[k]
+        w_d = (f[0], f[1], f[2], M[0], M[1], M[2])
         sat, _, settled = allocate_into(B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref,
                                         w_d, T, unalloc, axis_sat)
         if not settled:
             return False, False
-        w = matvec(B, T)
-        for k in range(3):
-            app_f[k] = w[k]
-            app_M[k] = w[3 + k]
-        return lateral_unallocated(fully_actuated, f, w, unalloc, axis_sat, sat), True
+        for k in range(3):  # B T
+            sf = 0.0
+            sm = 0.0
+            for i in range(T.shape[0]):
+                sf += B[k, i] * T[i]
+                sm += B[3 + k, i] * T[i]
+            app_f[k] = sf
+            app_M[k] = sm
+        return lateral_unallocated(fully_actuated, f, app_f, unalloc, axis_sat, sat), True
     for k in range(6):
         unalloc[k] = 0.0
         axis_sat[k] = False

@@ -55,20 +55,64 @@ PRIORITIES_FULL = {
 MULTIPLIER_TOL = 1e-12
 
 
-def lstsq_qr(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``argmin ||A x - b||`` for ``A`` (m, n) of full column rank: LAPACK's ``dgels`` (QR); in a kernel
-    NumPy's ``lstsq`` (the SVD-based ``dgelsd``: the same minimiser, to rounding). A rank-deficient
-    ``A`` raises ``numpy.linalg.LinAlgError``."""
-    _, sol, info = _dgels(A, b)
+def lstsq_cols_into(A, cols, k, b, x, QR):
+    """``x[:k] = argmin ||A[:, cols[:k]] x - b||`` for columns of full rank; ``QR`` (m + 2, max(m, n)) scratch. In
+    Python LAPACK's ``dgels``; in a kernel a Householder QR of its own in ``QR`` (the columns' copy, then the
+    reflectors below the diagonal and R above it, R's diagonal in row ``m``, ``Q^T b`` in row ``m + 1``),
+    which makes no array: for the allocator's few columns a LAPACK call, with its copies, costs more than
+    the solve. Rank-deficient columns raise ``numpy.linalg.LinAlgError``."""
+    _, sol, info = _dgels(A[:, cols[:k]], b)
     if info != 0:
-        raise np.linalg.LinAlgError(f"lstsq_qr: rank-deficient matrix (dgels info {info})")
-    return sol[:A.shape[1]]
+        raise np.linalg.LinAlgError(f"lstsq_cols_into: rank-deficient columns (dgels info {info})")
+    x[:k] = sol[:k]
+
+
+def _lstsq_cols_householder(A, cols, k, b, x, QR):
+    """:func:`lstsq_cols_into` in a kernel: Householder QR (Golub and Van Loan, alg. 5.3.2) in ``QR``."""
+    m = A.shape[0]
+    d, y = QR[m, :k], QR[m + 1, :m]
+    for j in range(k):
+        for i in range(m):
+            QR[i, j] = A[i, cols[j]]
+    for i in range(m):
+        y[i] = b[i]
+    for j in range(k):
+        nrm = 0.0
+        for i in range(j, m):
+            nrm += QR[i, j] * QR[i, j]
+        nrm = np.sqrt(nrm)
+        if not nrm > 0.0:
+            raise np.linalg.LinAlgError("lstsq_cols_into: rank-deficient columns")
+        alpha = -nrm if QR[j, j] >= 0.0 else nrm  # R_jj; v = x - alpha e_1 (no cancellation)
+        QR[j, j] -= alpha
+        vtv = 0.0
+        for i in range(j, m):
+            vtv += QR[i, j] * QR[i, j]
+        d[j] = alpha
+        for c in range(j + 1, k):  # (I - 2 v v^T / v^T v) on the columns right of j, then on b
+            t = 0.0
+            for i in range(j, m):
+                t += QR[i, j] * QR[i, c]
+            t = 2.0 * t / vtv
+            for i in range(j, m):
+                QR[i, c] -= t * QR[i, j]
+        t = 0.0
+        for i in range(j, m):
+            t += QR[i, j] * y[i]
+        t = 2.0 * t / vtv
+        for i in range(j, m):
+            y[i] -= t * QR[i, j]
+    for j in range(k - 1, -1, -1):  # R x = (Q^T b)[:k]
+        t = y[j]
+        for c in range(j + 1, k):
+            t -= QR[j, c] * x[c]
+        x[j] = t / d[j]
 
 
 if _jit.ENABLED:
-    @_jit.overload(lstsq_qr)
-    def _lstsq_qr_compiled(A, b):
-        return lambda A, b: np.linalg.lstsq(A, b)[0]
+    @_jit.overload(lstsq_cols_into)
+    def _lstsq_cols_into_compiled(A, cols, k, b, x, QR):
+        return _lstsq_cols_householder
 
 
 @jitable
@@ -77,26 +121,43 @@ def bounded_lsq_into(A, b, lo, hi, x0, max_iter, x):
     active set, Lawson & Hanson ch. 23; Haerkegaard's form for control allocation); True when it
     settled.
 
-    ``x0`` is the starting point; it is clipped into the box, and the entries it puts on a bound
-    start in the working set. Each iteration solves the least-squares problem of the free entries
-    (:func:`lstsq_qr`) with the others held on their bounds: a feasible solution whose multipliers
-    all have the right sign is the minimiser; otherwise the most negative multiplier frees its
-    entry, or a blocking bound joins the working set. False if the working set has not settled
-    after ``max_iter`` iterations.
+    ``x0`` is the starting point (it may be ``x``'s memory); it is clipped into the box, and the entries it
+    puts on a bound start in the working set. Each iteration solves the least-squares problem of the free
+    entries (:func:`lstsq_cols_into`) with the others held on their bounds: a feasible solution whose
+    multipliers all have the right sign is the minimiser; otherwise the most negative multiplier frees its
+    entry, or a blocking bound joins the working set. False if the working set has not settled after
+    ``max_iter`` iterations. It makes two arrays (its working set and its scratch), not one per iteration.
     """
-    n = A.shape[1]
-    state = np.zeros(n, dtype=np.int64)  # -1: held at its lower bound, 1: at its upper bound, 0: free
+    m, n = A.shape
+    state = np.zeros(2 * n, dtype=np.int64)  # -1: held at its lower bound, 1: at its upper bound, 0: free
+    free = state[n:]  # the free entries' indices
+    wk = np.empty((m + 4, max(m, n)))  # the least squares' scratch (m + 2 rows), the step p, the residual r
+    QR, p, r = wk[:m + 2], wk[m + 2, :n], wk[m + 3, :m]
+    tol = 0.0  # MULTIPLIER_TOL max |A^T b|
     for i in range(n):
         x[i] = min(max(x0[i], lo[i]), hi[i])
         state[i] = -1 if x[i] <= lo[i] else (1 if x[i] >= hi[i] else 0)
-    tol = MULTIPLIER_TOL * np.max(np.abs(A.T @ b))
+        t = 0.0
+        for j in range(m):
+            t += A[j, i] * b[j]
+        tol = max(tol, abs(t))
+    tol *= MULTIPLIER_TOL
     for _ in range(max_iter):
-        free = np.nonzero(state == 0)[0]
-        r = b - A @ x
-        p = lstsq_qr(A[:, free], r) if free.shape[0] else np.zeros(0)
+        nf = 0
+        for i in range(n):
+            if state[i] == 0:
+                free[nf] = i
+                nf += 1
+        for j in range(m):  # r = b - A x
+            t = b[j]
+            for i in range(n):
+                t -= A[j, i] * x[i]
+            r[j] = t
+        if nf:
+            lstsq_cols_into(A, free, nf, r, p, QR)
         # The longest step along p that keeps the free entries in the box, and what blocks it.
         alpha, block, side = 1.0, -1, 0
-        for k in range(free.shape[0]):
+        for k in range(nf):
             i, pi = free[k], p[k]
             target = x[i] + pi
             if target > hi[i] and pi > 0.0:
@@ -108,23 +169,30 @@ def bounded_lsq_into(A, b, lo, hi, x0, max_iter, x):
                 if a < alpha:
                     alpha, block, side = a, i, -1
         if block >= 0:
-            for k in range(free.shape[0]):
+            for k in range(nf):
                 x[free[k]] += alpha * p[k]
             x[block] = hi[block] if side > 0 else lo[block]
             state[block] = side
             for i in range(n):
                 x[i] = min(max(x[i], lo[i]), hi[i])
             continue
-        for k in range(free.shape[0]):
+        for k in range(nf):
             x[free[k]] += p[k]
-        # Multipliers of the bounds held: g_i >= 0 at a lower bound, g_i <= 0 at an upper one.
-        g = A.T @ (A @ x - b)
+        # Multipliers of the bounds held, g = A^T (A x - b): g_i >= 0 at a lower bound, g_i <= 0 at an upper one.
+        for j in range(m):
+            t = -b[j]
+            for i in range(n):
+                t += A[j, i] * x[i]
+            r[j] = t
         worst, worst_m = -1, -tol
         for i in range(n):
             if state[i] != 0:
-                m = g[i] if state[i] < 0 else -g[i]
-                if m < worst_m:
-                    worst, worst_m = i, m
+                g = 0.0
+                for j in range(m):
+                    g += A[j, i] * r[j]
+                mult = g if state[i] < 0 else -g
+                if mult < worst_m:
+                    worst, worst_m = i, mult
         if worst < 0:
             return True
         state[worst] = 0
@@ -170,42 +238,48 @@ def allocate_into(B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res
     (the caller solves with SciPy's BVLS instead)."""
     nr = rows.shape[0]
     n = k0.shape[0]
-    wr = np.empty(nr)
-    for j in range(nr):
-        wr[j] = w_d[rows[j]]
-    T0 = matvec(K, wr) + k0
-    # Least-squares residual w_r - B_r T = (I - B_r B_r^+) w_r: the demand outside the range of B_r.
-    res = wr - matvec(Br, T0)
-    off = np.zeros(nr, dtype=np.bool_)
-    unallocatable = False
-    for j in range(nr):
-        r = abs(res[j])
-        if r > RESIDUAL_TOL * abs(wr[j]) and r > res_floor[j]:
-            off[j] = True
-            unallocatable = True
-    inside = True
-    for i in range(n):
-        if not (lo[i] <= T0[i] <= hi[i]):
-            inside = False
+    for i in range(n):  # T0 = K w_r + k0 (into T: the interior answer, or the active set's start)
+        s = 0.0
+        for j in range(nr):
+            s += K[i, j] * w_d[rows[j]]
+        T[i] = s + k0[i]
     for k in range(6):
         unalloc[k] = 0.0
         axis_sat[k] = False
-    if inside:  # interior: the least-squares thrusts; what they leave is logged, flagged beyond rounding
+    # Least-squares residual w_r - B_r T0 = (I - B_r B_r^+) w_r: the demand outside the range of B_r.
+    unallocatable = False
+    for j in range(nr):
+        s = 0.0
         for i in range(n):
-            T[i] = T0[i]
-        for j in range(nr):
-            unalloc[rows[j]] = res[j]
-            axis_sat[rows[j]] = off[j]
+            s += Br[j, i] * T[i]
+        res = w_d[rows[j]] - s
+        unalloc[rows[j]] = res
+        if abs(res) > RESIDUAL_TOL * abs(w_d[rows[j]]) and abs(res) > res_floor[j]:
+            axis_sat[rows[j]] = True
+            unallocatable = True
+    inside = True
+    for i in range(n):
+        if not (lo[i] <= T[i] <= hi[i]):
+            inside = False
+    if inside:  # interior: the least-squares thrusts; what they leave is logged, flagged beyond rounding
         return unallocatable, unallocatable, True
-    b = np.concatenate((sqrtW * wr, b_reg))
-    if not bounded_lsq_into(A, b, T_min, T_max, T0, 3 * n + 3, T):
+    b = np.empty(nr + b_reg.shape[0])
+    for j in range(nr):
+        b[j] = sqrtW[j] * w_d[rows[j]]
+    for j in range(b_reg.shape[0]):
+        b[nr + j] = b_reg[j]
+    if not bounded_lsq_into(A, b, T_min, T_max, T, 3 * n + 3, T):  # (x0 = T0 read before T is written)
         return False, unallocatable, False
     for i in range(n):
         T[i] = min(max(T[i], T_min[i]), T_max[i])
-    applied = matvec(B, T)
     saturated = False
-    for j in range(nr):
-        unalloc[rows[j]] = wr[j] - applied[rows[j]]
+    for k in range(6):
+        unalloc[k] = 0.0
+    for j in range(nr):  # w_r - B_r T
+        s = 0.0
+        for i in range(n):
+            s += B[rows[j], i] * T[i]
+        unalloc[rows[j]] = w_d[rows[j]] - s
     for k in range(6):
         axis_sat[k] = abs(unalloc[k]) > SATURATION_FRACTION * w_ref[k]
         saturated = saturated or axis_sat[k]

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import get3, get33, jitable, kernel, matvec, put3, some
+from .._jit import get3, get33, jitable, kernel, put3, some
 from ..geometry import as_floats as _v  # arrays in, floats computed on
 from ..geometry import euler_zyx_of
 from ..layout import Layout
@@ -105,17 +105,6 @@ def clamp_force(A: np.ndarray, az_min: float, tan_tilt_max: float) -> tuple[np.n
     (``A`` itself when none did)."""
     Ac, clamped = _clamp_force_t(A, az_min, tan_tilt_max)
     return (np.array(Ac), True) if clamped else (A, False)
-
-
-@jitable
-def adapt(dhat: np.ndarray, rate: np.ndarray, dt: float, bound: np.ndarray, freeze) -> np.ndarray:
-    """Forward-Euler adaptation ``dhat + dt rate`` held on frozen axes, projected on ``|dhat_i| <= bound_i``.
-
-    ``freeze`` is a bool array (True = hold that axis) or ``None`` (nothing frozen)."""
-    nxt = dhat + dt * rate
-    if freeze is not None:
-        nxt = np.where(some(freeze), dhat, nxt)
-    return np.minimum(np.maximum(nxt, -bound), bound)
 
 
 def position_asmc(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d, v_d, a_d, dhat, freeze,
@@ -246,17 +235,43 @@ def arm_asmc(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_
     -------
     tau : (n,) [N m]; S : (n,) surface [rad/s]; e : (n,) [rad]; dhat_next : (n,)
     """
-    e = q - q_d  # (59)
-    ed = qd - qd_d  # (59)
-    le = lam * e
-    qr_d = qd_d - le  # (60) q_r' = q_d' - Lambda_q e
-    qr_dd = qdd_d - lam * ed  # (60) q_r'' = q_d'' - Lambda_q e'
-    S = ed + le  # (61) S_q = q' - q_r'
-    tau = matvec(H, qr_dd) + matvec(C, qr_d) + G - k_v * ed - k_p * e - dhat  # (62) corrected (-Delta_hat)
-    if k_s is not None:
-        tau = tau - some(k_s) * np.minimum(np.maximum(S / eps, -1.0), 1.0)  # boundary layer (A.3 option)
-    dhat_next = adapt(dhat, adapt_sign * gamma * S, dt, bound, freeze)  # (63) Delta_hat_m' = +Gamma_q S_q
+    n = q.shape[0]
+    tau, S, e, dhat_next = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    arm_asmc_into(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_d, qdd_d, dhat, freeze,
+                  adapt_sign, tau, S, e, dhat_next)
     return tau, S, e, dhat_next
+
+
+@jitable
+def arm_asmc_into(H, C, G, lam, k_v, k_p, gamma, k_s, eps, bound, dt, q, qd, q_d, qd_d, qdd_d, dhat, freeze,
+                  adapt_sign, tau, S, e, dhat_next):
+    """:func:`arm_asmc` into the arrays ``tau, S, e, dhat_next``, making none. ``dhat_next`` may be
+    ``dhat``'s memory (each entry is read before it is written)."""
+    n = q.shape[0]
+    for i in range(n):
+        e[i] = q[i] - q_d[i]  # (59)
+        S[i] = (qd[i] - qd_d[i]) + lam[i] * e[i]  # (61) S_q = q' - q_r'
+    for r in range(n):
+        Hq = 0.0  # H q_r'', (60) q_r'' = q_d'' - Lambda_q e'
+        Cq = 0.0  # C q_r', (60) q_r' = q_d' - Lambda_q e
+        for c in range(n):
+            Hq += H[r, c] * (qdd_d[c] - lam[c] * (qd[c] - qd_d[c]))
+            Cq += C[r, c] * (qd_d[c] - lam[c] * e[c])
+        tau[r] = Hq + Cq + G[r] - k_v[r] * (qd[r] - qd_d[r]) - k_p[r] * e[r] - dhat[r]  # (62) corrected (-Delta_hat)
+    if k_s is not None:  # boundary layer (A.3 option)
+        ks = some(k_s)
+        for i in range(n):
+            tau[i] = tau[i] - ks[i] * min(max(S[i] / eps, -1.0), 1.0)
+    # (63) Delta_hat_m' = +Gamma_q S_q: forward Euler, held on frozen joints, projected on |Delta_hat_i| <= bound_i
+    for i in range(n):
+        dhat_next[i] = dhat[i] + dt * (adapt_sign * gamma[i] * S[i])
+    if freeze is not None:
+        fr = some(freeze)
+        for i in range(n):
+            if fr[i]:
+                dhat_next[i] = dhat[i]
+    for i in range(n):
+        dhat_next[i] = min(max(dhat_next[i], -bound[i]), bound[i])
 
 
 # -- Lyapunov functions (for tests and diagnostics) -------------------------------------------------
@@ -376,16 +391,15 @@ def _position_asmc_t(m, g, lam, k_v, k_p, gamma, k_s, eps, bound, dt, p, v, p_d,
     e = (p[0] - p_d[0], p[1] - p_d[1], p[2] - p_d[2])  # (38)
     ed = (v[0] - v_d[0], v[1] - v_d[1], v[2] - v_d[2])  # (38)
     S = (ed[0] + lam[0] * e[0], ed[1] + lam[1] * e[1], ed[2] + lam[2] * e[2])  # (39)
-    A = [m * (a_d[0] - lam[0] * ed[0]) - k_v[0] * ed[0] - k_p[0] * e[0] - dhat[0],
+    A = (m * (a_d[0] - lam[0] * ed[0]) - k_v[0] * ed[0] - k_p[0] * e[0] - dhat[0],
          m * (a_d[1] - lam[1] * ed[1]) - k_v[1] * ed[1] - k_p[1] * e[1] - dhat[1],
-         m * (a_d[2] - lam[2] * ed[2]) - k_v[2] * ed[2] - k_p[2] * e[2] - dhat[2]]  # (40)
-    A[2] += m * g
+         (m * (a_d[2] - lam[2] * ed[2]) - k_v[2] * ed[2] - k_p[2] * e[2] - dhat[2]) + m * g)  # (40)
     if k_s is not None:
         sw = _sat_t(some(k_s), S, eps)
-        A = [A[0] - sw[0], A[1] - sw[1], A[2] - sw[2]]
+        A = (A[0] - sw[0], A[1] - sw[1], A[2] - sw[2])
     rate = (adapt_sign * gamma[0] * S[0], adapt_sign * gamma[1] * S[1], adapt_sign * gamma[2] * S[2])
     dhat_next = _adapt_t(dhat, rate, dt, bound, freeze)
-    return (A[0], A[1], A[2]), S, e, dhat_next
+    return A, S, e, dhat_next
 
 
 @jitable
@@ -451,9 +465,9 @@ def _outer_t(k_phi, rpy, rpy_d, rpy_d_dot):
     """The outer attitude law on 3-sequences: ``W(Phi) [Phi_d' + K_Phi e]`` with ``e = Phi_d - Phi`` (yaw
     wrapped), A.5's correction of (48); ``k_phi = None`` is (48) as printed, ``W(Phi) e`` (the matrix shown
     there is W^-1)."""
-    e = [rpy_d[0] - rpy[0], rpy_d[1] - rpy[1], wrap(rpy_d[2] - rpy[2])]
+    e = (rpy_d[0] - rpy[0], rpy_d[1] - rpy[1], wrap(rpy_d[2] - rpy[2]))  # (tuples: no list is made)
     if k_phi is not None:
-        e = [rpy_d_dot[0] + k_phi[0] * e[0], rpy_d_dot[1] + k_phi[1] * e[1], rpy_d_dot[2] + k_phi[2] * e[2]]
+        e = (rpy_d_dot[0] + k_phi[0] * e[0], rpy_d_dot[1] + k_phi[1] * e[1], rpy_d_dot[2] + k_phi[2] * e[2])
     return _euler_rates_t(rpy[0], rpy[1], e)
 
 
@@ -469,7 +483,19 @@ def _sat_row_sum(row, sat):
 
 @jitable
 def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, a_d, rpy_ref):
-    """One control period of the UAV ASMC (spec A.1-A.7).
+    """One control period of the UAV ASMC: :func:`uav_asmc_step_floats` with its results as arrays."""
+    f_B, M_B, N, d = uav_asmc_step_floats(prm, st, p, v, R, w, axis_sat, p_d, v_d, a_d, rpy_ref)
+    st_next = UAVState(np.array(N.dhat_p), np.array(N.dhat_o), np.array(N.chi), np.array(N.f1_x), np.array(N.f1_v),
+                       np.array(N.f2_x), np.array(N.f2_v), True)
+    diag = UAVDiag(np.array(d.A), np.array(d.S_p), np.array(d.e_p), d.dhat_p, np.array(d.rpy_d), np.array(d.w_d),
+                   np.array(d.S_o), d.chi, d.dhat_o, d.clamped)
+    return np.array(f_B), np.array(M_B), st_next, diag
+
+
+@jitable
+def uav_asmc_step_floats(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, a_d, rpy_ref):
+    """One control period of the UAV ASMC (spec A.1-A.7), on floats: its results are 3-tuples (no array is
+    made; :func:`uav_asmc_step` gives them as arrays).
 
     Parameters
     ----------
@@ -491,7 +517,7 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
     freeze_p = freeze_o = None  # nothing held: the adaptation runs on every axis
     if axis_sat is not None and prm.freeze:
         sa = some(axis_sat)
-        sat = [bool(sa[k]) for k in range(6)]
+        sat = (bool(sa[0]), bool(sa[1]), bool(sa[2]), bool(sa[3]), bool(sa[4]), bool(sa[5]))
         if prm.fully_actuated:  # position_freeze: axis i when sum_k sat_k |R_ik| > FREEZE_COUPLING
             freeze_p = (_sat_row_sum(Rr[0], sat) > FREEZE_COUPLING, _sat_row_sum(Rr[1], sat) > FREEZE_COUPLING,
                         _sat_row_sum(Rr[2], sat) > FREEZE_COUPLING)
@@ -547,15 +573,12 @@ def uav_asmc_step(prm: UAVParams, st: UAVState, p, v, R, w, axis_sat, p_d, v_d, 
         wn, zeta, dt_f = prm.cmd_filter
         f1_x, f1_v = _filter3_t(wn, zeta, dt_f, f1_x, f1_v, u1)
         f2_x, f2_v = _filter3_t(wn, zeta, dt_f, f2_x, f2_v, w_d)
-    f1_x, f1_v, f2_x, f2_v = np.array(f1_x), np.array(f1_v), np.array(f2_x), np.array(f2_v)
     M_B, S_o, e_w, chi, dhat_o = _attitude_asmc_t(_v(prm.J), _v(prm.lam_o), _v(prm.k_po), _v(prm.k_i),
                                                   _v(prm.gamma_o), None if prm.k_s_o is None else _v(prm.k_s_o),
                                                   prm.eps_o, _v(prm.bound_o), prm.dt, _v(w), w_d, w_d_dot, chi0,
                                                   dhat_o0, freeze_o, prm.adapt_sign_o)  # (49)-(53)
-    st_next = UAVState(np.array(dhat_p), np.array(dhat_o), np.array(chi), f1_x, f1_v, f2_x, f2_v, True)
-    diag = UAVDiag(np.array(A), np.array(S_p), np.array(e_p), st.dhat_p, np.array(rpy_df), np.array(w_d),
-                   np.array(S_o), st.chi, st.dhat_o, clamped)
-    return np.array(f_B), np.array(M_B), st_next, diag
+    st_next = UAVState(dhat_p, dhat_o, chi, f1_x, f1_v, f2_x, f2_v, True)
+    return f_B, M_B, st_next, UAVDiag(A, S_p, e_p, st.dhat_p, rpy_df, w_d, S_o, st.chi, st.dhat_o, clamped)
 
 
 # -- the compiled path: uav_asmc_step on packed arrays ------------------------------------------------
@@ -602,8 +625,8 @@ def UAV_KERNEL(Pa, Sa, p, v, R, w, axis_sat, has_sat, p_d, v_d, a_d, rpy_ref, ou
     :data:`UAV_STATE`); ``axis_sat`` (6,) bool, read when ``has_sat`` is nonzero. ``Sa`` is
     updated in place and ``out`` receives the command and the diagnostics (:data:`UAV_OUT`)."""
     sat = axis_sat if has_sat != 0.0 else None
-    f_B, M_B, nxt, d = uav_asmc_step(_read_params(Pa, 0), _read_state(Sa, 0), p, v, R, w, sat, p_d, v_d, a_d,
-                                     rpy_ref)
+    f_B, M_B, nxt, d = uav_asmc_step_floats(_read_params(Pa, 0), _read_state(Sa, 0), p, v, R, w, sat, p_d, v_d, a_d,
+                                            rpy_ref)
     _write_state(Sa, nxt, 0)
     _write_command(out, (f_B, M_B), 0)
     _write_diag(out, d, 0)

@@ -21,9 +21,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import dgesv as _dgesv
 
-from .. import _jit
 from .._jit import get3, get33, jitable, kernel, matvec, put3, put33
 from ..geometry import as_floats as _v  # arrays in, floats computed on
 from ..geometry import euler_zyx_of, quat_of
@@ -549,7 +547,24 @@ def uav_initial_state() -> UAVState:
 
 @jitable
 def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
-    """One control step of NDOBC (``P.observers``) or of Lee's geometric controller.
+    """One control step of NDOBC (``P.observers``) or of Lee's geometric controller: :func:`uav_step_floats`
+    with its results as arrays (``f_B, M_B``, the new state, a :class:`UAVOut` of arrays)."""
+    f_B, M_B, N, o = uav_step_floats(P, S, x, u_app, r)
+    Dp_a, Do_a = np.array(o.Dp_hat), np.array(o.Do_hat)
+    S_new = UAVState(True, np.array(N.y_p), np.array(N.y_o), N.prev_R, N.prev_e_v, N.prev_a_d, N.prev_e, Dp_a,
+                     N.prev_n_o, Do_a, N.prev_e_w, N.prev_e_R, N.b1_prev, N.R_d_prev, N.w_f, N.wd_f, N.tilt, N.tilt_d,
+                     N.tilt_dd)
+    f_B, M_B = np.array(f_B), np.array(M_B)
+    out = UAVOut(f_B, M_B, Dp_a, Do_a, np.array(o.A), np.array(o.R_d), np.array(o.w_d), np.array(o.w_d_dot),
+                 np.array(o.e_P), np.array(o.e_v), np.array(o.e_R), np.array(o.e_w))
+    return f_B, M_B, S_new, out
+
+
+@jitable
+def uav_step_floats(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
+    """One control step of NDOBC (``P.observers``) or of Lee's geometric controller, on floats: its
+    results are 3-tuples and rows of floats (what the compiled loop writes into its buffers without
+    making an array; :func:`uav_step` gives them as arrays).
 
     Parameters
     ----------
@@ -560,10 +575,10 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
 
     Returns
     -------
-    f_B, M_B : command (body frame, arrays); new state; :class:`UAVOut`
+    f_B, M_B : command (body frame, 3-tuples); new state; :class:`UAVOut` (of tuples)
 
     The arithmetic is on floats and 3-tuples (a step is a few hundred scalar operations, each far
-    cheaper than a NumPy call on a 3-vector); arrays are made only for what leaves the step.
+    cheaper than a NumPy call on a 3-vector); no array is made.
     """
     p, v, R, w = _v(x[0]), _v(x[1]), _v(x[2]), _v(x[3])
     p_d, v_d, a_d, j_d, s_d, psi, psi_d, psi_dd, rpy, rpy_d, rpy_dd = r
@@ -653,13 +668,9 @@ def uav_step(P: UAVParams, S: UAVState, x: tuple, u_app: tuple, r: tuple):
     else:
         Do_hat = _Z3T
     M_B, e_R, e_w, n_o = _attitude_law(P.J, P.K_R, P.K_w, R, w, R_d, w_d, w_d_dot, Do_hat, RtRd)  # (26)-(28)
-    Dp_a, Do_a = np.array(Dp_hat), np.array(Do_hat)
-    S_new = UAVState(True, np.array(y_p), np.array(y_o), R, e_v, a_d, e, Dp_a, n_o, Do_a, e_w, e_R, b1_prev, R_d,
-                     w_f, wd_f, tilt, tilt_d, tilt_dd)
-    f_B, M_B = np.array(f_B), np.array(M_B)
-    out = UAVOut(f_B, M_B, Dp_a, Do_a, np.array(A), np.array(R_d), np.array(w_d), np.array(w_d_dot),
-                 np.array(e_P), np.array(e_v), np.array(e_R), np.array(e_w))
-    return f_B, M_B, S_new, out
+    S_new = UAVState(True, y_p, y_o, R, e_v, a_d, e, Dp_hat, n_o, Do_hat, e_w, e_R, b1_prev, R_d, w_f, wd_f, tilt,
+                     tilt_d, tilt_dd)
+    return f_B, M_B, S_new, UAVOut(f_B, M_B, Dp_hat, Do_hat, A, R_d, w_d, w_d_dot, e_P, e_v, e_R, e_w)
 
 
 # -- the compiled path: uav_step on packed arrays -----------------------------------------------------
@@ -704,7 +715,7 @@ def UAV_KERNEL(Pa, Sa, p, v, R, w, f_app, M_app, r_p, r_v, r_a, r_j, r_s, psi, p
     """:func:`uav_step` with its parameters ``Pa`` and state ``Sa`` packed (:data:`UAV_PARAMS`,
     :data:`UAV_STATE`): ``Sa`` is updated in place and ``out`` receives the outputs (:data:`UAV_OUT`),
     the desired attitude's roll, pitch, yaw and quaternion included."""
-    _, _, N, o = uav_step(_read_params(Pa, 0), _read_state(Sa, 0), (p, v, R, w), (f_app, M_app),
+    _, _, N, o = uav_step_floats(_read_params(Pa, 0), _read_state(Sa, 0), (p, v, R, w), (f_app, M_app),
                           (r_p, r_v, r_a, r_j, r_s, psi, psi_d, psi_dd, rpy, rpy_d, rpy_dd))
     _write_state(Sa, N, 0)  # (N.started is True: the step has run)
     _write_out(out, (o.f_B, o.M_B, o.Dp_hat, o.Do_hat, o.A, o.R_d, o.w_d, o.w_d_dot, o.e_P, o.e_v, o.e_R, o.e_w,
@@ -746,51 +757,110 @@ def arm_initial_state(n: int) -> ArmState:
     return ArmState(False, z, np.eye(n), z, z)
 
 
-def solve_small(H: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``H^-1 b`` by LAPACK's ``dgesv`` called directly: the same LU with partial pivoting as
-    ``numpy.linalg.solve`` (the same bits, the tests compare them) without its ~3 us of argument
-    checks, which dominate for a 3 x 3 system. A singular ``H`` raises ``numpy.linalg.LinAlgError``."""
-    _, _, x, info = _dgesv(H, b)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"solve_small: singular matrix (dgesv info {info})")
-    return x
+@jitable
+def solve_small_into(H, b, x, lu):
+    """``x = H^-1 b`` for a small ``H`` (n, n); ``lu`` (n, n) scratch: an LU factorization with partial
+    pivoting (the algorithm of LAPACK's ``dgesv``, unblocked), making no array. For the few joints of an
+    arm a LAPACK call costs more than the solve, with its copies of ``H`` and ``b``; one function for both
+    engines gives them the same bits. A singular ``H`` raises ``numpy.linalg.LinAlgError``."""
+    n = b.shape[0]
+    for r in range(n):
+        x[r] = b[r]
+        for c in range(n):
+            lu[r, c] = H[r, c]
+    for k in range(n):
+        p = k  # the pivot: the largest |entry| of column k on or below the diagonal
+        big = abs(lu[k, k])
+        for r in range(k + 1, n):
+            if abs(lu[r, k]) > big:
+                p, big = r, abs(lu[r, k])
+        if not big > 0.0:  # (zero or NaN)
+            raise np.linalg.LinAlgError("solve_small_into: singular matrix")
+        if p != k:
+            for c in range(n):
+                lu[k, c], lu[p, c] = lu[p, c], lu[k, c]
+            x[k], x[p] = x[p], x[k]
+        for r in range(k + 1, n):
+            f = lu[r, k] / lu[k, k]
+            for c in range(k + 1, n):
+                lu[r, c] -= f * lu[k, c]
+            x[r] -= f * x[k]
+    for r in range(n - 1, -1, -1):
+        s = x[r]
+        for c in range(r + 1, n):
+            s -= lu[r, c] * x[c]
+        x[r] = s / lu[r, r]
 
 
-if _jit.ENABLED:
-    @_jit.overload(solve_small)
-    def _solve_small_compiled(H, b):  # in a kernel: NumPy's solve, LAPACK's dgesv as above
-        return lambda H, b: np.linalg.solve(H, b)
+@jitable
+def arm_observer_rate_into(K_o, H, n_qd, tau, Dm_hat, y_dot, work):
+    """``y_dot`` of (35), corrected: ``X^-1 H^-1 (C qd + G - tau - Dm_hat)``; ``tau`` is the applied torque.
+    ``work`` (n + 2, n) scratch; makes no array in a kernel."""
+    n = y_dot.shape[0]
+    b, x, lu = work[0], work[1], work[2:]
+    for i in range(n):
+        b[i] = n_qd[i] - tau[i] - Dm_hat[i]
+    solve_small_into(H, b, x, lu)
+    for r in range(n):  # (35)
+        s = 0.0
+        for c in range(n):
+            s += K_o[r, c] * x[c]
+        y_dot[r] = s
 
 
 @jitable
 def arm_observer_rate(K_o, H, n_qd, tau, Dm_hat):
-    """``y_dot`` of (35), corrected: ``X^-1 H^-1 (C qd + G - tau - Dm_hat)``; ``tau`` is the applied torque.
-    """
-    return matvec(K_o, solve_small(H, n_qd - tau - Dm_hat))  # (35)
+    """:func:`arm_observer_rate_into` as a new array."""
+    n = np.shape(H)[0]
+    y_dot = np.empty(n)
+    arm_observer_rate_into(K_o, H, n_qd, tau, Dm_hat, y_dot, np.empty((n + 2, n)))
+    return y_dot
 
 
 @jitable
 def ndob_arm_step(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app):
     """One step of the arm NDOB controller. ``H, C, G`` are the controller's model at ``(q, qd, R)``.
 
-    Returns ``tau``, the new state and an :class:`ArmOut`.
+    Returns ``tau``, the new state and an :class:`ArmOut` (:func:`ndob_arm_into` into new arrays).
     """
-    y = S.y
+    n = q.shape[0]
+    o = ArmOut(np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
+    y, n_qd = np.empty(n), np.empty(n)
+    ndob_arm_into(P, S, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app, o, y, n_qd, np.empty((n + 3, n)))
+    return o.tau, ArmState(True, y, H, n_qd, o.Dm_hat), o
+
+
+@jitable
+def ndob_arm_into(P: ArmParams, S: ArmState, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app, o: ArmOut, y, n_qd, work):
+    """One step of the arm NDOB controller into arrays, making none: ``o`` (an :class:`ArmOut` of arrays)
+    its outputs, ``y`` the new observer state and ``n_qd = C qd + G``; the next state is
+    ``(True, y, H, n_qd, o.Dm_hat)``. ``work`` (n + 3, n) scratch. ``S`` is read before anything is
+    written (its arrays may be the outputs')."""
+    n = q.shape[0]
+    y_dot = work[0]
     if S.started:
-        y = y + P.dt * arm_observer_rate(P.K_o, S.prev_H, S.prev_n, tau_app, S.prev_Dm)  # (35)
-    e = q - q_d  # E: e_q
-    ed = qd - qd_d
-    ge = P.gamma * e
-    qd_r = qd_d - ge  # qd_r = qd_d - gamma e_q
-    qdd_r = qdd_d - P.gamma * ed  # qdd_r = qdd_d - gamma ed_q
-    s = ed + ge  # s = qd - qd_r
-    p_x = matvec(P.K_o, qd)  # p(qd) = X^-1 qd
-    if not S.started:
-        y = P.Dm0 - p_x  # estimate starts at Dm0
-    Dm_hat = y + p_x  # (34)
-    tau = matvec(H, qdd_r) + matvec(C, qd_r) + G - P.gamma_p * e - P.gamma_v * ed - Dm_hat  # (33)
-    S_new = ArmState(True, y, H, matvec(C, qd) + G, Dm_hat)
-    return tau, S_new, ArmOut(tau, Dm_hat, e, ed, s)
+        arm_observer_rate_into(P.K_o, S.prev_H, S.prev_n, tau_app, S.prev_Dm, y_dot, work[1:])  # (35)
+        for i in range(n):
+            y[i] = S.y[i] + P.dt * y_dot[i]
+    for i in range(n):
+        o.e_q[i] = q[i] - q_d[i]  # E: e_q
+        o.ed_q[i] = qd[i] - qd_d[i]
+        o.s[i] = o.ed_q[i] + P.gamma[i] * o.e_q[i]  # s = qd - qd_r
+    for r in range(n):
+        p_x = 0.0  # p(qd) = X^-1 qd
+        Hq = 0.0  # H qdd_r, qdd_r = qdd_d - gamma ed_q
+        Cq = 0.0  # C qd_r, qd_r = qd_d - gamma e_q
+        Cqd = 0.0
+        for c in range(n):
+            p_x += P.K_o[r, c] * qd[c]
+            Hq += H[r, c] * (qdd_d[c] - P.gamma[c] * o.ed_q[c])
+            Cq += C[r, c] * (qd_d[c] - P.gamma[c] * o.e_q[c])
+            Cqd += C[r, c] * qd[c]
+        if not S.started:
+            y[r] = P.Dm0[r] - p_x  # estimate starts at Dm0
+        o.Dm_hat[r] = y[r] + p_x  # (34)
+        o.tau[r] = Hq + Cq + G[r] - P.gamma_p[r] * o.e_q[r] - P.gamma_v[r] * o.ed_q[r] - o.Dm_hat[r]  # (33)
+        n_qd[r] = Cqd + G[r]
 
 
 @jitable

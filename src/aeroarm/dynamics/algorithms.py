@@ -544,43 +544,57 @@ def aba(ji, jf, q, v, tau, gravity, qdd, work):
                 acc[i, off + r] += jf[i, _AXIS + r] * x
 
 
+@jitable
+def frame_work(nj):
+    """The arrays :func:`frame_kinematics_into` works in, for ``nj`` joints (allocate once, reuse every
+    call): local and world placements, placement scratch, joint velocities, a joint subspace."""
+    return (np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((3, 3)),
+            np.empty(3), np.empty((nj, 6)), np.empty((6, 6)))
+
+
 @unit
 def frame_kinematics(ji, jf, fjoint, ff, q, v, frame, p_W, v_W, J):
     """The frame ``frame``: ``p_W`` its origin in the world, ``v_W`` that point's linear velocity
     (world axes) and ``J`` (6, nv) its Jacobian in Pinocchio's LOCAL_WORLD_ALIGNED convention
     (linear velocity of the frame origin and angular velocity, world axes)."""
+    frame_kinematics_into(ji, jf, fjoint, ff, q, v, frame, p_W, v_W, J, frame_work(ji.shape[0]))
+
+
+@unit(allocates=False)
+def frame_kinematics_into(ji, jf, fjoint, ff, q, v, frame, p_W, v_W, J, work):
+    """:func:`frame_kinematics` in the arrays ``work`` (:func:`frame_work`): it makes no array."""
     nj = ji.shape[0]
-    Rl, pl, oR, op = _kinematics(ji, jf, q)
+    Rl, pl, oR, op, RJ, pJ, vel, S = work
+    placements_into(ji, jf, q, Rl, pl, RJ, pJ)
+    world_placements(ji, Rl, pl, oR, op)
     jnt = fjoint[frame]
-    pf = np.empty(3)
-    for r in range(3):
-        pf[r] = ff[frame, _FP + r]
+    pf0, pf1, pf2 = ff[frame, _FP], ff[frame, _FP + 1], ff[frame, _FP + 2]
     for r in range(J.shape[0]):
         for c in range(J.shape[1]):
             J[r, c] = 0.0
     if jnt < 0:
+        p_W[0], p_W[1], p_W[2] = pf0, pf1, pf2
         for r in range(3):
-            p_W[r] = pf[r]
             v_W[r] = 0.0
         return
     for r in range(3):
-        p_W[r] = oR[jnt, r, 0] * pf[0] + oR[jnt, r, 1] * pf[1] + oR[jnt, r, 2] * pf[2] + op[jnt, r]
+        p_W[r] = oR[jnt, r, 0] * pf0 + oR[jnt, r, 1] * pf1 + oR[jnt, r, 2] * pf2 + op[jnt, r]
     # the joint's velocity (local), then the frame point's: v + w x pf, turned to the world axes
-    vel = np.zeros((nj, 6))
     for i in range(nj):
         par = ji[i, _PARENT]
         if par >= 0:
             motion_to_child(Rl, pl, i, vel, par, vel, i)
+        else:
+            for r in range(6):
+                vel[i, r] = 0.0
         _add_subspace(ji, jf, i, v, vel, i)
-    w = vel[jnt, 3:6]
-    lin = np.empty(3)
-    lin[0] = vel[jnt, 0] + w[1] * pf[2] - w[2] * pf[1]
-    lin[1] = vel[jnt, 1] + w[2] * pf[0] - w[0] * pf[2]
-    lin[2] = vel[jnt, 2] + w[0] * pf[1] - w[1] * pf[0]
+    w0, w1, w2 = vel[jnt, 3], vel[jnt, 4], vel[jnt, 5]
+    lin0 = vel[jnt, 0] + w1 * pf2 - w2 * pf1
+    lin1 = vel[jnt, 1] + w2 * pf0 - w0 * pf2
+    lin2 = vel[jnt, 2] + w0 * pf1 - w1 * pf0
     for r in range(3):
-        v_W[r] = oR[jnt, r, 0] * lin[0] + oR[jnt, r, 1] * lin[1] + oR[jnt, r, 2] * lin[2]
+        v_W[r] = oR[jnt, r, 0] * lin0 + oR[jnt, r, 1] * lin1 + oR[jnt, r, 2] * lin2
     # columns: for each joint on the path, its subspace in world axes, shifted to the frame point
-    S = np.empty((6, 6))
     j = jnt
     while j >= 0:
         joint_subspace(ji, jf, j, S)
@@ -639,7 +653,7 @@ def joint_space_work(nj, nv):
     return (np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((3, 3)),
             np.empty(3), np.empty((nv, 6)), np.empty((nv, 6)), np.empty((nj, 6)), np.empty((nj, 6, 6)),
             np.empty((6, 6)), np.empty(6), np.empty((6, 6)), np.empty((6, 6)), np.empty(6), np.empty((6, nv)),
-            np.empty(6), np.empty((6, 6)), np.empty((5, 6)), np.empty((6, nv)), np.empty(nv, dtype=np.bool_))
+            np.empty(6), np.empty((5, 6)), np.empty((6, nv)), np.empty(nv, dtype=np.bool_))
 
 
 @unit
@@ -657,7 +671,7 @@ def joint_space_terms_into(ji, jf, q, v, g_W, M, C, g, work):
     """:func:`joint_space_terms` in the arrays ``work`` (:func:`joint_space_work`): it makes no array."""
     nj = ji.shape[0]
     nv = C.shape[0]
-    Rl, pl, oR, op, RJ, pJ, SWt, dSWt, vW, IW, S, col, T, Iloc, ag, IJ, fg, B, sc, Mi, anc = work
+    Rl, pl, oR, op, RJ, pJ, SWt, dSWt, vW, IW, S, col, T, Iloc, ag, IJ, fg, sc, Mi, anc = work
     placements_into(ji, jf, q, Rl, pl, RJ, pJ)
     world_placements(ji, Rl, pl, oR, op)
     # world-frame subspaces S^W (a row per column of J), their rates dS^W = v_j x S^W, body velocities v^W,
@@ -690,42 +704,36 @@ def joint_space_terms_into(ji, jf, q, v, g_W, M, C, g, work):
         ag[r] = -g_W[r]
         ag[3 + r] = 0.0
     IJ[:, :] = 0.0
-    sc[:, :] = 0.0  # rows: I e_k, e_k, two products, I v
+    sc[:, :] = 0.0  # rows: I u, u x* (I v), v x* (I u), v x u, I v
     Mi[:, :] = 0.0
     for i in range(nj):
-        # B_i column by column: B e_k = 1/2 (v x* (I e_k) - I (v x e_k) + e_k x* (I v))
-        _mat6_vec(IW[i], vW[i], sc[4])
-        for k in range(6):
-            sc[1, :] = 0.0
-            sc[1, k] = 1.0
-            for r in range(6):
-                sc[0, r] = IW[i, r, k]
-            force_cross(vW, i, sc, 0, sc, 2)
-            motion_cross(vW, i, sc, 1, sc, 3)
-            for r in range(6):
-                s = 0.0
-                for m in range(6):
-                    s += IW[i, r, m] * sc[3, m]
-                B[r, k] = sc[2, r] - s
-            force_cross(sc, 1, sc, 4, sc, 2)
-            for r in range(6):
-                B[r, k] = 0.5 * (B[r, k] + sc[2, r])
+        _mat6_vec(IW[i], vW[i], sc[4])  # I v
         anc[:] = False
         j = i
         while j >= 0:
             for cc in range(ji[j, _NVJ]):
                 anc[ji[j, _IV] + cc] = True
             j = ji[j, _PARENT]
-        for c in range(nv):  # M_i = I dJ + B J and I J on the ancestor columns
+        for c in range(nv):  # on the ancestor columns u = J e_c: I J and M_i = I dJ + B J, with B u (no B formed)
             if anc[c]:
                 for r in range(6):
                     s = 0.0
                     s2 = 0.0
                     for m in range(6):
-                        s += IW[i, r, m] * dSWt[c, m] + B[r, m] * SWt[c, m]
+                        s += IW[i, r, m] * dSWt[c, m]
                         s2 += IW[i, r, m] * SWt[c, m]
                     Mi[r, c] = s
                     IJ[r, c] = s2
+                    sc[0, r] = s2
+                # B u = 1/2 (v x* (I u) - I (v x u) + u x* (I v))
+                force_cross(vW, i, sc, 0, sc, 2)
+                motion_cross(vW, i, SWt, c, sc, 3)
+                force_cross(SWt, c, sc, 4, sc, 1)
+                for r in range(6):
+                    s = 0.0
+                    for m in range(6):
+                        s += IW[i, r, m] * sc[3, m]
+                    Mi[r, c] += 0.5 * (sc[2, r] - s + sc[1, r])
         _mat6_vec(IW[i], ag, fg)
         for r in range(nv):
             if anc[r]:

@@ -33,7 +33,7 @@ import numpy as np
 from .._jit import jitable, kernel
 from ..controllers import laws_asmc, laws_ndob, open_loop, pid
 from ..controllers.actuators import actuate_into, lateral_unallocated
-from ..dynamics.algorithms import aba_work, frame_kinematics, joint_space_terms_into, joint_space_work
+from ..dynamics.algorithms import aba_work, frame_kinematics_into, frame_work, joint_space_terms_into, joint_space_work
 from ..dynamics.flat import FRAME_FLOAT, JOINT_FLOAT, JOINT_INT, flatten
 from ..disturbances.packed import add_packed as _add_disturbances
 from ..disturbances.packed import packed_error
@@ -113,12 +113,13 @@ def held_offsets(n: int) -> np.ndarray:
 # -- the plant's generalized force (written once: the compiled engine's loop) --------------------------------
 @jitable
 def generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app_f, app_M, app_tau, dw, Q, J, Jp,
-                           pv, pe, ve):
+                           pv, pe, ve, fwork, pfwork):
     """``Q`` = the generalized force of the coupled plant (spec Part 1 C.3: ``[f_B + R^T Delta_p;
     M + Delta_o; tau + Delta_m] + J_ee^T [F_ee; tau_ee]``) or of the decoupled one (C.3, F: the arm feels
     ``J_p^T R^T F_ee + J_w^T R^T tau_ee``, the UAV too with ``reaction``), for the applied wrench and the
     disturbance record ``dw`` (force_W, moment_B, joint, F_ee_W, tau_ee_W). ``J`` (6, nv), ``Jp`` (6, n),
-    ``pv``, ``pe``, ``ve`` scratch."""
+    ``pv``, ``pe``, ``ve`` scratch; ``fwork``, ``pfwork``: :func:`frame_work` of the plant's and the arm's
+    models."""
     n = cfg.n
     ee = 6 + n
     F0, F1, F2 = dw[0], dw[1], dw[2]
@@ -131,7 +132,7 @@ def generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app
         Q[6 + i] = app_tau[i] + dw[6 + i]
     if cfg.plant == PLANT_COUPLED:
         if has_ee:
-            frame_kinematics(ji, jf, fj, ff, q, v, cfg.ee_frame, pe, ve, J)
+            frame_kinematics_into(ji, jf, fj, ff, q, v, cfg.ee_frame, pe, ve, J, fwork)
             for c in range(Q.shape[0]):
                 s = 0.0
                 for r in range(6):
@@ -146,11 +147,13 @@ def generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app
         return
     if has_ee and n > 0:  # the arm's own model (base = body frame) gives the end-effector Jacobian
         qa = q[7:]
-        frame_kinematics(pji, pjf, pfj, pff, qa, v[6:], cfg.ee_frame, pe, ve, Jp)
-        FB = np.empty(6)
-        for r in range(3):
-            FB[r] = R[0, r] * dw[ee] + R[1, r] * dw[ee + 1] + R[2, r] * dw[ee + 2]
-            FB[3 + r] = R[0, r] * dw[ee + 3] + R[1, r] * dw[ee + 4] + R[2, r] * dw[ee + 5]
+        frame_kinematics_into(pji, pjf, pfj, pff, qa, v[6:], cfg.ee_frame, pe, ve, Jp, pfwork)
+        FB = (R[0, 0] * dw[ee] + R[1, 0] * dw[ee + 1] + R[2, 0] * dw[ee + 2],  # R^T [F_ee; tau_ee]
+              R[0, 1] * dw[ee] + R[1, 1] * dw[ee + 1] + R[2, 1] * dw[ee + 2],
+              R[0, 2] * dw[ee] + R[1, 2] * dw[ee + 1] + R[2, 2] * dw[ee + 2],
+              R[0, 0] * dw[ee + 3] + R[1, 0] * dw[ee + 4] + R[2, 0] * dw[ee + 5],
+              R[0, 1] * dw[ee + 3] + R[1, 1] * dw[ee + 4] + R[2, 1] * dw[ee + 5],
+              R[0, 2] * dw[ee + 3] + R[1, 2] * dw[ee + 4] + R[2, 2] * dw[ee + 5])
         for i in range(n):
             s = 0.0
             for r in range(6):
@@ -167,8 +170,9 @@ def generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app
 
 
 @jitable
-def ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve):
-    """The end effector's point and linear velocity, inertial (the UAV's CoM without an arm)."""
+def ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve, fwork, pfwork):
+    """The end effector's point and linear velocity, inertial (the UAV's CoM without an arm); ``fwork``,
+    ``pfwork`` as in :func:`generalized_force_into`."""
     n = cfg.n
     if n == 0 or cfg.ee_frame < 0:
         for k in range(3):
@@ -176,9 +180,9 @@ def ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee,
             v_ee[k] = R[k, 0] * v[0] + R[k, 1] * v[1] + R[k, 2] * v[2]
         return
     if cfg.plant == PLANT_COUPLED:
-        frame_kinematics(ji, jf, fj, ff, q, v, cfg.ee_frame, p_ee, v_ee, J)
+        frame_kinematics_into(ji, jf, fj, ff, q, v, cfg.ee_frame, p_ee, v_ee, J, fwork)
         return
-    frame_kinematics(pji, pjf, pfj, pff, q[7:], v[6:], cfg.ee_frame, pe, ve, Jp)  # in the body frame
+    frame_kinematics_into(pji, pjf, pfj, pff, q[7:], v[6:], cfg.ee_frame, pe, ve, Jp, pfwork)  # in the body frame
     w0, w1, w2 = v[3], v[4], v[5]
     c0 = v[0] + (w1 * pe[2] - w2 * pe[1]) + ve[0]  # v_B + w x p_ee^B + J_p qd
     c1 = v[1] + (w2 * pe[0] - w0 * pe[2]) + ve[1]
@@ -193,7 +197,7 @@ _read_ndob_params, _read_ndob_state = laws_ndob.UAV_PARAMS.reader(), laws_ndob.U
 _write_ndob_state = laws_ndob.UAV_STATE.writer()
 _write_ndob_out = laws_ndob.UAV_OUT.writer(laws_ndob.UAVOut._fields + ("rpy_d", "quat_d"))
 _read_ndob_arm_params, _read_ndob_arm_state = laws_ndob.ARM_PARAMS.reader(), laws_ndob.ARM_STATE.reader()
-_write_ndob_arm_state, _write_ndob_arm_out = laws_ndob.ARM_STATE.writer(), laws_ndob.ARM_OUT.writer()
+_write_ndob_arm_started, _read_ndob_arm_out = laws_ndob.ARM_STATE.writer(("started",)), laws_ndob.ARM_OUT.reader()
 _read_asmc_params, _read_asmc_state = laws_asmc.UAV_PARAMS.reader(), laws_asmc.UAV_STATE.reader()
 _write_asmc_state = laws_asmc.UAV_STATE.writer()
 _write_asmc_cmd = laws_asmc.UAV_OUT.writer(("f_B", "M_B"))
@@ -213,10 +217,10 @@ def uav_control(cfg, uP, uS, uO, p, v_W, R, w, af, aM, ref, t, axis_sat):
     outputs into ``uO``, whose first six entries are ``f_B, M_B``; ``af``, ``aM``: the applied wrench."""
     rp, rv, ra = ref[_RP:_RP + 3], ref[_RV:_RV + 3], ref[_RA:_RA + 3]
     if cfg.uav == UAV_NDOB_LAW:
-        _, _, N, o = laws_ndob.uav_step(_read_ndob_params(uP, 0), _read_ndob_state(uS, 0), (p, v_W, R, w), (af, aM),
-                                        (rp, rv, ra, ref[_RJ:_RJ + 3], ref[_RS:_RS + 3], ref[_RPSI], ref[_RPSID],
-                                         ref[_RPSIDD], ref[_RRPY:_RRPY + 3], ref[_RRPYD:_RRPYD + 3],
-                                         ref[_RRPYDD:_RRPYDD + 3]))
+        _, _, N, o = laws_ndob.uav_step_floats(_read_ndob_params(uP, 0), _read_ndob_state(uS, 0), (p, v_W, R, w),
+                                               (af, aM), (rp, rv, ra, ref[_RJ:_RJ + 3], ref[_RS:_RS + 3], ref[_RPSI],
+                                                          ref[_RPSID], ref[_RPSIDD], ref[_RRPY:_RRPY + 3],
+                                                          ref[_RRPYD:_RRPYD + 3], ref[_RRPYDD:_RRPYDD + 3]))
         _write_ndob_state(uS, N, 0)
         _write_ndob_out(uO, (o.f_B, o.M_B, o.Dp_hat, o.Do_hat, o.A, o.R_d, o.w_d, o.w_d_dot, o.e_P, o.e_v, o.e_R,
                              o.e_w, euler_zyx_of(o.R_d), quat_of(o.R_d)), 0)
@@ -225,14 +229,12 @@ def uav_control(cfg, uP, uS, uO, p, v_W, R, w, af, aM, ref, t, axis_sat):
         for k in range(6):
             any_sat = any_sat or axis_sat[k]
         sat = axis_sat if any_sat else None
-        rpy_ref = np.empty(3)  # the full attitude (fully actuated), or the heading alone
-        if cfg.fully_actuated:
-            for k in range(3):
-                rpy_ref[k] = ref[_RRPY + k]
+        if cfg.fully_actuated:  # the full attitude, or the heading alone
+            rpy_ref = (ref[_RRPY], ref[_RRPY + 1], ref[_RRPY + 2])
         else:
-            rpy_ref[0], rpy_ref[1], rpy_ref[2] = 0.0, 0.0, ref[_RPSI]
-        f_B, M_B, nxt, d = laws_asmc.uav_asmc_step(_read_asmc_params(uP, 0), _read_asmc_state(uS, 0), p, v_W, R, w, sat,
-                                                   rp, rv, ra, rpy_ref)
+            rpy_ref = (0.0, 0.0, ref[_RPSI])
+        f_B, M_B, nxt, d = laws_asmc.uav_asmc_step_floats(_read_asmc_params(uP, 0), _read_asmc_state(uS, 0), p, v_W,
+                                                          R, w, sat, rp, rv, ra, rpy_ref)
         _write_asmc_state(uS, nxt, 0)
         _write_asmc_cmd(uO, (f_B, M_B), 0)
         _write_asmc_diag(uO, d, 0)
@@ -243,11 +245,11 @@ def uav_control(cfg, uP, uS, uO, p, v_W, R, w, af, aM, ref, t, axis_sat):
 
 
 @jitable
-def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, jwork, q, qd, R, tau_app, ref, joint_sat, t):
+def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, jwork, awork, q, qd, R, tau_app, ref, joint_sat, t):
     """The arm law of kind ``cfg.arm``: ``tau`` into ``cO[:n]``, the logged values into ``clog`` (``tau_app``:
     the applied torques). ``H, C, G``
     are the controller's nominal arm at ``(q, qd)`` (:func:`~aeroarm.dynamics.algorithms.joint_space_terms_into`,
-    with the gravity of the measured attitude or of a level base)."""
+    with the gravity of the measured attitude or of a level base); ``awork`` (n + 3, n): the law's scratch."""
     n = cfg.n
     if cfg.arm == ARM_OPEN_LOOP:  # the script's torques
         ol = np.empty(6 + n)
@@ -263,10 +265,14 @@ def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, jwork, q, qd, R,
         grav[0], grav[1], grav[2] = 0.0, 0.0, -g
     joint_space_terms_into(cji, cjf, q, qd, grav, H, C, G, jwork)
     if cfg.arm == ARM_NDOB:
-        tau, N, o = laws_ndob.ndob_arm_step(_read_ndob_arm_params(cP, n), _read_ndob_arm_state(cS, n), H, C, G, q, qd,
-                                            qr, qdr, qddr, tau_app)
-        _write_ndob_arm_state(cS, N, n)
-        _write_ndob_arm_out(cO, o, n)
+        S, o = _read_ndob_arm_state(cS, n), _read_ndob_arm_out(cO, n)  # (views: the law writes into them)
+        laws_ndob.ndob_arm_into(_read_ndob_arm_params(cP, n), S, H, C, G, q, qd, qr, qdr, qddr, tau_app, o, S.y,
+                                S.prev_n, awork)
+        _write_ndob_arm_started(cS, (True,), n)  # the next state: (True, y, H, C qd + G, Dm_hat)
+        for r in range(n):
+            S.prev_Dm[r] = o.Dm_hat[r]
+            for c in range(n):
+                S.prev_H[r, c] = H[r, c]
         for i in range(n):  # Delta_m_hat, e_q, s
             clog[i] = o.Dm_hat[i]
             clog[n + i] = o.e_q[i]
@@ -277,14 +283,11 @@ def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, jwork, q, qd, R,
         for i in range(n):
             any_sat = any_sat or joint_sat[i]
         fr = joint_sat if (cfg.arm_freeze and any_sat) else None
-        dhat = cS[0:n].copy()
-        tau, S, _, dhat_next = laws_asmc.arm_asmc(H, C, G, P.lam, P.k_v, P.k_p, P.gamma, P.k_s, P.eps, P.bound, P.dt,
-                                                  q, qd, qr, qdr, qddr, dhat, fr, P.adapt_sign)
-        for i in range(n):  # Delta_m_hat used, S_q; the state is the next Delta_m_hat
-            cO[i] = tau[i]
-            clog[i] = dhat[i]
-            clog[n + i] = S[i]
-            cS[i] = dhat_next[i]
+        dhat = clog[0:n]  # the Delta_m_hat used (logged), then S_q; the state becomes the next Delta_m_hat
+        for i in range(n):
+            dhat[i] = cS[i]
+        laws_asmc.arm_asmc_into(H, C, G, P.lam, P.k_v, P.k_p, P.gamma, P.k_s, P.eps, P.bound, P.dt, q, qd, qr, qdr,
+                                qddr, dhat, fr, P.adapt_sign, cO[0:n], clog[n:2 * n], awork[0], cS[0:n])
     else:
         K_p, K_v = cP[0:n], cP[n:2 * n]
         if cfg.arm == ARM_COMPUTED_TORQUE:
@@ -395,6 +398,8 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
     R = np.empty((3, 3))
     H, C, G = np.empty((n, n)), np.empty((n, n)), np.empty(n)
     jwork = joint_space_work(cji.shape[0], n)  # (the arm's H, C, G: in place)
+    awork = np.empty((n + 3, n))  # (the arm law's scratch)
+    fwork, pfwork = frame_work(ji.shape[0]), frame_work(pji.shape[0])  # (the end effector's kinematics)
     cgrav = np.empty(3)
     axis_sat = np.zeros(6, dtype=np.bool_)
     joint_sat = np.zeros(n, dtype=np.bool_)
@@ -440,8 +445,8 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             for i in range(ulog_idx.shape[0]):
                 ulog[i] = uO[ulog_idx[i]]
             if cfg.arm != ARM_NONE:
-                arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, jwork, q_arm, v_arm, R, app_tau, ref,
-                            joint_sat, t)
+                arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, jwork, awork, q_arm, v_arm, R, app_tau,
+                            ref, joint_sat, t)
                 for i in range(n):
                     cmd_tau[i] = cO[i]
             run[_IN_CONTROL] = 0.0
@@ -466,7 +471,8 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             resume_alloc = False
         if code != STATE_OK:
             if held[hof[_H_HAS_CMD]] != 0.0:
-                ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve)
+                ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve, fwork,
+                              pfwork)
                 _log_row(cfg, log[int(run[_ROWS])], t, q, v, R, p_ee, v_ee, ref, held, hof, thr, dw, jflags, ulog,
                          clog)
                 run[_ROWS] += 1
@@ -480,7 +486,8 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             for i in range(dw.shape[0]):
                 dw[i] = 0.0
             if cfg.needs_ee:
-                ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve)
+                ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve, fwork,
+                              pfwork)
                 have_ee = True
                 from_ee_p, from_ee_v = p_ee, v_ee
             else:
@@ -496,7 +503,8 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
                 return
         if k % cfg.log_every == 0 or k == cfg.n_steps:
             if not have_ee:
-                ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve)
+                ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve, fwork,
+                              pfwork)
             _log_row(cfg, log[int(run[_ROWS])], t, q, v, R, p_ee, v_ee, ref, held, hof, thr, dw, jflags, ulog, clog)
             run[_ROWS] += 1
             _count_flags(jflags, ever)
@@ -520,7 +528,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             joint_stop_into(q_arm, v_arm, q_lo, q_hi, stops, tau_s)
             tau_in = tau_s
         generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app_f, app_M, tau_in, dw, Q, J, Jp,
-                               pv, pe, ve)
+                               pv, pe, ve, fwork, pfwork)
         try:
             if cfg.rk4:
                 rk4_flat(ji, jf, q, v, Q, gravity, dt, q_new, v_new, work, rows_s, qs)
