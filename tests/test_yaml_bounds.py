@@ -143,3 +143,58 @@ def test_a_set_value_that_is_not_yaml_is_still_its_text():
 
     spec, _ = load_scenario("hover_open_loop", ["description=a: b: c", "name=x &y", "reference.position=[1, 2, 3]"])
     assert spec.description == "a: b: c" and spec.name == "x &y" and spec.reference.position == [1.0, 2.0, 3.0]
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    from aeroarm.scenarios.build import run_to_dir
+
+    d = tmp_path_factory.mktemp("run") / "hover"
+    run_to_dir("hover_open_loop", d, ["sim.duration=0.05", "sim.log_rate=100"])
+    return d
+
+
+@pytest.mark.parametrize("hostile,needles", [
+    # the platform of a run folder given 9^9 strings (refused whole, not only where it is read)
+    (lambda text: laughs(indent="") + text.replace("platform:\n", "platform:\n  junk: *a8\n", 1),
+     [f"more than {YAML_MAX_VALUES} values once its aliases (*name) are expanded"]),
+    # deeper than libyaml: a RecursionError in the report (exit 3) before
+    (lambda text: text.replace("platform:\n", "platform:\n  junk: " + "[" * 100_000 + "]" * 100_000 + "\n", 1),
+     ["exceeded maximum nesting depth", "expected valid YAML"]),
+    (lambda text: text.replace("platform:\n", "platform:\n  junk: " + "[" * 100 + "]" * 100 + "\n", 1),
+     [f"values nested more than {YAML_MAX_DEPTH} levels deep"]),
+    # more digits than Python reads: a ValueError in the report (exit 3) before
+    (lambda text: text.replace("seed: 0\n", "seed: 1" + "0" * 100_000 + "\n", 1),
+     ["an integer of 100001 characters", "at most 1000 digits"]),
+    (lambda text: text + "seed: 1\n", ["seed", "each key once"]),
+], ids=["laughs", "deeper_than_libyaml", "deep", "huge_int", "key_twice"])
+def test_report_reads_a_run_folders_scenario_with_the_bounds_of_a_file(run_folder, tmp_path, hostile, needles):
+    # `aeroarm report` read scenario.yaml with a plain yaml.safe_load: no bounds (a traceback, exit 3,
+    # for deep nesting or a huge integer; a 9^9-value platform or a key given twice went on silently).
+    run = tmp_path / "hostile"
+    run.mkdir()
+    for f in run_folder.iterdir():
+        (run / f.name).write_bytes(f.read_bytes())
+    sc = run / "scenario.yaml"
+    sc.write_text(hostile(sc.read_text(encoding="utf-8")), encoding="utf-8")
+    out = tmp_path / "report"
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "aeroarm.cli", "report", str(run), "--out", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    wall = time.perf_counter() - t0
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and "Traceback" not in p.stderr, (p.returncode, p.stderr[-2000:])
+    assert lines[0].startswith(f"aeroarm: error: {sc}"), lines[0]
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    assert len(lines[0]) < 500 and not out.exists() and wall < 60, wall
+
+
+def test_report_of_a_plain_run_folder_still_computes_the_end_effector_error(run_folder, tmp_path):
+    from aeroarm.reporting import load_run, report_runs
+
+    run = load_run(run_folder)
+    assert run.scenario["platform"]["uav"]["mass"] > 0  # the resolved scenario, loaded once
+    report_runs([run_folder], tmp_path / "report")
+    rows = (tmp_path / "report" / "tables" / "run-summary.csv").read_text()
+    assert "ee_error_max_m" in rows.splitlines()[0]

@@ -143,19 +143,27 @@ def read_yaml(path: str | os.PathLike) -> Any:
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(str(p), type(exc).__name__, "a readable UTF-8 text file") from None
+    return parse_yaml_text(text, p.name)
+
+
+def parse_yaml_text(text: str, source: str) -> Any:
+    """The YAML document ``text`` (already read from the file called ``source``), loaded as
+    :func:`read_yaml` loads a file: the same bounds (:data:`YAML_MAX_VALUES`, :data:`YAML_MAX_DEPTH`,
+    aliases expanded; :data:`YAML_MAX_INT_DIGITS`), each key once. What breaks them, or text that is
+    not YAML, is a :class:`ConfigError` whose field starts with ``source``."""
     try:
         return _load_bounded(text)
     except _Refused as exc:
         where = _loc(tuple(reversed(exc.path))) if exc.path else "(top level)"
-        raise ConfigError(f"{p.name}: {where} (line {exc.node.start_mark.line + 1})", exc.value,
+        raise ConfigError(f"{source}: {where} (line {exc.node.start_mark.line + 1})", exc.value,
                           exc.expected) from None
     except ConfigError as exc:
-        raise ConfigError(f"{p.name}: {exc.field}", exc.value, exc.expected) from None
+        raise ConfigError(f"{source}: {exc.field}", exc.value, exc.expected) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1})" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(f"{p.name}{where}", problem, "valid YAML") from None
+        raise ConfigError(f"{source}{where}", problem, "valid YAML") from None
 
 
 def _load_bounded(text: str, unit: str = "one file") -> Any:

@@ -16,10 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pyarrow as pa
-import yaml
 
 from .. import __version__
-from ..config import check_output_dir
+from ..config import check_output_dir, parse_yaml_text
 from ..errors import ConfigError
 from ..metrics.ee import ee_error
 from ..simulation.result import SimResult
@@ -52,20 +51,24 @@ def controller_columns(result: SimResult) -> list[str]:
 
 @dataclass
 class RunFolder:
-    """One run folder read back: label, path, result, summary dict, resolved scenario text."""
+    """One run folder read back: label, path, result, summary dict, resolved scenario text and that
+    text loaded (None without a ``scenario.yaml``)."""
 
     label: str
     path: Path
     result: SimResult
     summary: dict
     scenario_text: str
+    scenario: object = None
 
 
 def load_run(path: str | Path, label: str | None = None) -> RunFolder:
     """Read a run folder; a folder without ``log.parquet`` is a :class:`ConfigError`.
 
     A missing ``summary.json`` or ``scenario.yaml`` is tolerated (status and message then come
-    from the log's metadata) and noted on the page.
+    from the log's metadata) and noted on the page. A ``scenario.yaml`` that is not YAML, or that
+    breaks the bounds of every YAML file the toolkit reads (:func:`aeroarm.config.parse_yaml_text`:
+    nesting, aliases expanded, integer digits), is a :class:`ConfigError` naming the file.
     """
     p = Path(path)
     log = p / "log.parquet"
@@ -89,9 +92,14 @@ def load_run(path: str | Path, label: str | None = None) -> RunFolder:
             raise ConfigError(str(sp), type(exc).__name__, "a readable UTF-8 JSON file") from None
         _check_summary(sp, summary)
     sc = p / "scenario.yaml"
-    missing = "# no scenario.yaml in this run folder\n"
-    scenario_text = sc.read_text(encoding="utf-8") if sc.is_file() else missing
-    return RunFolder(label or p.name, p, result, summary, scenario_text)
+    scenario_text, scenario = "# no scenario.yaml in this run folder\n", None
+    if sc.is_file():
+        try:
+            scenario_text = sc.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(str(sc), type(exc).__name__, "a readable UTF-8 YAML file") from None
+        scenario = parse_yaml_text(scenario_text, str(sc))
+    return RunFolder(label or p.name, p, result, summary, scenario_text, scenario)
 
 
 #: The keys of ``summary.json`` the page reads: the types they must have when present, in words.
@@ -118,14 +126,11 @@ def _check_summary(path: Path, summary) -> None:
                               "a number, a list of numbers or null (as `aeroarm run` writes it)")
 
 
-def _platform_of(scenario_text: str):
-    """The platform inlined in a resolved scenario, or None (no arm, or not loadable)."""
+def _platform_of(data):
+    """The platform of a resolved scenario (as loaded by :func:`load_run`), or None (no scenario, no
+    arm, or not loadable)."""
     from ..models.platform import Platform
 
-    try:
-        data = yaml.safe_load(scenario_text)
-    except yaml.YAMLError:
-        return None
     if not isinstance(data, dict) or not isinstance(data.get("platform"), (dict, str)):
         return None
     try:
@@ -194,7 +199,7 @@ def report_runs(run_dirs: Sequence[str | Path], out_dir: str | Path, *, title: s
         fig_ctrl = plot_controls(one, title=f"{run.label}: control signals")[0]
         figures.append((f"{run.label} controls",
                         (fig_ctrl, "applied body force [N], body moment [N m], joint torques [N m]")))
-        platform = _platform_of(run.scenario_text)
+        platform = _platform_of(run.scenario)
         if platform is None:
             notes.append(f"{run.label}: no loadable platform in scenario.yaml; "
                          "end-effector error not computed.")
