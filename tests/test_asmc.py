@@ -338,12 +338,13 @@ def test_fully_actuated_step_follows_designed_cubic(hexa):
 
 
 def test_pid_fully_actuated_step_follows_designed_cubic(hexa):
-    # PID: e''' + k_d e'' + k_p e' + k_i e = 0 = (s + 3)^3; e(0) = e0, e'(0) = 0, e''(0) = -k_p e0.
-    e0 = np.array([0.1, -0.08, 0.06])
+    # PID: e''' + k_d e'' + k_p e' + k_i e = 0 = (s + 5)^3; e(0) = e0, e'(0) = 0, e''(0) = -k_p e0.
+    # A step small enough that the force stays inside the 35 deg tilt clamp (k_p |e0| against g - k_p e0_z).
+    e0 = np.array([0.1, -0.08, 0.06]) * 0.3
     r = run(hexa, make_uav(hexa, "pid"), p0=e0, duration=3.0, log_rate=100.0)
     t, e = r.t, pos_err(r)
-    p = 3.0
-    c2 = (p * p - 27.0) / 2.0
+    p = 5.0
+    c2 = (p * p - 75.0) / 2.0
     model = ((1.0 + p * t + c2 * t**2) * np.exp(-p * t))[:, None] * e0
     assert np.abs(e - model).max() < 5e-3 * np.abs(e0).max()
 
@@ -354,7 +355,7 @@ def test_underactuated_step_settles(octo, kind):
     r = run(octo, make_uav(octo, kind), p0=e0, duration=3.0, log_rate=100.0)
     t, e = r.t, np.linalg.norm(pos_err(r), axis=1)
     assert r.status == "completed"
-    # ASMC: triple pole 5 s^-1 (e ~ 1e-4 e0 by 3 s in the cubic); PID: 3 s^-1.
+    # ASMC: triple pole 5 s^-1 (e ~ 1e-4 e0 by 3 s in the cubic); PID: 5 s^-1 too (its attitude loop is slower).
     bound = 1e-3 if kind == "asmc" else 2e-2
     assert e[t >= 2.9].max() < bound * np.linalg.norm(e0)
     assert np.degrees(np.abs(r["roll"]).max()) < 30.0

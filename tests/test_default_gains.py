@@ -22,6 +22,9 @@ from tests._scaled import disturbed_helix, platform_file, table_d_verbatim, trac
 JOINT_BOUND_DEG = {"ndob": 1.0, "asmc": 2.0}
 POSITION_BOUND_M = 0.02
 PAIRS = [("ndobc", "ndob"), ("asmc", "asmc"), ("ndobc", "asmc"), ("asmc", "ndob")]
+#: Every UAV controller whose defaults are held to the bounds (Lee's geometric controller cannot be: it has
+#: no disturbance rejection, test_geometric_error_floor_is_the_weight_error_over_k_x).
+DEFAULT_PAIRS = PAIRS + [("pid", "ndob"), ("pid", "asmc")]
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +120,7 @@ def test_check_prints_the_derived_gains_and_bandwidths(platforms):
 # -- flying with the defaults --------------------------------------------------------------------
 @pytest.mark.parametrize("uav_platform, n, uav, arm", [
     ("quad", 4, "ndobc", "ndob"), ("octo25", 4, "asmc", "asmc"), ("quad", 2, "asmc", "ndob"),
-    ("octo25", 6, "ndobc", "asmc")])
+    ("octo25", 6, "ndobc", "asmc"), ("quad", 4, "pid", "ndob"), ("octo25", 4, "pid", "asmc")])
 def test_scaled_platforms_fly_and_track_with_the_defaults_short(platforms, uav_platform, n, uav, arm):
     assert fly(platforms[(uav_platform, n)], uav, arm, 3.0) == []
 
@@ -128,7 +131,7 @@ def test_table_d_gains_as_numbers_fail_the_same_check_short(platforms, uav_platf
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("uav, arm", PAIRS)
+@pytest.mark.parametrize("uav, arm", DEFAULT_PAIRS)
 @pytest.mark.parametrize("n", [2, 4, 6])
 @pytest.mark.parametrize("uav_platform", ["quad", "octo25"])
 def test_scaled_platforms_fly_and_track_with_the_defaults(platforms, uav_platform, n, uav, arm):
@@ -153,16 +156,58 @@ def test_explicit_arm_gains_of_the_wrong_length_name_their_field(platforms):
             "lambda_q": 8.0, "k_v": [1.0, 2.0], "k_p": 1.0, "gamma": 1.0}}})
 
 
+def _weight_only(platform, uav: str, duration: float) -> tuple[dict, object]:
+    """The scaled helix with its model errors (20 % mass, the arm the UAV model leaves out) and no
+    sinusoids: the UAV meets a constant weight error."""
+    d = disturbed_helix(platform, uav, "ndob", duration)
+    d["disturbances"] = []
+    b = load_and_build(d)
+    return b, run_built(b)
+
+
+def _steady_mean_error(r, period: float = 10.0) -> np.ndarray:
+    """Mean of p - p_ref [m] per axis over the last helix turn (``period`` [s]), inertial frame."""
+    e = np.column_stack([r[f"p_{c}"] - r[f"ref_p_{c}"] for c in "xyz"])
+    return e[r.t > r.t[-1] - period].mean(axis=0)
+
+
+@pytest.mark.parametrize("uav_platform", ["quad", "octo25"])
+def test_pid_integrator_bound_covers_the_weight_error(platforms, uav_platform):
+    # The weight error here is (M_true - m) g / m = 0.3 g (2.9 m/s^2): the former bound |k_i int e| <= 2 m/s^2
+    # held the integrator short of it and left (2.9 - 2) / k_p of steady sag (-2.7 cm, docs/findings.md).
+    b, r = _weight_only(platforms[(uav_platform, 2)], "pid", 20.0)
+    truth, nominal = b.plant_platform, b.platform
+    bias = (truth.uav.mass + truth.arm.moving_mass - nominal.uav.mass) * nominal.g / nominal.uav.mass
+    assert 0.25 * nominal.g < bias < b.controller.uav.gains.pos_i_max[2]  # the bound covers it
+    assert r.status == "completed" and abs(_steady_mean_error(r)[2]) < 1e-3
+
+
+@pytest.mark.parametrize("uav_platform", ["quad", "octo25"])
+def test_geometric_error_floor_is_the_weight_error_over_k_x(platforms, uav_platform):
+    # Lee's geometric controller has no integral and no disturbance estimate (by design), so a weight its
+    # nominal model misses leaves e_z = -dW / k_x in steady state (Lee 2010, "uniformly ultimately bounded"),
+    # whatever the platform: -8.6 cm with 20 % mass error and the arm (the UAV model leaves it out) under the
+    # default k_x = 32 m. Meeting 2 cm needs k_x / m >= dW / (m 2 cm) = 145 1/s^2, poles near (s + 12)^2, too
+    # close to the 20 rad/s attitude loop for a cascade: the 2 cm bound is not asked of it (docs/findings.md).
+    b, r = _weight_only(platforms[(uav_platform, 2)], "geometric", 20.0)
+    truth, nominal = b.plant_platform, b.platform
+    dW = (truth.uav.mass + truth.arm.moving_mass - nominal.uav.mass) * nominal.g
+    k_x = b.controller.uav.P.kx[2]
+    assert k_x == pytest.approx(32.0 * nominal.uav.mass)
+    e = _steady_mean_error(r)
+    assert r.status == "completed" and e[2] == pytest.approx(-dW / k_x, rel=0.01)
+    assert dW / k_x > POSITION_BOUND_M
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("uav", ["geometric", "pid"])
-def test_baseline_uav_controllers_give_the_same_closed_loop_on_both_platforms(platforms, uav):
-    # The baselines have no disturbance estimate (Lee's geometric controller) or a slow integrator (the PID's
-    # (s + 3)^3), so they cannot hold 2 cm under the Table D disturbances (about 10 cm and 6 cm); but their
-    # defaults scale too: the same disturbance-to-weight ratio gives the same error on 1.5 kg and on 25 kg.
+def test_geometric_gives_the_same_closed_loop_on_both_platforms(platforms):
+    # Its defaults scale all the same: the same disturbance-to-weight ratio gives the same error on 1.5 kg and
+    # on 25 kg (about 10.5 cm on the disturbed helix: the floor above and the sinusoids' response).
     e = {}
     for u in ("quad", "octo25"):
-        d = disturbed_helix(platforms[(u, 2)], uav, "ndob", 10.0)
+        d = disturbed_helix(platforms[(u, 2)], "geometric", "ndob", 10.0)
         r = run_built(load_and_build(d))
         assert r.status == "completed"
         e[u], _ = tracking_errors(r, 2)
     assert e["quad"] == pytest.approx(e["octo25"], rel=0.05), e
+    assert e["quad"] > POSITION_BOUND_M

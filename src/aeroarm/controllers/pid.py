@@ -44,18 +44,22 @@ NonNegVec3 = tuple[NonNeg, NonNeg, NonNeg]
 class PIDGains(Strict):
     """Gains of the cascaded PID, per axis (x, y, z / roll, pitch, yaw).
 
-    Defaults: position ``s^3 + k_d s^2 + k_p s + k_i = (s + 3)^3``; attitude P 8 s^-1 (yaw 3);
-    rate loop ``30 s^-1`` P with a slow integrator (roll/pitch), giving attitude poles near
-    ``-14 +- 6j`` rad/s, about five times the position bandwidth.
+    Defaults: position ``s^3 + k_d s^2 + k_p s + k_i = (s + 5)^3`` (the triple pole of ASMC's Table D
+    position loop); attitude P 13.3 s^-1 (yaw 5); rate loop ``50 s^-1`` P with a slow integrator
+    (roll/pitch), giving attitude poles near ``-24 +- 10j`` rad/s, about five times the position
+    bandwidth. The gains are accelerations per unit error (the law multiplies by the nominal mass and
+    inertia), so these poles hold on any UAV. The integrator bound ``pos_i_max`` (about g / 2) covers a
+    weight the nominal model misses by up to half (a 20 % mass error and an arm the UAV model leaves
+    out ask about 0.3 g): a lower bound leaves a steady offset ``(bias - pos_i_max) / k_p`` (docs/findings.md).
     """
 
-    pos_kp: PosVec3 = (27.0, 27.0, 27.0)  # 1/s^2
-    pos_ki: NonNegVec3 = (27.0, 27.0, 27.0)  # 1/s^3
-    pos_kd: PosVec3 = (9.0, 9.0, 9.0)  # 1/s
-    pos_i_max: PosVec3 = (2.0, 2.0, 2.0)  # m/s^2, bound on |k_i int e|
-    att_kp: PosVec3 = (8.0, 8.0, 3.0)  # 1/s, Euler error -> rate command
-    rate_kp: PosVec3 = (30.0, 30.0, 10.0)  # 1/s
-    rate_ki: NonNegVec3 = (40.0, 40.0, 10.0)  # 1/s^2
+    pos_kp: PosVec3 = (75.0, 75.0, 75.0)  # 1/s^2, 3 p^2 for the triple pole p = 5 1/s
+    pos_ki: NonNegVec3 = (125.0, 125.0, 125.0)  # 1/s^3, p^3
+    pos_kd: PosVec3 = (15.0, 15.0, 15.0)  # 1/s, 3 p
+    pos_i_max: PosVec3 = (5.0, 5.0, 5.0)  # m/s^2, bound on |k_i int e| (about g / 2)
+    att_kp: PosVec3 = (13.3, 13.3, 5.0)  # 1/s, Euler error -> rate command
+    rate_kp: PosVec3 = (50.0, 50.0, 16.7)  # 1/s
+    rate_ki: NonNegVec3 = (111.0, 111.0, 27.8)  # 1/s^2
     rate_kd: NonNegVec3 = (0.01, 0.01, 0.0)  # s, on the measured angular acceleration
     rate_i_max: PosVec3 = (10.0, 10.0, 5.0)  # rad/s^2, bound on |k_i int e_w|
     d_cutoff_hz: Positive = 30.0  # Hz, first-order filter of the rate derivative
