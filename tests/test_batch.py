@@ -42,7 +42,7 @@ def test_the_metrics_are_the_summary_of_each_run():
         if isinstance(v, float):
             assert res.metrics[k][1] == v, k
     assert {"position_error_p95_m", "ee_error_p95_m", "attitude_error_max_deg", "saturated_fraction",
-            "max_rotor_thrust_N", "max_joint_torque_Nm"} <= set(res.metrics)
+            "max_thrust_N", "max_joint_torque_Nm"} <= set(res.metrics)
 
 
 def test_logs_are_decimated_as_asked(tmp_path):

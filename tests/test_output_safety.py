@@ -55,7 +55,7 @@ def test_diverged_run_summary_is_strict_json_with_null_and_reason(tmp_path):
     for name in ("position_error_mean_m", "position_error_max_m", "tilt_max_deg"):
         assert m[name] is None and "not finite" in why[name] and "diverged" in why[name]
     assert 0.0 <= m["saturated_fraction"] <= 1.0 and "saturated_fraction" not in why
-    assert m["max_rotor_thrust_N"] is None and "ideal_wrench" in why["max_rotor_thrust_N"]
+    assert m["max_thrust_N"] is None and "ideal_wrench" in why["max_thrust_N"]
 
 
 def test_write_summary_refuses_a_bare_nan(tmp_path):

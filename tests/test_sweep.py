@@ -83,8 +83,9 @@ def test_the_table_has_a_row_per_run_with_its_parameters_seed_and_metrics(one_wo
         assert cols[key] == draws[:, j].tolist() * 2
     assert cols["seed"] == [run_seed(7, i) for i in range(10)] and len(set(cols["seed"])) == 10
     for m in ("ee_error_mean_m", "ee_error_max_m", "ee_error_p95_m", "position_error_mean_m",
-              "attitude_error_max_deg", "saturated_fraction", "max_rotor_thrust_N", "max_joint_torque_Nm"):
+              "attitude_error_max_deg", "saturated_fraction", "max_thrust_N", "max_joint_torque_Nm"):
         assert all(np.isfinite(cols[m])), m
+    assert "max_rotor_thrust_N" not in cols  # issue 14's name, once (the same value under two names is none)
     assert len(set(cols["ee_error_max_m"])) == 10  # each run its own parameters
     # the file on disk is the table returned
     assert_same_table(pq.read_table(spec.parent / "one" / "results.parquet"), t)
@@ -98,8 +99,31 @@ def test_a_run_of_the_table_is_the_scenario_run_alone_with_its_overrides(one_wor
     assert "controller.uav=asmc" in run.overrides and f"seed={run.seed}" in run.overrides
     assert "disturbances.0.scale=" + repr(run.params["disturbances[0].scale"]) in run.overrides
     b = load_and_build(run.scenario, list(run.overrides))
-    m = summarize(run_built(b), 1.0, b)["metrics"]
+    res = run_built(b)
+    m = summarize(res, 1.0, b)["metrics"]
     assert r["table"].column("ee_error_max_m")[7].as_py() == m["ee_error_max_m"]
+    # max_thrust_N: the largest thrust of one rotor over the run
+    thrusts = [k for k in res.columns if k.startswith("T_")]
+    assert len(thrusts) == b.platform.uav.n_rotors
+    assert r["table"].column("max_thrust_N")[7].as_py() == max(float(np.max(res[k])) for k in thrusts)
+
+
+def test_a_results_table_written_with_the_former_thrust_name_reports_as_max_thrust_n(one_worker, tmp_path):
+    import shutil
+
+    from aeroarm.sweep.report import load_results, sweep_report
+
+    spec, r = one_worker
+    old = tmp_path / "old"
+    shutil.copytree(spec.parent / "one", old)
+    t = pq.read_table(old / "results.parquet")
+    pq.write_table(t.rename_columns(["max_rotor_thrust_N" if c == "max_thrust_N" else c for c in t.column_names]),
+                   old / "results.parquet")
+    _, _, cols = load_results(old)
+    assert "max_rotor_thrust_N" not in cols
+    np.testing.assert_array_equal(cols["max_thrust_N"], r["table"].column("max_thrust_N").to_numpy())
+    page = sweep_report(old, tmp_path / "page")
+    assert "max_thrust_N" in page.read_text(encoding="utf-8")
 
 
 def test_one_and_two_workers_give_the_same_table_bit_for_bit(one_worker, tmp_path):
@@ -419,3 +443,42 @@ def test_run_rows_gives_a_row_per_run_and_an_invalid_run_its_error():
     assert rows[1]["status"] == INVALID and "platform.uav.mass" in rows[1]["message"] and rows[1]["metrics"] == {}
     with pytest.raises(ConfigError, match=r"run 9: .*mass"):
         run_rows(items, threads=1)
+
+
+# -- what the SPEC's hash covers ----------------------------------------------------------------------
+@pytest.mark.parametrize("changed", ["platform file", "its URDF", "nothing"])
+def test_a_changed_platform_file_or_urdf_is_a_changed_spec(tmp_path, capsys, changed):
+    # The hash kept in sweep.json covered the SPEC and the base scenario's text, not the platform file the
+    # base names nor that platform's URDF: a changed file resumed the sweep, mixing results of two platforms.
+    from tests._scaled import platform_file
+
+    platform = platform_file(tmp_path, "quad", 2)
+    urdf = tmp_path / "quad_arm2.urdf"
+    (tmp_path / "base.yaml").write_text("name: own_platform\nplatform: quad_arm2.yaml\n"
+                                        "sim: {plant: coupled, duration: 0.05, log_rate: 100}\n"
+                                        "controller: {uav: ndobc, arm: ndob}\n")
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("name: own\nbase: base.yaml\nsamples: 2\nseed: 1\n"
+                    "vary:\n  uncertainty.uav_mass: {uniform: [0.9, 1.1]}\n")
+    out = tmp_path / "out"
+    args = ["sweep", str(spec), "--out", str(out), "--workers", "1", "--no-report"]
+    assert main(args) == 0
+    capsys.readouterr()
+    if changed == "platform file":
+        text = platform.read_text()
+        assert "  mass: 1.5\n" in text
+        platform.write_text(text.replace("  mass: 1.5\n", "  mass: 1.6\n"))
+    elif changed == "its URDF":
+        text = urdf.read_text()
+        assert '<mass value="0.078"/>' in text
+        urdf.write_text(text.replace('<mass value="0.078"/>', '<mass value="0.08"/>'))
+    before = sorted((p.name, p.stat().st_mtime_ns) for p in out.rglob("*"))
+    code = main(args)
+    std = capsys.readouterr()
+    if changed == "nothing":  # the same inputs: the finished sweep, nothing run again
+        assert code == 0, std.err
+        return
+    lines = std.err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, std.err
+    assert "--out" in lines[0] and "another SPEC" in lines[0] and "a changed SPEC needs a new --out" in lines[0]
+    assert sorted((p.name, p.stat().st_mtime_ns) for p in out.rglob("*")) == before  # nothing written

@@ -321,7 +321,7 @@ def _run_row(r: RunData) -> dict:
             "t_end [s]": r.record.t_end, "wall time [s]": round(r.record.wall_time_s, 2),
             "real-time factor": s.get("real_time_factor"),
             "saturated fraction": m.get("saturated_fraction"), "max tilt [deg]": m.get("tilt_max_deg"),
-            "max rotor thrust [N]": m.get("max_rotor_thrust_N")}
+            "max rotor thrust [N]": m.get("max_thrust_N", m.get("max_rotor_thrust_N"))}
 
 
 def _findings(plants: Sequence[str], outcomes: list[ClaimOutcome], records: Sequence[RunRecord],

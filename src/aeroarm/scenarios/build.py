@@ -725,7 +725,8 @@ def summarize(res: SimResult, wall: float, b: Built) -> dict:
     put("attitude_error_max_deg", lambda: np.max(e_att()))
     put("saturated_fraction", lambda: np.mean(c["saturated"]))
     rotors = b.spec.sim.actuator_model == "rotors"
-    put("max_rotor_thrust_N", lambda: np.max([np.max(c[k]) for k in c if k.startswith("T_")]),
+    # the largest thrust of one rotor over the run [N] (issue 14's name; ``max_rotor_thrust_N`` before)
+    put("max_thrust_N", lambda: np.max([np.max(c[k]) for k in c if k.startswith("T_")]),
         None if rotors else f"actuator_model {b.spec.sim.actuator_model}: no rotor thrusts")
 
     def e_ee():  # |ee - ref_ee|, the end-effector error against the E.2 target

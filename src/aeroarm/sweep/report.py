@@ -35,9 +35,11 @@ from .stats import N_RESAMPLES, bootstrap_interval, ecdf, percentile, spearman, 
 
 #: The metrics of the statistics table (those a sweep has), in this order.
 REPORT_METRICS = ("ee_error_mean_m", "ee_error_max_m", "ee_error_p95_m", "position_error_mean_m",
-                  "position_error_max_m", "attitude_error_max_deg", "saturated_fraction", "max_rotor_thrust_N",
+                  "position_error_max_m", "attitude_error_max_deg", "saturated_fraction", "max_thrust_N",
                   "max_joint_torque_Nm")
 COMPLETED = "completed"
+#: Metric columns renamed since (old name -> name): a results table written before reads as one written now.
+RENAMED_METRICS = {"max_rotor_thrust_N": "max_thrust_N"}
 
 
 def load_results(sweep_dir: str | Path, field: str = "DIR") -> tuple[SweepSpec, dict, dict[str, np.ndarray]]:
@@ -57,6 +59,9 @@ def load_results(sweep_dir: str | Path, field: str = "DIR") -> tuple[SweepSpec, 
                                                  "runs recorded: the same aeroarm sweep command goes on)")
     t = pq.read_table(d / RESULTS)
     cols = {name: t.column(name).to_numpy(zero_copy_only=False) for name in t.column_names}
+    for old, new in RENAMED_METRICS.items():
+        if old in cols and new not in cols:
+            cols[new] = cols.pop(old)
     return spec, manifest, cols
 
 

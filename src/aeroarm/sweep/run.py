@@ -118,7 +118,8 @@ def check_out(out: str | Path, sweep: Sweep, field: str = "--out") -> bool:
         raise ConfigError(field, str(out), f"a sweep folder with a readable {MANIFEST}") from None
     if old != sweep.spec_hash:
         raise ConfigError(field, str(out), f"a new folder, or the folder of this same SPEC (it holds sweep "
-                                           f"{manifest.get('name', '?')!r} of another SPEC or aeroarm version: "
+                                           f"{manifest.get('name', '?')!r} of another SPEC, base scenario, platform or URDF "
+                                           "file, or aeroarm version: "
                                            f"hash {old[:12]}, this SPEC {sweep.spec_hash[:12]}; a changed SPEC "
                                            "needs a new --out)")
     return True

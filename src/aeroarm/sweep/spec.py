@@ -367,6 +367,7 @@ def _checked(spec: SweepSpec, p: Path, load_and_build, resolved_dict, summarize)
     grid_points = [dict(zip(keys, combo)) for combo in itertools.product(*spec.grid.values())] or [{}]
     samples = design(spec)
     sweep = Sweep(spec, p, p.read_text(encoding="utf-8"), bases, grid_points, samples, "", [])
+    inputs: dict[str, str] = {}  # "case/grid point" -> digest of the platform and files its scenario reads
     n_s, n_g = spec.samples, len(grid_points)
     metrics: list[str] = []
     for ci, case in enumerate(sweep.case_names):
@@ -385,9 +386,10 @@ def _checked(spec: SweepSpec, p: Path, load_and_build, resolved_dict, summarize)
             run = sweep.run((ci * n_g + g) * n_s)
             grid_ov = [f"{normalize_key(k)}={yaml_value(v)}" for k, v in point.items()]
             try:
-                load_and_build(run.scenario, [*fixed, *grid_ov])
+                built = load_and_build(run.scenario, [*fixed, *grid_ov])
             except ConfigError as exc:
                 raise _name_key(exc, spec.grid, "grid", point, where) from None
+            inputs[f"{case}/{g}"] = read_inputs_digest(resolved_dict(built.spec, built.platform))
         for k, key in enumerate(spec.vary):  # the extreme draws of each distribution build
             for pick in (np.argmin, np.argmax):
                 s = int(pick(samples[:, k]))
@@ -400,7 +402,7 @@ def _checked(spec: SweepSpec, p: Path, load_and_build, resolved_dict, summarize)
                                       f"a distribution whose draws the scenario{where} accepts (draw {s}: "
                                       f"{exc.field}: {exc.expected})") from None
     sweep.metrics = metrics
-    sweep.spec_hash = spec_hash(spec, bases)
+    sweep.spec_hash = spec_hash(spec, bases, inputs)
     return sweep
 
 
@@ -415,9 +417,24 @@ def _name_key(exc: ConfigError, section: dict, name: str, point: dict, where: st
     return ConfigError(f"{name} point {point}{where}: {exc.field}", exc.value, exc.expected)
 
 
-def spec_hash(spec: SweepSpec, bases: dict[str, str]) -> str:
+def read_inputs_digest(resolved: dict) -> str:
+    """SHA-256 of what a scenario reads besides its own file, from its resolved form
+    (:func:`~aeroarm.scenarios.build.resolved_dict`): the platform as loaded (a preset or a platform file,
+    inlined there), and the bytes of the files it names by path (the arm's URDF, the open-loop CSV)."""
+    h = hashlib.sha256(json.dumps(resolved.get("platform"), sort_keys=True).encode())
+    platform = resolved.get("platform") or {}
+    named = [(platform.get("arm") or {}).get("urdf"), ((resolved.get("controller") or {}).get("open_loop") or {}).get("csv")]
+    for path in named:
+        if path:
+            f = Path(path)
+            h.update(str(path).encode() + b"\0" + (hashlib.sha256(f.read_bytes()).digest() if f.is_file() else b"-"))
+    return h.hexdigest()
+
+
+def spec_hash(spec: SweepSpec, bases: dict[str, str], inputs: dict[str, str] | None = None) -> str:
     """SHA-256 of what decides the results: the SPEC's values (not its comments), the text of each base
-    scenario file and the aeroarm version."""
+    scenario file, what each case and grid point reads besides (``inputs``: :func:`read_inputs_digest`,
+    so that a changed platform file or URDF is a changed SPEC) and the aeroarm version."""
     h = hashlib.sha256()
     h.update(json.dumps(spec.model_dump(mode="json"), sort_keys=True).encode())
     for case, base in bases.items():
@@ -427,5 +444,7 @@ def spec_hash(spec: SweepSpec, bases: dict[str, str]) -> str:
 
             text = library_path(base).read_bytes()
         h.update(case.encode() + b"\0" + hashlib.sha256(text).digest())
+    for key in sorted(inputs or {}):
+        h.update(key.encode() + b"\0" + inputs[key].encode())
     h.update(__version__.encode())
     return h.hexdigest()
