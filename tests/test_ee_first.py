@@ -248,13 +248,91 @@ def test_short_closed_loop_ee_error_is_a_tenth_of_ndobc(plant):
     assert np.all(r["arm_singular"] == 0.0)  # the helix stays away from the arm's singularities
 
 
-def test_compiled_engine_refuses_ee_first_with_a_clear_message():
-    from aeroarm import _jit
-    with pytest.raises(ConfigError) as exc:
-        load_and_build("helix_under_ee_first", ["sim.engine=compiled", "sim.duration=0.01"])
-    assert exc.value.field.endswith("sim.engine") and "python" in str(exc.value)
-    # with the kernels on, the refusal names the controller; off, it says the compiled engine is off
-    assert ("ee_first" if _jit.ENABLED else "kernels are off") in str(exc.value)
+@pytest.mark.skipif(not _jit.ENABLED, reason="the compiled engine needs Numba (a dependency)")
+@pytest.mark.parametrize("plant", ["decoupled", "coupled"])
+@pytest.mark.parametrize("name, duration", [("helix_under_ee_first", 1.5), ("hover_sampling_under_ee_first", 12.5)])
+def test_ee_first_runs_agree_between_engines(name, duration, plant):
+    """``ee_first`` in the compiled loop: every log column of the library runs (the disturbed helix; hover
+    sampling through the gust and the grasp) within the engines' tolerance of the Python engine's, the
+    same status and message (this run was refused by the compiled engine before)."""
+    from .test_engine import TOL, both, worst_column
+    c, p = both(name, [f"sim.plant={plant}", f"sim.duration={duration}", "sim.log_rate=100"])
+    assert (c.status, c.message) == (p.status, p.message)
+    assert any(k.startswith("arm_e_ee") for k in c.columns) and "arm_a_base_3" in c.columns
+    worst, col = worst_column(c, p)
+    assert worst < TOL, (col, worst)
+
+
+@pytest.mark.skipif(not _jit.ENABLED, reason="the compiled engine needs Numba (a dependency)")
+@pytest.mark.parametrize("gains", [
+    {"controller.arm_gains.base_dynamics": "false", "controller.arm_gains.base_accel": "commanded"},
+    {"controller.arm_gains.observer": "false", "controller.arm_gains.base_accel": "none"},
+    {"controller.arm_gains.sigma_eps": "0.5"},  # damped throughout: the DLS branch and its log
+])
+def test_ee_first_options_agree_between_engines(gains):
+    from .test_engine import TOL, both, worst_column
+    c, p = both("helix_under_ee_first", ["sim.plant=coupled", "sim.duration=0.5", "sim.log_rate=100",
+                                         *(f"{k}={v}" for k, v in gains.items())])
+    assert (c.status, c.message) == (p.status, p.message)
+    if "controller.arm_gains.sigma_eps" in gains:
+        assert np.all(c["arm_singular"] == 1.0)
+    worst, col = worst_column(c, p)
+    assert worst < TOL, (col, worst)
+
+
+def test_the_packed_step_gives_the_python_controller_numbers(octo, rng):
+    """:func:`laws_ee.ee_first_packed` (the compiled loop's step, here called from Python) on the flat model
+    gives what :meth:`EEFirstArm.update` gives with Pinocchio, step after step, with each option of the
+    model terms: the torques and every logged value."""
+    from types import SimpleNamespace
+    from aeroarm.controllers.base import Measurement
+    from aeroarm.dynamics.algorithms import joint_space_terms
+    from aeroarm.dynamics.flat import flatten
+    arm = octo.arm
+    n = arm.n
+    fm = flatten(arm.model)
+    for gains in (EEFirstGains(), EEFirstGains(base_dynamics=False, base_accel="commanded"),
+                  EEFirstGains(observer=False, base_accel="none")):
+        ctrl = EEFirstArm(arm, gains, dt=0.001)
+        bm = flatten(ctrl._fmodel) if gains.base_dynamics else None
+        bji = bm.joint_int if bm else np.zeros((0, fm.joint_int.shape[1]), dtype=np.int64)
+        bjf = bm.joint_float if bm else np.zeros((0, fm.joint_float.shape[1]))
+        P, S = ctrl.packed()
+        out, log = np.zeros(laws_ee.EE_OUT.size(n)), np.zeros(laws_ee.EE_LOG.size(n))
+        work = laws_ee.ee_work(n, fm.joint_int.shape[0], bji.shape[0])
+        for _ in range(4):
+            q, qd = arm.q_home + rng.uniform(-0.3, 0.3, n), rng.uniform(-1.0, 1.0, n)
+            R = euler_zyx_to_R(*rng.uniform(-0.3, 0.3, 3))
+            p, v, w, tau_app = (rng.uniform(-1.0, 1.0, k) for k in (3, 3, 3, n))
+            ref = SimpleNamespace(p=rng.uniform(-1, 1, 3), v=rng.uniform(-1, 1, 3), a=rng.uniform(-1, 1, 3), psi=0.3,
+                                  psi_d=0.1, psi_dd=-0.2, q=arm.q_home + 0.1, qd=rng.uniform(-1, 1, n),
+                                  qdd=rng.uniform(-1, 1, n))
+            tau = ctrl.update(0.0, Measurement(0.0, p, R, v, w, q, qd, np.zeros(3), np.zeros(3), tau_app), ref)
+            g_B = -arm.g * R[2]
+            H, C, G = np.empty((n, n)), np.empty((n, n)), np.empty(n)
+            joint_space_terms(fm.joint_int, fm.joint_float, q, qd, g_B, H, C, G)
+            laws_ee.ee_first_packed(P, S, out, log, fm.joint_int, fm.joint_float, fm.frame_joint, fm.frame_float, bji,
+                                    bjf, work, H, C, G, g_B, p, R, v, w, q, qd, ref.p, ref.v, ref.a, ref.psi, ref.psi_d,
+                                    ref.psi_dd, ref.q, ref.qd, ref.qdd, tau_app)
+            np.testing.assert_allclose(out[:n], tau, rtol=1e-12, atol=1e-11)
+            logged = np.concatenate([np.atleast_1d(x) for x in ctrl.log_values().values()])
+            np.testing.assert_allclose(log, logged, rtol=1e-12, atol=1e-11)
+            np.testing.assert_allclose(laws_ee.EE_STATE.unpack(S, n).y, ctrl._S.y, rtol=1e-12, atol=1e-11)
+
+
+def test_flat_frame_acceleration_is_pinocchios_classical_acceleration(octo, rng):
+    from aeroarm.dynamics.flat import flatten
+    arm = octo.arm
+    fm = flatten(arm.model)
+    ctrl = EEFirstArm(arm, dt=0.001)
+    nj = fm.joint_int.shape[0]
+    work = laws_ee.ee_work(arm.n, nj, 0)[-1]
+    out = np.empty(3)
+    for _ in range(5):
+        q, qd, qdd = (rng.uniform(-1.5, 1.5, arm.n) for _ in range(3))
+        laws_ee.frame_acceleration_into(fm.joint_int, fm.joint_float, fm.frame_joint, fm.frame_float, q, qd, qdd,
+                                        arm.ee_frame, work, out)
+        np.testing.assert_allclose(out, ctrl.ee_kinematics(q, qd, qdd)[2], rtol=1e-12, atol=1e-12)
 
 
 def test_an_arm_with_too_few_joints_is_refused(tmp_path):

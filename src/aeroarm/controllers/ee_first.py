@@ -16,7 +16,8 @@ attitude and motion, instead of tracking the joint reference. The law (docs/cont
   disturbance observer (EE 10).
 
 The model terms are evaluated here with Pinocchio (the Python engine); the law itself takes them as
-arrays, so that a compiled kernel can run it later.
+arrays. The compiled engine runs the same law in its loop with the terms from the flat model
+(:func:`~aeroarm.controllers.laws_ee.ee_first_packed`, on :meth:`EEFirstArm.packed`).
 """
 
 from __future__ import annotations
@@ -185,6 +186,12 @@ class EEFirstArm(_ArmController):
             P, S, a_W, wd_B, meas.p_W, R, meas.v_W, w, q, qd, r_B, J_B, drift_B, H, h, p_d, v_d, a_d,
             ref.q, ref.qd, ref.qdd, meas.applied_tau)
         return tau
+
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """The compiled engine's parameters (the EE frame, ``base_dynamics``, :class:`~aeroarm.controllers.
+        laws_ee.EEParams`) and initial state, packed (:func:`~aeroarm.controllers.laws_ee.pack_params`)."""
+        return (laws.pack_params(self.arm.ee_frame, self._fmodel is not None, self.P),
+                laws.pack_state(laws.ee_initial_state(self.n)))
 
     @property
     def out(self) -> laws.EEOut | None:

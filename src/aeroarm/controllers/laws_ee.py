@@ -3,10 +3,13 @@
 Task-space inverse dynamics of the end-effector *point* on a moving base (docs/controllers.md,
 "End-effector-first arm control"). Frames: W inertial (z up), B the UAV body frame (FLU, origin at the
 UAV CoM), both as in spec Part 1 A. Every function takes floats and arrays and returns arrays; the
-functions are registered with :func:`aeroarm._jit.jitable`, so that a compiled kernel can call them
-(the compiled engine does not run ``ee_first`` yet: ``sim.engine: compiled`` refuses it). The class
+functions are registered with :func:`aeroarm._jit.jitable`, so that a compiled kernel can call them. The
+class
 :class:`~aeroarm.controllers.ee_first.EEFirstArm` evaluates the arm's model (forward kinematics,
-Jacobian, ``H``, the bias torques) and calls :func:`ee_first_step`.
+Jacobian, ``H``, the bias torques) with Pinocchio and calls :func:`ee_first_step`; the compiled engine's
+loop calls :func:`ee_first_packed`, which evaluates the same terms on the flat model
+(:mod:`aeroarm.dynamics.algorithms`) and runs the same step on the packed parameters and state
+(:data:`EE_PARAMS`, :data:`EE_STATE`, :data:`EE_OUT`).
 
 Equation tags ``(EE n)`` refer to docs/controllers.md, section "End-effector-first arm control".
 """
@@ -18,8 +21,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import jitable
+from .._jit import jitable, matvec
+from ..dynamics.algorithms import (_add_subspace, frame_kinematics, motion_cross, motion_to_child, placements,
+                                   rnea, world_placements)
+from ..dynamics.flat import FRAME_FLOAT, JOINT_INT
 from ..geometry import cross
+from ..layout import Layout
 from .laws_ndob import arm_observer_rate
 
 cross = jitable(cross)  # (the project's 3-vector cross product, made callable from kernels too)
@@ -217,3 +224,145 @@ def ee_first_step(P: EEParams, S: EEState, a_W, wd_B, p_W, R_WB, v_W, w_B, q, qd
     tau = H @ qdd + h - Dm_hat  # (EE 9)
     S_new = EEState(True, y, H.copy(), h.copy(), Dm_hat, v_W.copy(), w_B.copy(), a_W, wd_B)
     return tau, S_new, EEOut(tau, qdd, e, ed, lam2, smin, 1.0 if lam2 > 0.0 else 0.0, Dm_hat)
+
+
+# -- the compiled engine: the model terms on the flat arm and the step on packed arrays ---------------------
+_PARENT, _FP = JOINT_INT.offset("parent"), FRAME_FLOAT.offset("p")
+
+
+@jitable
+def frame_acceleration_into(ji, jf, fjoint, ff, q, v, a, frame, work, out):
+    """``out`` (3): the classical acceleration of frame ``frame``'s origin at ``(q, v, a)`` of a fixed-base
+    tree, world axes: ``J a + Jdot v`` (Pinocchio's ``getFrameClassicalAcceleration``, LOCAL_WORLD_ALIGNED).
+    The forward pass of RNEA without gravity (Featherstone 5.3): ``a_i = X_i a_par + S_i a + v_i x S_i v``
+    (joint frames), then the point's ``a_p = a_lin + wd x p_f + w x (v_lin + w x p_f)`` turned to the world.
+    ``work``: ``(Rl, pl, oR, op, vel, acc, sc)`` of :func:`ee_work`."""
+    Rl, pl, oR, op, vel, acc, sc = work
+    placements(ji, jf, q, Rl, pl)
+    world_placements(ji, Rl, pl, oR, op)
+    for i in range(ji.shape[0]):
+        par = ji[i, _PARENT]
+        if par >= 0:
+            motion_to_child(Rl, pl, i, vel, par, vel, i)
+            motion_to_child(Rl, pl, i, acc, par, acc, i)
+        else:
+            vel[i, :] = 0.0
+            acc[i, :] = 0.0
+        sc[0, :] = 0.0
+        _add_subspace(ji, jf, i, v, sc, 0)
+        _add_subspace(ji, jf, i, v, vel, i)
+        _add_subspace(ji, jf, i, a, acc, i)
+        motion_cross(vel, i, sc, 0, sc, 1)
+        acc[i, :] += sc[1, :]
+    j = fjoint[frame]
+    if j < 0:  # a frame on the base: it does not move
+        out[:] = 0.0
+        return
+    p0, p1, p2 = ff[frame, _FP], ff[frame, _FP + 1], ff[frame, _FP + 2]  # the frame's origin, joint frame
+    w0, w1, w2 = vel[j, 3], vel[j, 4], vel[j, 5]
+    u0 = vel[j, 0] + w1 * p2 - w2 * p1  # the point's velocity, joint frame
+    u1 = vel[j, 1] + w2 * p0 - w0 * p2
+    u2 = vel[j, 2] + w0 * p1 - w1 * p0
+    c0 = acc[j, 0] + acc[j, 4] * p2 - acc[j, 5] * p1 + w1 * u2 - w2 * u1
+    c1 = acc[j, 1] + acc[j, 5] * p0 - acc[j, 3] * p2 + w2 * u0 - w0 * u2
+    c2 = acc[j, 2] + acc[j, 3] * p1 - acc[j, 4] * p0 + w0 * u1 - w1 * u0
+    for r in range(3):
+        out[r] = oR[j, r, 0] * c0 + oR[j, r, 1] * c1 + oR[j, r, 2] * c2
+
+
+class EEModel(NamedTuple):
+    """What :func:`ee_first_packed` reads before :class:`EEParams` (in the same packed array)."""
+
+    ee_frame: int  # the end-effector frame of the controller's arm model (Pinocchio id = flat index)
+    base_dynamics: bool  # h from RNEA of the arm on its moving base (the flat model of ee_first._floating_arm)
+
+
+EE_MODEL = Layout(EEModel, name="ee_model", ee_frame="int", base_dynamics="bool")
+EE_PARAMS = Layout(EEParams, name="ee_params", K_p=3, K_d=3, K_pn="n", K_dn="n", sigma_eps=(), lam_max=(), q_lo="n",
+                   q_hi="n", margin="n", k_lim=(), K_o=("n", "n"), observer="bool", dt=(), accel_mode="int",
+                   accel_alpha=())
+EE_STATE = Layout(EEState, name="ee_state", started="bool", y="n", prev_H=("n", "n"), prev_h="n", prev_Dm="n",
+                  prev_v_W=3, prev_w_B=3, a_W=3, wd_B=3)
+EE_OUT = Layout(EEOut, name="ee_out", tau="n", qdd="n", e_ee=3, ed_ee=3, damping=(), sigma_min=(), singular=(),
+                Dm_hat="n")
+#: The logged values (``EEFirstArm.log_values``, in its order): e_ee, damping, singular, sigma_min, Delta_m_hat,
+#: a_base.
+EE_LOG = Layout(name="ee_log", e_ee=3, damping=(), singular=(), sigma_min=(), Delta_m_hat="n", a_base=3)
+_MODEL_SIZE = EE_MODEL.size()
+_read_model, _read_params, _read_state = EE_MODEL.reader(), EE_PARAMS.reader(), EE_STATE.reader()
+_write_state, _write_out, _write_log = EE_STATE.writer(), EE_OUT.writer(), EE_LOG.writer()
+
+
+def pack_params(ee_frame: int, base_dynamics: bool, P: EEParams) -> np.ndarray:
+    """The array :func:`ee_first_packed` reads: :data:`EE_MODEL`, then :data:`EE_PARAMS`."""
+    n = int(np.size(P.K_pn))
+    return np.concatenate([EE_MODEL.pack(EEModel(int(ee_frame), bool(base_dynamics))), EE_PARAMS.pack(P, n)])
+
+
+def pack_state(S: EEState) -> np.ndarray:
+    """``S`` as the array :func:`ee_first_packed` updates in place (:data:`EE_STATE`)."""
+    return EE_STATE.pack(S, int(np.size(S.y)))
+
+
+@jitable
+def ee_work(n, nj, nb):
+    """The arrays :func:`ee_first_packed` works in, for an arm of ``n`` joints in ``nj`` flat joints and its
+    moving-base model of ``nb`` (made once per chunk): the EE point, its velocity, Jacobian (6, n) and
+    acceleration, at ``q`` and at the reference; zeros (n); the moving-base model's ``q, v, a``, gravity
+    rows and torques; the scratch of :func:`frame_acceleration_into`."""
+    kin = (np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 6)),
+           np.empty((nj, 6)), np.empty((2, 6)))
+    return (np.empty(3), np.empty(3), np.empty((6, n)), np.empty(3), np.empty(3), np.empty(3), np.empty((6, n)),
+            np.empty(3), np.zeros(n), np.zeros(7 + n), np.zeros(6 + n), np.zeros(6 + n), np.zeros((nb, 3)),
+            np.empty(6 + n), kin)
+
+
+@jitable
+def ee_first_packed(Pa, Sa, out, log, ji, jf, fjoint, ff, bji, bjf, work, H, C, G, g_B, p_W, R_WB, v_W, w_B, q, qd,
+                    ref_p, ref_v, ref_a, psi, psi_d, psi_dd, q_d, qd_d, qdd_d, tau_app):
+    """One ``ee_first`` step of the compiled engine: what :meth:`EEFirstArm.update
+    <aeroarm.controllers.ee_first.EEFirstArm.update>` does, with the model terms from the flat model of the
+    controller's arm (``ji, jf, fjoint, ff``) instead of Pinocchio: the EE point, Jacobian and classical
+    acceleration (:func:`~aeroarm.dynamics.algorithms.frame_kinematics`, :func:`frame_acceleration_into`) at
+    ``(q, qd, 0)`` and at the reference ``(q_d, qd_d, qdd_d)``; ``H``, ``C``, ``G`` (``G`` with the gravity
+    ``g_B = R^T g_W`` of the measured attitude) as the loop computed them; ``h = C qd + G``, or with
+    ``base_dynamics`` RNEA on the moving-base model ``bji, bjf`` (its base at the origin, level, with the body
+    rate ``w_B``, the acceleration ``(R^T a_W, wd_B)`` and the gravity ``g_B``: the base's attitude enters
+    only through gravity). ``Pa`` (:data:`EE_MODEL`, :data:`EE_PARAMS`) is read, ``Sa`` (:data:`EE_STATE`)
+    updated, ``out`` receives :data:`EE_OUT` and ``log`` :data:`EE_LOG`."""
+    n = q.shape[0]
+    M = _read_model(Pa, 0)
+    Pp = _read_params(Pa[_MODEL_SIZE:], n)
+    P = EEParams(np.array(Pp.K_p), np.array(Pp.K_d), Pp.K_pn, Pp.K_dn, Pp.sigma_eps, Pp.lam_max, Pp.q_lo, Pp.q_hi,
+                 Pp.margin, Pp.k_lim, Pp.K_o, Pp.observer, Pp.dt, Pp.accel_mode, Pp.accel_alpha)
+    Sp = _read_state(Sa, n)
+    S = EEState(Sp.started, Sp.y, Sp.prev_H, Sp.prev_h, Sp.prev_Dm, np.array(Sp.prev_v_W), np.array(Sp.prev_w_B),
+                np.array(Sp.a_W), np.array(Sp.wd_B))
+    r_B, rd_B, J6, drift_B, r_d, rd_d, J6_d, rdd_d, zn, qf, vf, af, gf, tf, kin = work
+    a_W, wd_B = base_accel_estimate(P.accel_mode, P.accel_alpha, P.dt, S.started, S.prev_v_W, S.prev_w_B, S.a_W,
+                                    S.wd_B, v_W, w_B, ref_a)  # (EE 5)
+    frame_kinematics(ji, jf, fjoint, ff, q, qd, M.ee_frame, r_B, rd_B, J6)
+    frame_acceleration_into(ji, jf, fjoint, ff, q, qd, zn, M.ee_frame, kin, drift_B)  # Jdot_p qd
+    frame_kinematics(ji, jf, fjoint, ff, q_d, qd_d, M.ee_frame, r_d, rd_d, J6_d)
+    frame_acceleration_into(ji, jf, fjoint, ff, q_d, qd_d, qdd_d, M.ee_frame, kin, rdd_d)
+    p_d, v_d, a_d = ee_target_motion(ref_p, ref_v, ref_a, psi, psi_d, psi_dd, r_d, rd_d, rdd_d)  # (EE 4)
+    if M.base_dynamics:  # (EE 9) h: RNEA of the arm on its moving base at qdd = 0
+        qf[6] = 1.0  # (the base level at the origin; its attitude is in g_B)
+        for k in range(3):
+            vf[3 + k] = w_B[k]
+            af[k] = R_WB[0, k] * a_W[0] + R_WB[1, k] * a_W[1] + R_WB[2, k] * a_W[2]  # R^T a_W
+            af[3 + k] = wd_B[k]
+            gf[0, k] = g_B[k]
+        for i in range(n):
+            qf[7 + i] = q[i]
+            vf[6 + i] = qd[i]
+        rnea(bji, bjf, qf, vf, af, gf, tf)
+        h = tf[6:].copy()
+    else:
+        h = matvec(C, qd) + G
+    J_B = np.ascontiguousarray(J6[0:3, :])
+    tau, S_new, o = ee_first_step(P, S, a_W, wd_B, p_W, R_WB, v_W, w_B, q, qd, r_B, J_B, drift_B, H, h, p_d, v_d,
+                                  a_d, q_d, qd_d, qdd_d, tau_app)
+    _write_state(Sa, S_new, n)
+    _write_out(out, o, n)
+    _write_log(log, (o.e_ee, o.damping, o.singular, o.sigma_min, o.Dm_hat, S_new.a_W), n)

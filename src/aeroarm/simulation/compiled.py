@@ -10,8 +10,9 @@ Python engine runs, written once as jitable functions on packed arrays:
   (:func:`generalized_force_into`);
 - the actuators: :func:`~aeroarm.controllers.actuators.actuate_into`;
 - the controllers: the laws of :mod:`~aeroarm.controllers.laws_ndob` (NDOBC, geometric, NDOB arm,
-  computed torque, PD + gravity) and :mod:`~aeroarm.controllers.laws_asmc` (ASMC, arm ASMC), the
-  arm's ``H, C, G`` from CRBA, the Coriolis matrix and RNEA on the flat nominal arm;
+  computed torque, PD + gravity), :mod:`~aeroarm.controllers.laws_asmc` (ASMC, arm ASMC) and
+  :mod:`~aeroarm.controllers.laws_ee` (the end-effector-first arm), the arm's ``H, C, G`` from CRBA, the
+  Coriolis matrix and RNEA on the flat nominal arm;
 - the reference: :func:`~aeroarm.references.library.reference_into`;
 - the disturbances: :func:`~aeroarm.disturbances.packed.add_packed`;
 - the state checks: :func:`~aeroarm.simulation.loop.state_code`.
@@ -31,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import jitable, kernel
-from ..controllers import laws_asmc, laws_ndob, open_loop, pid
+from ..controllers import laws_asmc, laws_ee, laws_ndob, open_loop, pid
 from ..controllers.actuators import actuate_into, lateral_unallocated
 from ..dynamics.algorithms import aba_work, frame_kinematics, joint_space_terms_into, joint_space_work
 from ..dynamics.flat import FRAME_FLOAT, JOINT_FLOAT, JOINT_INT, flatten
@@ -49,7 +50,7 @@ from .result import (COMPLETED, CONTROLLER_ERROR, CONTROLLER_NUMERICAL_ERRORS, I
 # -- what the kernel is told: the component kinds and the run's numbers --------------------------------------
 PLANT_COUPLED, PLANT_DECOUPLED = 0, 1
 UAV_NDOB_LAW, UAV_ASMC, UAV_PID, UAV_OPEN_LOOP = 0, 1, 2, 3
-ARM_NONE, ARM_NDOB, ARM_ASMC, ARM_COMPUTED_TORQUE, ARM_PD_GRAVITY, ARM_OPEN_LOOP = 0, 1, 2, 3, 4, 5
+ARM_NONE, ARM_NDOB, ARM_ASMC, ARM_COMPUTED_TORQUE, ARM_PD_GRAVITY, ARM_OPEN_LOOP, ARM_EE_FIRST = 0, 1, 2, 3, 4, 5, 6
 
 
 class LoopConfig(NamedTuple):
@@ -243,11 +244,14 @@ def uav_control(cfg, uP, uS, uO, p, v_W, R, w, af, aM, ref, t, axis_sat):
 
 
 @jitable
-def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, jwork, q, qd, R, tau_app, ref, joint_sat, t):
+def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, jwork, q, qd, R, tau_app, ref, joint_sat, t, p_W,
+                v_W, w_B, cfj, cff, bji, bjf, ewk):
     """The arm law of kind ``cfg.arm``: ``tau`` into ``cO[:n]``, the logged values into ``clog`` (``tau_app``:
     the applied torques). ``H, C, G``
     are the controller's nominal arm at ``(q, qd)`` (:func:`~aeroarm.dynamics.algorithms.joint_space_terms_into`,
-    with the gravity of the measured attitude or of a level base)."""
+    with the gravity of the measured attitude or of a level base). ``ee_first`` also reads the measured UAV
+    state ``p_W, v_W, w_B``, the frames ``cfj, cff`` of the controller's arm, its moving-base model ``bji, bjf``
+    and works in ``ewk`` (:func:`~aeroarm.controllers.laws_ee.ee_work`)."""
     n = cfg.n
     if cfg.arm == ARM_OPEN_LOOP:  # the script's torques
         ol = np.empty(6 + n)
@@ -285,6 +289,10 @@ def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, jwork, q, qd, R,
             clog[i] = dhat[i]
             clog[n + i] = S[i]
             cS[i] = dhat_next[i]
+    elif cfg.arm == ARM_EE_FIRST:
+        laws_ee.ee_first_packed(cP, cS, cO, clog, cji, cjf, cfj, cff, bji, bjf, ewk, H, C, G, grav, p_W, R, v_W, w_B,
+                                q, qd, ref[_RP:_RP + 3], ref[_RV:_RV + 3], ref[_RA:_RA + 3], ref[_RPSI], ref[_RPSID],
+                                ref[_RPSIDD], qr, qdr, qddr, tau_app)
     else:
         K_p, K_v = cP[0:n], cP[n:2 * n]
         if cfg.arm == ARM_COMPUTED_TORQUE:
@@ -374,8 +382,8 @@ def _count_flags(jflags, ever):
 
 
 @jitable
-def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx, cP, cS, cO,
-              tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
+def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, cfj, cff, bji, bjf, gravity, q, v, uP, uS, uO,
+              ulog_idx, cP, cS, cO, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
               dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref, dw, jl, run, log,
               max_rows, ulog, clog):
     """Run the loop from step ``run[k]`` until ``max_rows`` more rows are logged, the run ends, or an
@@ -395,6 +403,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
     R = np.empty((3, 3))
     H, C, G = np.empty((n, n)), np.empty((n, n)), np.empty(n)
     jwork = joint_space_work(cji.shape[0], n)  # (the arm's H, C, G: in place)
+    ewk = laws_ee.ee_work(n if cfg.arm == ARM_EE_FIRST else 0, cji.shape[0], bji.shape[0])
     cgrav = np.empty(3)
     axis_sat = np.zeros(6, dtype=np.bool_)
     joint_sat = np.zeros(n, dtype=np.bool_)
@@ -441,7 +450,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
                 ulog[i] = uO[ulog_idx[i]]
             if cfg.arm != ARM_NONE:
                 arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, jwork, q_arm, v_arm, R, app_tau, ref,
-                            joint_sat, t)
+                            joint_sat, t, p_W, v_W, w_B, cfj, cff, bji, bjf, ewk)
                 for i in range(n):
                     cmd_tau[i] = cO[i]
             run[_IN_CONTROL] = 0.0
@@ -542,7 +551,8 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
 
 
 #: The argument kinds of :data:`RUN_CHUNK` (``aeroarm._jit`` letters), by group.
-_RUN_KINDS = ("v" + "Imim" * 2 + "Im" + "w" + "bb"  # cfg; plant, plant arm, controller arm models; gravity; q, v
+_RUN_KINDS = ("v" + "Imim" * 3 + "Im" + "w" + "bb"  # cfg; plant, plant arm, controller arm models; ee_first's moving
+              # base model; gravity; q, v
               + "vbbi" + "bbb" + "v"  # UAV law: params, state, outputs, log indices; arm law; tau_max
               + "mmimvmvvvvvvvv"  # the allocator's arrays
               + "fv" + "iivib" + "vvvvv"  # reference; disturbances; limits, hard stops
@@ -550,13 +560,13 @@ _RUN_KINDS = ("v" + "Imim" * 2 + "Im" + "w" + "bb"  # cfg; plant, plant arm, con
 
 
 @kernel(_RUN_KINDS, nogil=True)
-def RUN_CHUNK(cfg_a, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx, cP, cS, cO,
-              tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
+def RUN_CHUNK(cfg_a, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, cfj, cff, bji, bjf, gravity, q, v, uP, uS, uO,
+              ulog_idx, cP, cS, cO, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
               dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref, dw, jl, run, log,
               max_rows, ulog, clog):
     """:func:`run_chunk` with the loop's configuration packed (:data:`LOOP`)."""
-    run_chunk(_read_loop(cfg_a, 0), ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx,
-              cP, cS, cO, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref,
+    run_chunk(_read_loop(cfg_a, 0), ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, cfj, cff, bji, bjf, gravity, q, v,
+              uP, uS, uO, ulog_idx, cP, cS, cO, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref,
               int(rkind), rparams, dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref,
               dw, jl, run, log, int(max_rows), ulog, clog)
 
@@ -607,7 +617,7 @@ def _uav_part(uav):
 def _arm_part(arm, n: int):
     """(kind, params, state, out size, log size, nominal arm model, attitude gravity, freeze) of an arm
     controller."""
-    from ..controllers import asmc_arm, ndob_arm
+    from ..controllers import asmc_arm, ee_first, ndob_arm
     if getattr(arm, "name", None) == "open_loop" and isinstance(getattr(arm, "ol", None), open_loop.OpenLoop):
         return ARM_OPEN_LOOP, arm.ol.packed(), np.zeros(0), n, 0, None, False, False
     if isinstance(arm, ndob_arm.NDOBArm):
@@ -621,6 +631,9 @@ def _arm_part(arm, n: int):
         kind = ARM_COMPUTED_TORQUE if isinstance(arm, ndob_arm.ComputedTorque) else ARM_PD_GRAVITY
         return (kind, np.concatenate([arm.K_p, arm.K_v]).astype(float), np.zeros(0), n, n, arm.arm, not arm.level,
                 False)
+    if isinstance(arm, ee_first.EEFirstArm):  # (G with the measured attitude: EEFirstArm.bias_torques)
+        P, S = arm.packed()
+        return ARM_EE_FIRST, P, S, laws_ee.EE_OUT.size(n), laws_ee.EE_LOG.size(n), arm.arm, True, False
     raise _unsupported(f"controller.arm {getattr(arm, 'name', type(arm).__name__)!r}")
 
 
@@ -678,12 +691,15 @@ def pack_run(plant, controller, reference, actuators, sim: SimConfig, limits: Li
         raise _unsupported(f"the controller {getattr(controller, 'name', type(controller).__name__)!r}")
     ukind, uP, uS, uO_size, ulog_idx = _uav_part(halves[0])
     akind, cP, cS, cO_size, clog_size = ARM_NONE, np.zeros(0), np.zeros(0), 0, 0
-    cji, cjf, arm_g, arm_att, arm_freeze = _empty_model()[0], _empty_model()[1], 0.0, False, False
+    (cji, cjf, cfj, cff), (bji, bjf, _, _) = _empty_model(), _empty_model()
+    arm_g, arm_att, arm_freeze = 0.0, False, False
     if halves[1] is not None:
         akind, cP, cS, cO_size, clog_size, arm_model, arm_att, arm_freeze = _arm_part(halves[1], n)
         if arm_model is not None:
-            _, (cji, cjf, _, _) = _flat_arrays(arm_model.model, "controller arm")
+            _, (cji, cjf, cfj, cff) = _flat_arrays(arm_model.model, "controller arm")
             arm_g = float(arm_model.g)
+        if akind == ARM_EE_FIRST and halves[1]._fmodel is not None:  # the arm on its moving base
+            _, (bji, bjf, _, _) = _flat_arrays(halves[1]._fmodel, "controller arm on its moving base")
     elif n:
         raise _unsupported("an arm without an arm controller")
     rkind, rparams = reference.packed()
@@ -703,8 +719,8 @@ def pack_run(plant, controller, reference, actuators, sim: SimConfig, limits: Li
         arm_attitude_gravity=bool(arm_att), arm_freeze=bool(arm_freeze), ref_kind=int(rkind),
         needs_ee=bool(dis.needs_ee)))
     gravity = plant._gravity.copy()
-    return dict(cfg=cfg, ji=ji, jf=jf, fj=fj, ff=ff, pji=pji, pjf=pjf, pfj=pfj, pff=pff, cji=cji, cjf=cjf,
-                gravity=gravity, q=plant.q.astype(float).copy(), v=plant.v.astype(float).copy(), uP=uP, uS=uS,
+    return dict(cfg=cfg, ji=ji, jf=jf, fj=fj, ff=ff, pji=pji, pjf=pjf, pfj=pfj, pff=pff, cji=cji, cjf=cjf, cfj=cfj,
+                cff=cff, bji=bji, bjf=bjf, gravity=gravity, q=plant.q.astype(float).copy(), v=plant.v.astype(float).copy(), uP=uP, uS=uS,
                 uO=np.zeros(uO_size), ulog_idx=np.asarray(ulog_idx, dtype=np.int64), cP=np.ascontiguousarray(cP, dtype=float), cS=cS,
                 cO=np.zeros(max(cO_size, n)), tau_max=actuators.tau_max, alloc=actuators.alloc_args,
                 rkind=float(rkind), rparams=np.asarray(rparams, dtype=float), dis=dis, lim=lim, q_lo=q_lo, q_hi=q_hi,
@@ -717,7 +733,7 @@ def pack_run(plant, controller, reference, actuators, sim: SimConfig, limits: Li
 def _args(a: dict, log: np.ndarray, max_rows: int) -> tuple:
     d = a["dis"]
     return (a["cfg"], a["ji"], a["jf"], a["fj"], a["ff"], a["pji"], a["pjf"], a["pfj"], a["pff"], a["cji"], a["cjf"],
-            a["gravity"], a["q"], a["v"], a["uP"], a["uS"], a["uO"], a["ulog_idx"], a["cP"], a["cS"], a["cO"],
+            a["cfj"], a["cff"], a["bji"], a["bjf"], a["gravity"], a["q"], a["v"], a["uP"], a["uS"], a["uO"], a["ulog_idx"], a["cP"], a["cS"], a["cO"],
             a["tau_max"], *a["alloc"], a["rkind"], a["rparams"], d.kinds, d.p_off, d.params, d.s_off, d.state,
             a["lim"], a["q_lo"], a["q_hi"], a["qd_max"], a["stops"], a["hof"], a["held"], a["thr"], a["ref"], a["dw"], a["jl"],
             a["run"], log, float(max_rows), a["ulog"], a["clog"])
@@ -743,7 +759,7 @@ def _solve_paused_allocation(a: dict, actuators) -> None:
 def _write_back(plant, controller, a: dict) -> None:
     """The run's final state back into the objects, as the Python loop leaves them: the plant's ``q, v``,
     each law's state and last outputs (what ``controller.uav.S``, ``.out``, ``.state`` read)."""
-    from ..controllers import asmc, asmc_arm, ndob_arm, ndobc
+    from ..controllers import asmc, asmc_arm, ee_first, ndob_arm, ndobc
     from ..geometry import quat_to_R
     plant.q, plant.v = a["q"].copy(), a["v"].copy()
     plant._R = quat_to_R(plant.q[3:7])
@@ -757,6 +773,8 @@ def _write_back(plant, controller, a: dict) -> None:
     elif isinstance(arm, asmc_arm.ArmASMC):
         n = a["n"]
         arm._dhat, arm._dhat_used, arm._S = a["cS"].copy(), a["clog"][:n].copy(), a["clog"][n:2 * n].copy()
+    elif isinstance(arm, ee_first.EEFirstArm):
+        arm._S, arm._out = laws_ee.EE_STATE.unpack(a["cS"], a["n"]), laws_ee.EE_OUT.unpack(a["cO"], a["n"])
 
 
 def simulate_compiled(plant, controller, reference, *, actuators, initial, sim: SimConfig = SimConfig(),
