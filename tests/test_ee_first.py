@@ -263,6 +263,18 @@ def test_ee_first_runs_agree_between_engines(name, duration, plant):
     assert worst < TOL, (col, worst)
 
 
+@pytest.mark.slow
+@pytest.mark.skipif(not _jit.ENABLED, reason="the compiled engine needs Numba (a dependency)")
+@pytest.mark.parametrize("plant", ["decoupled", "coupled"])
+@pytest.mark.parametrize("name", ["helix_under_ee_first", "hover_sampling_under_ee_first"])
+def test_whole_ee_first_runs_agree_between_engines(name, plant):
+    from .test_engine import TOL_WHOLE, both, worst_column
+    c, p = both(name, [f"sim.plant={plant}", "sim.log_rate=100"])
+    assert (c.status, c.message) == (p.status, p.message)
+    worst, col = worst_column(c, p)
+    assert worst < TOL_WHOLE, (col, worst)
+
+
 @pytest.mark.skipif(not _jit.ENABLED, reason="the compiled engine needs Numba (a dependency)")
 @pytest.mark.parametrize("gains", [
     {"controller.arm_gains.base_dynamics": "false", "controller.arm_gains.base_accel": "commanded"},

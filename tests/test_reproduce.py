@@ -172,6 +172,79 @@ def test_figures_of_the_sent_columns_are_those_of_the_whole_logs(short_run):
             assert all(sent[k].lumped[p].tobytes() == d.lumped[p].tobytes() for p in d.lumped), k
 
 
+def _beyond_rows_from_the_folders(res, plant):
+    """The section's numbers recomputed from the run folders (log.parquet, scenario.yaml): E.2's error of each
+    run, its mean over the paper's run it is compared with, and the yaw error."""
+    from aeroarm.reproduce.beyond import COMPARISONS
+    from aeroarm.reproduce.data import RunData
+    recs = {(r.job.scenario, r.job.case): r for r in res.runs if r.job.plant == plant}
+    out = {}
+    for _, members in COMPARISONS:
+        for label, scen, case, base in members:
+            if (scen, case) in recs:
+                d = RunData(recs[scen, case])  # (read back from its folder)
+                yaw = np.degrees(np.abs(np.angle(np.exp(1j * (d.col("yaw") - d.col("ref_psi"))))))
+                out[label] = (d.name, 100 * d.ee.norm.mean(), 100 * d.ee.norm.max(), base, yaw.max())
+    return out
+
+
+def _check_beyond_table(out: Path, res, plant: str) -> dict:
+    """The table's rows of ``plant`` are the numbers of the runs (CSV at full precision); returns them by label."""
+    from aeroarm.reproduce.beyond import RATIO, TABLE_TITLE
+    from aeroarm.reporting.page import slug
+    rows = [r for r in _read_csv(out / "tables" / f"{slug(TABLE_TITLE)}.csv") if r["plant"] == plant]
+    assert (out / "tables" / f"{slug(TABLE_TITLE)}.md").is_file()
+    want = _beyond_rows_from_the_folders(res, plant)
+    got = {r["controller"]: r for r in rows}
+    for label, r in got.items():
+        name, mean, mx, base, yaw = want[label]
+        assert r["run"] == name and r["compared with"] == base
+        assert float(r["mean||e_ee|| [cm]"]) == pytest.approx(mean, rel=1e-12)
+        assert float(r["max||e_ee|| [cm]"]) == pytest.approx(mx, rel=1e-12)
+        assert float(r[RATIO]) == pytest.approx(mean / want[base][1], rel=1e-12)
+        assert float(r["max|yaw error| [deg]"]) == pytest.approx(yaw, rel=1e-12, abs=1e-12)
+    return got
+
+
+def test_beyond_the_paper_section_reads_the_paper_and_ee_first_runs(short_run):
+    # The section, its table and figure, with the numbers of the disturbed helix runs: the paper's NDOBC +
+    # NDOB arm and ASMC beside NDOBC + ee_first on the same references, disturbances and seed.
+    out, res, _ = short_run
+    names = {r.job.name for r in res.runs}
+    assert "helix_under_ee_first__disturbed__decoupled" in names
+    assert not [n for n in names if "tilt" in n]  # (the tilt runs: the coupled plant only)
+    got = _check_beyond_table(out, res, "decoupled")
+    assert list(got) == ["NDOBC + NDOB arm (paper)", "ASMC + ASMC arm (paper)", "NDOBC + ee_first"]
+    ee, ndob = float(got["NDOBC + ee_first"]["mean||e_ee|| [cm]"]), float(got["NDOBC + NDOB arm (paper)"]["mean||e_ee|| [cm]"])
+    assert ee < 0.1 * ndob  # issue 13's target, on this shortened run too
+    text = res.index_html.read_text(encoding="utf-8")
+    i = text.index("<h2>Beyond the paper</h2>")
+    section = text[i:text.index("</section>", i)]
+    assert f"NDOBC + ee_first: mean {ee:.3g} cm" in section and f"mean {ndob:.3g} cm" in section
+    assert (out / "figures" / "beyond-decoupled-under-actuated-helix-end-effector-error.png").is_file()
+    # the paper's claims read the paper's runs alone: the section's runs are not in any claim's measurement
+    assert not [c for c in res.claims if "ee_first" in c.measured]
+
+
+def test_beyond_the_paper_on_the_coupled_plant_adds_the_tilt_and_leaves_the_claims_alone(tmp_path):
+    kw = {"plants": ("coupled",), "duration": 1.0, "figures": False, "extras": False, "processes": 2,
+          "progress": lambda *a: None}
+    with_b = reproduce(tmp_path / "b", **kw)
+    without = reproduce(tmp_path / "n", beyond=False, **kw)
+    got = _check_beyond_table(tmp_path / "b", with_b, "coupled")
+    assert list(got) == ["NDOBC + NDOB arm (paper)", "ASMC + ASMC arm (paper)", "NDOBC + ee_first",
+                         "NDOBC, level (paper)", "NDOBC, lateral: tilt", "ASMC, level (paper)", "ASMC, lateral: tilt"]
+    for label in ("NDOBC, lateral: tilt", "ASMC, lateral: tilt"):
+        scen = (tmp_path / "b" / "runs" / got[label]["run"] / "scenario.yaml").read_text(encoding="utf-8")
+        assert "lateral: tilt" in scen, label
+    assert "Beyond the paper" in with_b.index_html.read_text(encoding="utf-8")
+    assert "Beyond the paper" not in without.index_html.read_text(encoding="utf-8")
+    assert not list((tmp_path / "n" / "tables").glob("Beyond*"))
+    # the paper's claims and their verdicts do not change with the section's runs
+    assert [c.as_row() for c in with_b.claims] == [c.as_row() for c in without.claims]
+    assert len(with_b.runs) == len(without.runs) + 3
+
+
 def test_claims_have_hard_and_soft_parts_as_in_e3(short_run):
     _, res, _ = short_run
     parts = {(c.id, c.part) for c in res.claims}

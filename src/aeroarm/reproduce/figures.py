@@ -5,7 +5,8 @@ Helix (section 4.1), for each of the four scenarios: states ideal vs disturbed (
 disturbed run against the injected disturbance *and* the lumped disturbance in the controller's
 model ``Delta^eq`` (Figs. 5, 10; E.3 item 10), and the end-effector error (E.2). Hover sampling
 (section 4.2): NDOBC and ASMC side by side (states, controls, end-effector error) and the
-estimates of each. Long runs are drawn with at most :data:`MAX_POINTS` points per line
+estimates of each. Beyond the paper (:mod:`.beyond`): the end-effector error of the paper's controller
+against end-effector-first control on the same run. Long runs are drawn with at most :data:`MAX_POINTS` points per line
 (:func:`aeroarm.reporting.plots.decimate`: each line keeps its extrema and its ends).
 
 The figures are drawn in worker processes (:func:`render_task`), from :class:`FigureRun`: the log
@@ -31,8 +32,9 @@ from ..reporting import (
 )
 from ..reporting.plots import decimate, recycle, recycled_figures
 from ..simulation.result import SimResult
+from .beyond import beyond_figures, beyond_keys
 from .data import RunData
-from .jobs import DISTURBED, HELIX, HOVER, IDEAL
+from .jobs import DISTURBED, DISTURBED_TILT, HELIX, HELIX_EE_FIRST, HOVER, IDEAL
 
 #: Points per plotted line: a 30 s log at 1 kHz is drawn by the smallest and largest sample of each
 #: 31 samples (about 1000 buckets across a panel some 200 pixels wide: the eye cannot tell it from
@@ -273,13 +275,24 @@ def figure_group(job) -> str | None:
     return None
 
 
+#: The figure group of the section "Beyond the paper" (a plant's runs of :func:`.beyond.beyond_keys`, the paper's
+#: among them: a run may be in two groups).
+BEYOND_GROUP = "beyond"
+
+
 def figure_groups(jobs) -> dict[tuple[str, str], list]:
-    """``(plant, group) -> jobs`` in the order of ``jobs`` (the order of the figures on the page)."""
+    """``(plant, group) -> jobs`` in the order of ``jobs`` (the order of the figures on the page); the group
+    :data:`BEYOND_GROUP` of a plant whose jobs include a run beyond the paper."""
     out: dict[tuple[str, str], list] = {}
     for job in jobs:
         g = figure_group(job)
         if g is not None:
             out.setdefault((job.plant, g), []).append(job)
+    keys = set(beyond_keys())
+    for plant in dict.fromkeys(j.plant for j in jobs):
+        mine = [j for j in jobs if j.plant == plant]
+        if any(j.scenario == HELIX_EE_FIRST or j.case == DISTURBED_TILT for j in mine):
+            out[(plant, BEYOND_GROUP)] = [j for j in mine if (j.scenario, j.case) in keys]
     return out
 
 
@@ -291,7 +304,13 @@ def render_task(task: FigureTask, *, dpi: int = DPI, formats=("png",)) -> Render
     svg = "svg" in formats
     out = []
     with recycled_figures():
-        figs = hover_figures(task.plant, runs) if task.group == "hover" else helix_figures(task.plant, runs)
+        if task.group == BEYOND_GROUP:
+            figs = [(name, (lighten(fig), cap)) for name, (fig, cap) in beyond_figures(task.plant, runs,
+                                                                                       max_points=MAX_POINTS)]
+        elif task.group == "hover":
+            figs = hover_figures(task.plant, runs)
+        else:
+            figs = helix_figures(task.plant, runs)
         for name, (fig, cap) in figs:
             out.append(RenderedFigure(name, cap, figure_bytes(fig, "png", dpi=dpi),
                                       figure_bytes(fig, "svg", dpi=dpi) if svg else None))

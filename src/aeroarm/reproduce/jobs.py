@@ -7,6 +7,8 @@ Every run is a library scenario (spec Part 2 Table D) with a few ``--set`` overr
   initial state and seed, E.1);
 - ``disturbed-scale2``: every ``sinusoid`` disturbance at ``scale: 2`` (E.3 item 14, soft part);
 - ``ideal-rest``: the ideal run started at rest, ``helix.start: rest`` (E.3 item 9, soft);
+- ``disturbed-tilt``: the disturbed run with the saturation-aware full pose, ``controller.uav_gains.lateral:
+  tilt`` (beyond the paper, issue 13: the fully actuated helix);
 
 each on the plant ``sim.plant`` asked for, written by :func:`~aeroarm.scenarios.build.run_to_dir`
 into ``runs/<scenario>__<case>__<plant>/``. A run depends only on its scenario, overrides and
@@ -41,10 +43,22 @@ HELIX = {
 }
 #: The hover-sampling scenarios of section 4.2 (fully actuated): controller -> library name.
 HOVER = {"ndobc": "hover_sampling_ndobc", "asmc": "hover_sampling_asmc"}
+#: Beyond the paper (issue 13): the under-actuated helix with the end-effector-first arm (``ee_first``).
+HELIX_EE_FIRST = "helix_under_ee_first"
 
 IDEAL, DISTURBED = "ideal", "disturbed"
 DISTURBED_SCALE2 = "disturbed-scale2"
 IDEAL_REST = "ideal-rest"
+DISTURBED_TILT = "disturbed-tilt"
+TILT_OVERRIDES = ("controller.uav_gains.lateral=tilt",)
+#: The runs of the section "Beyond the paper" that the paper's runs do not already give, and the plants they
+#: are made on: the end-effector-first arm on the disturbed under-actuated helix (both plants), and both fully
+#: actuated disturbed helices with the saturation-aware full pose on the coupled plant, where the paper's level
+#: runs lose yaw at the lateral demand peaks (on the decoupled plant they hold it within 0.02 deg and claims
+#: 14-16 hold: two runs fewer keep the reproduction's wall time); each beside the paper's disturbed run of the
+#: same scenario.
+BEYOND_CASES = ((HELIX_EE_FIRST, DISTURBED, PLANTS), (HELIX["full", "ndobc"], DISTURBED_TILT, ("coupled",)),
+                (HELIX["full", "asmc"], DISTURBED_TILT, ("coupled",)))
 IDEAL_OVERRIDES = ("disturbances=[]", "uncertainty={}")
 #: Table D ``dist.scale`` of the E.3 item 14 variant.
 SCALE2 = 2.0
@@ -98,7 +112,10 @@ def case_overrides(scenario: str, case: str) -> tuple[str, ...]:
         return _scale2_overrides(scenario)
     if case == IDEAL_REST:
         return IDEAL_OVERRIDES + ("initial.velocity=[0.0, 0.0, 0.0]",)
-    raise ConfigError("case", case, f"one of {IDEAL}, {DISTURBED}, {DISTURBED_SCALE2}, {IDEAL_REST}")
+    if case == DISTURBED_TILT:
+        return TILT_OVERRIDES
+    raise ConfigError("case", case, f"one of {IDEAL}, {DISTURBED}, {DISTURBED_SCALE2}, {IDEAL_REST}, "
+                                    f"{DISTURBED_TILT}")
 
 
 def check_plants(plants: Sequence[str]) -> tuple[str, ...]:
@@ -110,13 +127,14 @@ def check_plants(plants: Sequence[str]) -> tuple[str, ...]:
 
 
 def paper_jobs(plants: Sequence[str] = PLANTS, *, duration: float | None = None,
-               extras: bool = True) -> list[RunJob]:
+               extras: bool = True, beyond: bool = True) -> list[RunJob]:
     """The runs of the paper's section 4 for each plant, in a fixed order.
 
     Per plant: ideal and disturbed of the four helix scenarios, the two disturbed hover-sampling
     runs and, with ``extras``, the runs of the soft parts of E.3 items 9 (ASMC under-actuated
-    ideal from rest) and 14 (under-actuated disturbed at ``dist.scale: 2``). ``duration`` [s]
-    shortens every run (``sim.duration``).
+    ideal from rest) and 14 (under-actuated disturbed at ``dist.scale: 2``) and, with ``beyond``, the runs
+    of the section "Beyond the paper" (:data:`BEYOND_CASES`). ``duration`` [s] shortens every run
+    (``sim.duration``).
     """
     plants = check_plants(plants)
     if duration is not None and not (duration > 0):
@@ -131,7 +149,8 @@ def paper_jobs(plants: Sequence[str] = PLANTS, *, duration: float | None = None,
         cases += [(HELIX["under", c], DISTURBED_SCALE2) for c in ("ndobc", "asmc")]
     jobs = []
     for plant in plants:
-        for scenario, case in cases:
+        mine = cases + ([(scen, case) for scen, case, on in BEYOND_CASES if plant in on] if beyond else [])
+        for scenario, case in mine:
             ov = case_overrides(scenario, case) + (f"sim.plant={plant}",)
             if duration is not None:
                 ov += (f"sim.duration={duration!r}",)

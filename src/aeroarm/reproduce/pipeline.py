@@ -7,7 +7,7 @@ E.3 (:mod:`.claims`), draws the figures (:mod:`.figures`) and writes one self-co
 worker processes, so that both cores draw while the runs go; each plant's tables and claims are
 computed as soon as its runs are done::
 
-    OUT/index.html                  tables, figures, claims, findings, resolved scenarios
+    OUT/index.html                  tables, figures, claims, findings, beyond the paper, resolved scenarios
     OUT/claims.csv, OUT/claims.md   the claims (id, part, plant, holds, soft check, measured, ...)
     OUT/reproduce.json              claims, hard counts per plant, wall times
     OUT/tables/*.csv, *.md          Tables 1-4 (paper columns beside ours), E.2, runs
@@ -33,6 +33,9 @@ from ..metrics import UAV_STATES, joint_states, paper_table
 from ..reporting import Claim, render_report, write_table
 from ..reporting.page import check_figure_formats
 from ..simulation.result import SimResult
+from .beyond import SECTION as BEYOND_SECTION
+from .beyond import TABLE_TITLE as BEYOND_TABLE
+from .beyond import beyond_rows, beyond_text
 from .claims import HARD, SOFT, ClaimOutcome, PlantRuns, evaluate_claims
 from .data import NOMINAL_DURATION, RunData, Windows
 from . import predictions
@@ -47,6 +50,7 @@ from .figures import (
     render_task,
 )
 from .jobs import (
+    BEYOND_CASES,
     DISTURBED,
     HELIX,
     HOVER,
@@ -123,7 +127,8 @@ def run_order(jobs: Sequence[RunJob], groups: dict) -> list[RunJob]:
     for plant in plants:
         mine = {k: m for k, m in groups.items() if k[0] == plant}
         grouped = sorted(mine.values(), key=lambda m: sum(expected_cost(j) for j in m), reverse=True)
-        part = [j for members in grouped for j in sorted(members, key=expected_cost, reverse=True)]
+        part = list({j.name: j for members in grouped  # (a run in two groups starts once)
+                     for j in sorted(members, key=expected_cost, reverse=True)}.values())
         seen = {j.name for j in part}
         order += part + sorted((j for j in jobs if j.plant == plant and j.name not in seen), key=expected_cost,
                                reverse=True)
@@ -393,7 +398,7 @@ def _method_text(plants, w: Windows, duration, extras: bool, processes: int) -> 
 
 def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes: int | None = None,
               duration: float | None = None, progress: Progress | None = None, figures: bool = True,
-              extras: bool = True, formats: Sequence[str] | str = ("png",)) -> ReproduceResult:
+              extras: bool = True, formats: Sequence[str] | str = ("png",), beyond: bool = True) -> ReproduceResult:
     """Run the paper's section 4 on each plant and write the report into ``out_dir``.
 
     Parameters
@@ -417,6 +422,8 @@ def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes:
     formats : ``("png",)`` or ``("png", "svg")`` (or ``"png,svg"``)
         The figure files written into ``figures/``: PNG (the page embeds it) and, when asked, SVG
         (it costs about as much again to render).
+    beyond : bool
+        Make the runs of the section "Beyond the paper" (:mod:`.beyond`) and write that section.
 
     Returns
     -------
@@ -428,7 +435,7 @@ def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes:
     out = check_output_dir(out_dir, "out_dir")  # before any run
     out.mkdir(parents=True, exist_ok=True)
     progress = default_progress if progress is None else progress
-    jobs = paper_jobs(plants, duration=duration, extras=extras)
+    jobs = paper_jobs(plants, duration=duration, extras=extras, beyond=beyond)
     w = Windows.for_duration(duration)
     work = _Execution(jobs, out / "runs", processes=processes, progress=progress, figures=figures, formats=formats)
     parts: dict[str, _PlantPart] = {}
@@ -454,6 +461,7 @@ class _PlantPart:
     ee_rows: list
     ee_diff: list
     scenarios: list
+    beyond: list
 
 
 def _analyse_plant(plant: str, jobs: Sequence[RunJob], data: dict[str, RunData], w: Windows) -> _PlantPart:
@@ -491,7 +499,9 @@ def _analyse_plant(plant: str, jobs: Sequence[RunJob], data: dict[str, RunData],
         i, d = runs.get((scen, IDEAL)), runs.get((scen, DISTURBED))
         if i is not None and d is not None and i.completed and d.completed:
             ee_diff += [{"plant": plant, **row} for row in ee_difference_rows(scen, i, d)]
-    return _PlantPart(tables, per_plant, outcomes, notes, run_rows, ee_rows, ee_diff, scenarios)
+    made = set(runs) & {(scen, case) for scen, case, _ in BEYOND_CASES}
+    beyond = beyond_rows(plant, runs) if made else []  # (reproduce(beyond=False): none)
+    return _PlantPart(tables, per_plant, outcomes, notes, run_rows, ee_rows, ee_diff, scenarios, beyond)
 
 
 def _write_report(out: Path, plants, records, parts: dict[str, _PlantPart], work: _Execution, w: Windows, *,
@@ -505,6 +515,7 @@ def _write_report(out: Path, plants, records, parts: dict[str, _PlantPart], work
     ee_rows = [r for p in plants for r in parts[p].ee_rows]
     ee_diff = [r for p in plants for r in parts[p].ee_diff]
     scenarios = [x for p in plants for x in parts[p].scenarios]
+    beyond = [r for p in plants for r in parts[p].beyond]
     figs: list = []
 
     rendered = work.rendered()  # the figures drawn meanwhile in the worker processes
@@ -513,6 +524,8 @@ def _write_report(out: Path, plants, records, parts: dict[str, _PlantPart], work
             if p == plant:
                 figs += [(f.name, (Prerendered(f), f.caption)) for f in group]
 
+    if beyond:
+        tables.append((BEYOND_TABLE, beyond))
     tables.append(("End-effector error, E.2 (all runs)", ee_rows))
     if ee_diff:
         tables.append(("End-effector error difference, disturbed - ideal (E.1 statistic)", ee_diff))
@@ -538,6 +551,8 @@ def _write_report(out: Path, plants, records, parts: dict[str, _PlantPart], work
         ("Method", _method_text(plants, w, duration, extras, n_proc)),
         ("Tables 1-4: which runs", _arm_source_text(plants, per_plant)),
     ]
+    if beyond:
+        sections.append((BEYOND_SECTION, beyond_text(beyond)))
     if notes:
         sections.append(("Notes", "\n\n".join(notes)))
 

@@ -10,7 +10,6 @@ sim:
   ctrl_rate: 1000           # Hz
   log_rate: 1000            # Hz, every control sample (Section E statistics)
   reaction: false
-  engine: python            # ee_first is not in the compiled engine's loop yet
 initial:                    # helix.start: matched
   position: [0.0, 0.0, 0.0]
   velocity: [0.4, 0.9424777960769379, 0.0]   # v_d(0) = [v, r w, 0], m/s

@@ -9,7 +9,6 @@ sim:
   duration: 30.0            # s
   ctrl_rate: 1000           # Hz
   log_rate: 1000            # Hz
-  engine: python            # ee_first is not in the compiled engine's loop yet
   reaction: true            # decoupled plant: the branch force also reaches the UAV (spec Part 1 F)
 initial:
   position: [0.0, 0.0, 0.0]
