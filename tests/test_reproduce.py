@@ -156,9 +156,11 @@ def test_figures_of_the_sent_columns_are_those_of_the_whole_logs(short_run):
     out, res, _ = short_run
     whole = {(r.job.scenario, r.job.case): RunData(r) for r in res.runs}
     sent = {k: F.FigureRun(d) for k, d in whole.items()}
-    for draw in (F.helix_figures, F.hover_figures):
+    beyond = lambda plant, runs: F.beyond_figures(plant, runs, max_points=F.MAX_POINTS)  # noqa: E731
+    for draw in (F.helix_figures, F.hover_figures, beyond):
         a, b = draw("decoupled", whole), draw("decoupled", sent)
-        assert [n for n, _ in a] == [n for n, _ in b] and len(a) in (16, 5)  # 4 helix scenarios x 4; hover 3 + 2
+        # 4 helix scenarios x 4; hover 3 + 2; beyond the paper: ee_first (the tilt runs: coupled only)
+        assert [n for n, _ in a] == [n for n, _ in b] and len(a) in (16, 5, 1)
         for (name, (fa, _)), (_, (fb, _)) in zip(a, b):
             la = [(ln.get_label(), ln.get_xdata(), ln.get_ydata()) for ax in fa.axes for ln in ax.get_lines()]
             lb = [(ln.get_label(), ln.get_xdata(), ln.get_ydata()) for ax in fb.axes for ln in ax.get_lines()]
@@ -167,7 +169,7 @@ def test_figures_of_the_sent_columns_are_those_of_the_whole_logs(short_run):
                 assert na == nb and np.array_equal(xa, xb) and np.array_equal(ya, yb, equal_nan=True), (name, na)
     # the lumped disturbances a worker computes from the columns sent are the parent's, bit for bit
     for k, d in whole.items():
-        if k[1] == "disturbed":
+        if k[1] == "disturbed" and F.figure_group(d.record.job) is not None:  # (the runs with an estimates figure)
             assert sent[k]._lumped is not None and set(sent[k].lumped) == set(d.lumped)
             assert all(sent[k].lumped[p].tobytes() == d.lumped[p].tobytes() for p in d.lumped), k
 
