@@ -47,9 +47,12 @@ SECTION = "Beyond the paper"
 RATIO = "mean||e_ee|| / paper's"
 
 
-def beyond_keys() -> list[tuple[str, str]]:
-    """The ``(scenario, case)`` of every run the section reads, in the order of the table."""
-    return list(dict.fromkeys((scen, case) for _, members in COMPARISONS for _, scen, case, _ in members))
+def beyond_keys(*, drawn: bool = False) -> list[tuple[str, str]]:
+    """The ``(scenario, case)`` of every run the section reads (``drawn``: that its figures draw), in the order
+    of the table."""
+    shown = {label for _, labels in FIGURES for label in labels}
+    return list(dict.fromkeys((scen, case) for _, members in COMPARISONS for label, scen, case, _ in members
+                              if not drawn or label in shown))
 
 
 def _yaw_error_deg(run) -> np.ndarray:

@@ -182,9 +182,10 @@ class FigureRun:
     lumped disturbances ``Delta^eq`` (its estimates figure) are the parent's if it has them, else
     computed in the worker (:attr:`lumped`) and sent back with the figures, for the claims. Answers
     what the figure functions ask of a :class:`RunData`: ``result``, ``t``, ``col``, ``ee``,
-    ``lumped``, ``n_joints``."""
+    ``lumped``, ``n_joints``. ``columns=False``: the time and the end-effector error alone (what the figures
+    of :data:`BEYOND_GROUP` draw)."""
 
-    def __init__(self, run: RunData):
+    def __init__(self, run: RunData, *, columns: bool = True):
         job = run.record.job
         self.record = run.record
         self.key = (job.scenario, job.case)
@@ -192,11 +193,11 @@ class FigureRun:
         self.disturbed = job.case == DISTURBED
         res = run.result
         sent = {k: v for k, v in res.columns.items()
-                if DRAWN_COLUMNS.match(k) or (self.disturbed and LUMPED_COLUMNS.match(k))}
+                if (DRAWN_COLUMNS.match(k) or (self.disturbed and LUMPED_COLUMNS.match(k))) and (columns or k == "t")}
         self.result = SimResult(sent, res.status, res.message, res.t_end)
         self.n_joints = run.n_joints
         self.ee = run.ee if len(run.t) >= 2 else None  # (the figures leave out a run of fewer samples)
-        self._lumped = run.__dict__.get("lumped")  # (computed already, or None)
+        self._lumped = run.__dict__.get("lumped") if columns else None  # (computed already, or None)
 
     @property
     def t(self) -> np.ndarray:
@@ -275,8 +276,9 @@ def figure_group(job) -> str | None:
     return None
 
 
-#: The figure group of the section "Beyond the paper" (a plant's runs of :func:`.beyond.beyond_keys`, the paper's
-#: among them: a run may be in two groups).
+#: The figure group of the section "Beyond the paper" (a plant's runs that :func:`.beyond.beyond_figures` draws, the
+#: paper's among them: a run may be in two groups). Its figures draw the end-effector error alone: a worker is sent
+#: no other column (``FigureRun(run, columns=False)``).
 BEYOND_GROUP = "beyond"
 
 
@@ -288,7 +290,7 @@ def figure_groups(jobs) -> dict[tuple[str, str], list]:
         g = figure_group(job)
         if g is not None:
             out.setdefault((job.plant, g), []).append(job)
-    keys = set(beyond_keys())
+    keys = set(beyond_keys(drawn=True))
     for plant in dict.fromkeys(j.plant for j in jobs):
         mine = [j for j in jobs if j.plant == plant]
         if any(j.scenario == HELIX_EE_FIRST or j.case == DISTURBED_TILT for j in mine):

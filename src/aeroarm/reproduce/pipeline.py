@@ -40,6 +40,7 @@ from .claims import HARD, SOFT, ClaimOutcome, PlantRuns, evaluate_claims
 from .data import NOMINAL_DURATION, RunData, Windows
 from . import predictions
 from .figures import (
+    BEYOND_GROUP,
     DPI,
     FigureRun,
     FigureTask,
@@ -207,7 +208,8 @@ class _Execution:
             for key, members in list(pending.items()):
                 if all(j.name in records for j in members):
                     del pending[key]
-                    task = FigureTask(key[0], key[1], tuple(FigureRun(self.data[j.name]) for j in members))
+                    task = FigureTask(key[0], key[1], tuple(FigureRun(self.data[j.name], columns=key[1] != BEYOND_GROUP)
+                                                            for j in members))
                     if self._pool is None:
                         self._collect(key, render_task(task, formats=self.formats))
                     else:

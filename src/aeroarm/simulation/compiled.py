@@ -382,12 +382,13 @@ def _count_flags(jflags, ever):
 
 
 @jitable
-def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, cfj, cff, bji, bjf, gravity, q, v, uP, uS, uO,
-              ulog_idx, cP, cS, cO, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
+def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx, cP, cS, cO,
+              tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
               dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref, dw, jl, run, log,
-              max_rows, ulog, clog):
+              max_rows, ulog, clog, cfj, cff, bji, bjf):
     """Run the loop from step ``run[k]`` until ``max_rows`` more rows are logged, the run ends, or an
-    allocation needs Python (``run[pause]``); every array is the run's state, updated in place."""
+    allocation needs Python (``run[pause]``); every array is the run's state, updated in place. ``cfj, cff``:
+    the frames of the controller's arm; ``bji, bjf``: ``ee_first``'s model of that arm on its moving base."""
     n = cfg.n
     nv = v.shape[0]
     # scratch, allocated once per chunk
@@ -551,24 +552,24 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, cfj, cff, bji, 
 
 
 #: The argument kinds of :data:`RUN_CHUNK` (``aeroarm._jit`` letters), by group.
-_RUN_KINDS = ("v" + "Imim" * 3 + "Im" + "w" + "bb"  # cfg; plant, plant arm, controller arm models; ee_first's moving
-              # base model; gravity; q, v
+_RUN_KINDS = ("v" + "Imim" * 2 + "Im" + "w" + "bb"  # cfg; plant, plant arm, controller arm models; gravity; q, v
               + "vbbi" + "bbb" + "v"  # UAV law: params, state, outputs, log indices; arm law; tau_max
               + "mmimvmvvvvvvvv"  # the allocator's arrays
               + "fv" + "iivib" + "vvvvv"  # reference; disturbances; limits, hard stops
-              + "ibbbbbbwfbb")  # hof, held, thrusts, ref, dw, joint flags, counters, log, max_rows, ulog, clog
+              + "ibbbbbbwfbb"  # hof, held, thrusts, ref, dw, joint flags, counters, log, max_rows, ulog, clog
+              + "imIm")  # the controller arm's frames, ee_first's moving-base model
 
 
 @kernel(_RUN_KINDS, nogil=True)
-def RUN_CHUNK(cfg_a, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, cfj, cff, bji, bjf, gravity, q, v, uP, uS, uO,
-              ulog_idx, cP, cS, cO, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
+def RUN_CHUNK(cfg_a, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx, cP, cS, cO,
+              tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
               dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref, dw, jl, run, log,
-              max_rows, ulog, clog):
+              max_rows, ulog, clog, cfj, cff, bji, bjf):
     """:func:`run_chunk` with the loop's configuration packed (:data:`LOOP`)."""
-    run_chunk(_read_loop(cfg_a, 0), ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, cfj, cff, bji, bjf, gravity, q, v,
-              uP, uS, uO, ulog_idx, cP, cS, cO, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref,
+    run_chunk(_read_loop(cfg_a, 0), ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx,
+              cP, cS, cO, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref,
               int(rkind), rparams, dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref,
-              dw, jl, run, log, int(max_rows), ulog, clog)
+              dw, jl, run, log, int(max_rows), ulog, clog, cfj, cff, bji, bjf)
 
 
 # -- the Python side: pack the built components, run the chunks, make the result ---------------------------------
@@ -733,10 +734,11 @@ def pack_run(plant, controller, reference, actuators, sim: SimConfig, limits: Li
 def _args(a: dict, log: np.ndarray, max_rows: int) -> tuple:
     d = a["dis"]
     return (a["cfg"], a["ji"], a["jf"], a["fj"], a["ff"], a["pji"], a["pjf"], a["pfj"], a["pff"], a["cji"], a["cjf"],
-            a["cfj"], a["cff"], a["bji"], a["bjf"], a["gravity"], a["q"], a["v"], a["uP"], a["uS"], a["uO"], a["ulog_idx"], a["cP"], a["cS"], a["cO"],
+            a["gravity"], a["q"], a["v"], a["uP"], a["uS"], a["uO"], a["ulog_idx"], a["cP"], a["cS"], a["cO"],
             a["tau_max"], *a["alloc"], a["rkind"], a["rparams"], d.kinds, d.p_off, d.params, d.s_off, d.state,
             a["lim"], a["q_lo"], a["q_hi"], a["qd_max"], a["stops"], a["hof"], a["held"], a["thr"], a["ref"], a["dw"], a["jl"],
-            a["run"], log, float(max_rows), a["ulog"], a["clog"])
+            a["run"], log, float(max_rows), a["ulog"], a["clog"], a["cfj"], a["cff"], a["bji"],
+            a["bjf"])
 
 
 def _solve_paused_allocation(a: dict, actuators) -> None:
