@@ -6,8 +6,8 @@ uncertainty and seed):
 
 - the under-actuated octorotor's helix: the paper's NDOBC + NDOB arm and ASMC + ASMC arm against NDOBC +
   the end-effector-first arm (``helix_under_ee_first``: ``controller.arm: ee_first``);
-- the fully actuated hexarotor's helix: NDOBC and ASMC as the paper runs them (level platform, spec C.3's
-  yaw-last allocator) against the same controllers with the saturation-aware full pose
+- the fully actuated hexarotor's helix on the coupled plant: NDOBC as the paper runs it (level platform,
+  spec C.3's yaw-last allocator) against the same controller with the saturation-aware full pose
   (``controller.uav_gains.lateral: tilt``, which tilts the platform when the lateral force runs out and lets
   the allocator hold the attitude).
 
@@ -23,7 +23,7 @@ import numpy as np
 from ..reporting import plot_ee_error
 from .jobs import DISTURBED, DISTURBED_TILT, HELIX, HELIX_EE_FIRST
 
-_NDOB_UNDER, _NDOB_FULL, _ASMC_FULL = "NDOBC + NDOB arm (paper)", "NDOBC, level (paper)", "ASMC, level (paper)"
+_NDOB_UNDER, _NDOB_FULL = "NDOBC + NDOB arm (paper)", "NDOBC, level (paper)"
 #: (comparison, [(controller label, scenario, case, the paper's run it is compared with)]), in the order of
 #: the table (a paper's run is compared with itself).
 COMPARISONS = (
@@ -35,8 +35,6 @@ COMPARISONS = (
     ("fully actuated helix", (
         (_NDOB_FULL, HELIX["full", "ndobc"], DISTURBED, _NDOB_FULL),
         ("NDOBC, lateral: tilt", HELIX["full", "ndobc"], DISTURBED_TILT, _NDOB_FULL),
-        (_ASMC_FULL, HELIX["full", "asmc"], DISTURBED, _ASMC_FULL),
-        ("ASMC, lateral: tilt", HELIX["full", "asmc"], DISTURBED_TILT, _ASMC_FULL),
     )),
 )
 #: The figures: (comparison, the two controller labels drawn against each other).
@@ -99,7 +97,7 @@ def beyond_text(rows: list[dict]) -> str:
         "helix and the arm runs ee_first (controller.arm: ee_first, task-space inverse dynamics of the end-"
         "effector point on the moving base, docs/controllers.md) instead of the paper's NDOB arm; the UAV must "
         "roll and pitch to reject the forces and the paper's arm, tracking its joint reference, lets the end "
-        "effector swing with it. Fully actuated hexarotor: NDOBC and ASMC with the saturation-aware full pose "
+        "effector swing with it. Fully actuated hexarotor (coupled plant): NDOBC with the saturation-aware full pose "
         "(controller.uav_gains.lateral: tilt: when the lateral force the tilted rotors can give runs out, the "
         "platform tilts for the rest and yaw is kept) against the paper's level platform, whose allocator gives "
         "yaw up first at the lateral demand peaks. The end-effector error is E.2's (e_ee = p_ee - p_ee,d, the "

@@ -52,13 +52,12 @@ IDEAL_REST = "ideal-rest"
 DISTURBED_TILT = "disturbed-tilt"
 TILT_OVERRIDES = ("controller.uav_gains.lateral=tilt",)
 #: The runs of the section "Beyond the paper" that the paper's runs do not already give, and the plants they
-#: are made on: the end-effector-first arm on the disturbed under-actuated helix (both plants), and both fully
-#: actuated disturbed helices with the saturation-aware full pose on the coupled plant, where the paper's level
-#: runs lose yaw at the lateral demand peaks (on the decoupled plant they hold it within 0.02 deg and claims
-#: 14-16 hold: two runs fewer keep the reproduction's wall time); each beside the paper's disturbed run of the
-#: same scenario.
-BEYOND_CASES = ((HELIX_EE_FIRST, DISTURBED, PLANTS), (HELIX["full", "ndobc"], DISTURBED_TILT, ("coupled",)),
-                (HELIX["full", "asmc"], DISTURBED_TILT, ("coupled",)))
+#: are made on: the end-effector-first arm on the disturbed under-actuated helix (both plants), and the fully
+#: actuated disturbed NDOBC helix with the saturation-aware full pose on the coupled plant, where the paper's
+#: level run loses yaw at the lateral demand peaks (on the decoupled plant it holds yaw within 0.02 deg and
+#: claims 14-16 hold); each beside the paper's disturbed run of the same scenario. Three runs, so that the
+#: reproduction's wall time stays close to the paper's runs' alone (the ASMC's tilt run is docs/scenarios.md's).
+BEYOND_CASES = ((HELIX_EE_FIRST, DISTURBED, PLANTS), (HELIX["full", "ndobc"], DISTURBED_TILT, ("coupled",)))
 IDEAL_OVERRIDES = ("disturbances=[]", "uncertainty={}")
 #: Table D ``dist.scale`` of the E.3 item 14 variant.
 SCALE2 = 2.0
