@@ -227,6 +227,29 @@ def test_cache_folder_follows_the_environment_and_the_sources(tmp_path, monkeypa
     assert d.is_dir() and not d.is_relative_to(tmp_path) and d.name.endswith(_jit._source_hash())
 
 
+def test_two_copies_of_the_sources_have_their_own_cache_folders(tmp_path):
+    # The same sources in another folder (a clone beside the working copy) get another cache folder: Numba's
+    # index keeps each source file's time stamp, so a shared folder made both recompile at every switch (seen
+    # as a 67 s reproduction instead of 18 s after CI ran on a clone).
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+    src = Path(_jit.__file__).resolve().parent
+    shutil.copytree(src, tmp_path / "aeroarm", ignore=shutil.ignore_patterns("__pycache__"))
+    code = "import aeroarm._jit as j; print(j.cache_dir())"
+    env = {**__import__("os").environ, "PYTHONPATH": str(tmp_path), _jit.ENV_CACHE: str(tmp_path / "c")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    theirs = Path(out.stdout.strip().splitlines()[-1])
+    env["PYTHONPATH"] = str(src.parent)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    ours = Path(out.stdout.strip().splitlines()[-1])
+    assert theirs.parent == ours.parent == tmp_path / "c"
+    assert theirs.name.endswith(_jit._source_hash()) and ours.name.endswith(_jit._source_hash())  # same sources
+    assert theirs != ours
+
+
 def test_switch_off_in_the_environment_gives_the_same_log(tmp_path):
     # AEROARM_JIT=0 in a fresh process: the kernels are off, and the run's log is the same bits.
     code = ("import sys, numpy as np; from aeroarm import _jit; from aeroarm.scenarios.build import "

@@ -165,7 +165,11 @@ def cache_dir() -> Path:
     folder cannot be written)."""
     base = os.environ.get(ENV_CACHE) or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "aeroarm")
-    tag = f"numba-{numba.__version__ if numba else 'none'}-{_source_hash()}"
+    # The sources' folder is in the name too: Numba's index holds each source file's time stamp, so two
+    # checkouts of the same sources (a clone beside a working copy) would overwrite each other's kernels and
+    # recompile at each switch.
+    where = hashlib.sha256(str(Path(__file__).resolve().parent).encode()).hexdigest()[:8]
+    tag = f"numba-{numba.__version__ if numba else 'none'}-{where}-{_source_hash()}"
     path = Path(base) / tag
     try:
         path.mkdir(parents=True, exist_ok=True)
