@@ -22,8 +22,8 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import jitable, matvec
-from ..dynamics.algorithms import (_add_subspace, frame_kinematics, motion_cross, motion_to_child, placements,
-                                   rnea, world_placements)
+from ..dynamics.algorithms import (add_joint_motion, frame_kinematics, motion_to_child, placements, rnea,
+                                   world_placements)
 from ..dynamics.flat import FRAME_FLOAT, JOINT_INT
 from ..geometry import cross
 from ..layout import Layout
@@ -248,12 +248,7 @@ def frame_acceleration_into(ji, jf, fjoint, ff, q, v, a, frame, work, out):
         else:
             vel[i, :] = 0.0
             acc[i, :] = 0.0
-        sc[0, :] = 0.0
-        _add_subspace(ji, jf, i, v, sc, 0)
-        _add_subspace(ji, jf, i, v, vel, i)
-        _add_subspace(ji, jf, i, a, acc, i)
-        motion_cross(vel, i, sc, 0, sc, 1)
-        acc[i, :] += sc[1, :]
+        add_joint_motion(ji, jf, i, v, a, vel, acc, sc)
     j = fjoint[frame]
     if j < 0:  # a frame on the base: it does not move
         out[:] = 0.0

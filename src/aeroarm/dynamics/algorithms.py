@@ -261,6 +261,18 @@ def _mat6_vec(I, x, out):
 
 
 @jitable
+def add_joint_motion(ji, jf, i, v, a, vel, acc, sc):
+    """Joint ``i``'s own motion added to the velocity and acceleration it has from its parent (RNEA's forward
+    pass): ``vel_i += S_i v_i``, ``acc_i += S_i a_i + vel_i x (S_i v_i)`` (``sc`` rows 0 and 1: scratch)."""
+    sc[0, :] = 0.0
+    _add_subspace(ji, jf, i, v, sc, 0)
+    _add_subspace(ji, jf, i, v, vel, i)
+    _add_subspace(ji, jf, i, a, acc, i)
+    motion_cross(vel, i, sc, 0, sc, 1)
+    acc[i, :] += sc[1, :]
+
+
+@jitable
 def rnea(ji, jf, q, v, a, gravity, tau):
     """``tau = M(q) a + b(q, v) + g(q)``: RNEA (Featherstone 5.3), every joint's generalised force."""
     nj = ji.shape[0]
@@ -280,12 +292,7 @@ def rnea(ji, jf, q, v, a, gravity, tau):
         else:
             motion_to_child(Rl, pl, i, vel, par, vel, i)
             motion_to_child(Rl, pl, i, acc, par, acc, i)
-        sc[0, :] = 0.0
-        _add_subspace(ji, jf, i, v, sc, 0)
-        _add_subspace(ji, jf, i, v, vel, i)
-        _add_subspace(ji, jf, i, a, acc, i)
-        motion_cross(vel, i, sc, 0, sc, 1)
-        acc[i, :] += sc[1, :]
+        add_joint_motion(ji, jf, i, v, a, vel, acc, sc)
         _inertia_of(jf, i, Ii)
         _mat6_vec(Ii, acc[i], f[i])
         _mat6_vec(Ii, vel[i], sc[1])
