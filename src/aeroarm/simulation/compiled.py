@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import jitable, kernel
+from .._jit import get3, jitable, kernel
 from ..controllers import laws_asmc, laws_ee, laws_ndob, open_loop, pid
 from ..controllers.actuators import actuate_into, lateral_unallocated
 from ..dynamics.algorithms import aba_work, frame_kinematics_into, frame_work, joint_space_terms_into, joint_space_work
@@ -216,12 +216,12 @@ _RP, _RV, _RA, _RJ, _RS, _RPSI, _RPSID, _RPSIDD, _RRPY, _RRPYD, _RRPYDD, _RQ = (
 def uav_control(cfg, uP, uS, uO, p, v_W, R, w, af, aM, ref, t, axis_sat):
     """The UAV law of kind ``cfg.uav`` on its packed parameters ``uP`` and state ``uS`` (updated): its
     outputs into ``uO``, whose first six entries are ``f_B, M_B``; ``af``, ``aM``: the applied wrench."""
-    rp, rv, ra = ref[_RP:_RP + 3], ref[_RV:_RV + 3], ref[_RA:_RA + 3]
+    rp, rv, ra = get3(ref, _RP), get3(ref, _RV), get3(ref, _RA)  # (3-tuples, as the laws compute on)
     if cfg.uav == UAV_NDOB_LAW:
         _, _, N, o = laws_ndob.uav_step_floats(_read_ndob_params(uP, 0), _read_ndob_state(uS, 0), (p, v_W, R, w),
-                                               (af, aM), (rp, rv, ra, ref[_RJ:_RJ + 3], ref[_RS:_RS + 3], ref[_RPSI],
-                                                          ref[_RPSID], ref[_RPSIDD], ref[_RRPY:_RRPY + 3],
-                                                          ref[_RRPYD:_RRPYD + 3], ref[_RRPYDD:_RRPYDD + 3]))
+                                               (af, aM), (rp, rv, ra, get3(ref, _RJ), get3(ref, _RS), ref[_RPSI],
+                                                          ref[_RPSID], ref[_RPSIDD], get3(ref, _RRPY),
+                                                          get3(ref, _RRPYD), get3(ref, _RRPYDD)))
         _write_ndob_state(uS, N, 0)
         _write_ndob_out(uO, (o.f_B, o.M_B, o.Dp_hat, o.Do_hat, o.A, o.R_d, o.w_d, o.w_d_dot, o.e_P, o.e_v, o.e_R,
                              o.e_w, euler_zyx_of(o.R_d), quat_of(o.R_d)), 0)
