@@ -29,7 +29,6 @@ from aeroarm.simulation.loop import state_code
 
 SETS = ["sim.plant=coupled", "sim.engine=compiled", "sim.log_rate=100"]
 _rp, _rs = C._read_ndob_params, C._read_ndob_state
-_ap, _as, _ao = C._read_ndob_arm_params, C._read_ndob_arm_state, C._read_ndob_arm_out
 
 
 @unit(allocates=False)  # (compiled as the plant's step is: its error model, no reference counts)
@@ -91,9 +90,8 @@ def _arm_law(cP, cS, cO, q, qd, n):
     work = np.empty((k + 3, k))
     s = 0.0
     for _ in range(n):  # (as the compiled loop calls it: into the packed state and outputs)
-        S, o = _as(cS, k), _ao(cO, k)
-        L.ndob_arm_into(_ap(cP, k), S, H, Cm, G, q, qd, q, qd, qd, qd, o, S.y, S.prev_n, work)
-        s += o.tau[0]
+        L.ndob_arm_packed(cP, cS, cO, H, Cm, G, q, qd, q, qd, qd, qd, work)
+        s += cO[0]
     return s
 
 

@@ -164,7 +164,8 @@ def test_the_compiled_loop_makes_no_array_per_step():
     import subprocess
     import sys
     cases = [["helix_full_ndobc", ["sim.plant=coupled"]], ["helix_full_ndobc", ["sim.plant=decoupled"]],
-             ["helix_under_asmc", ["sim.plant=coupled"]], ["hover_sampling_ndobc", ["sim.plant=coupled"]]]
+             ["helix_under_asmc", ["sim.plant=coupled"]], ["hover_sampling_ndobc", ["sim.plant=coupled"]],
+             ["hover_open_loop", []]]
     env = {**os.environ, "NUMBA_NRT_STATS": "1"}
     res = subprocess.run([sys.executable, "-c", _ALLOCS, json.dumps(cases)], env=env, capture_output=True,
                          text=True, timeout=900)

@@ -412,30 +412,24 @@ if _jit.ENABLED:
 
 
 def test_the_law_into_the_packed_state_equals_the_law_on_arrays(rng):
-    # The compiled loop runs ndob_arm_into on views of its packed state and outputs (the state's y and C qd + G
-    # written over the previous ones, which the law reads first); ndob_arm_step runs it into new arrays.
+    # The compiled loop runs ndob_arm_packed: ndob_arm_into on views of the packed state and outputs (the state's
+    # y and C qd + G written over the previous ones, which the law reads first); ndob_arm_step runs it into new
+    # arrays. Both, step after step, give the same outputs and the same state.
     n = 3
     P = laws.ArmParams(rng.uniform(1, 5, n), rng.uniform(1, 5, n), rng.uniform(1, 5, n),
                        np.diag(rng.uniform(1, 5, n)), rng.normal(size=n), 0.001)
     S = laws.arm_initial_state(n)
-    Sa, Pa = laws.pack_arm_state(S), laws.pack_arm_params(P)
-    rd, wd = laws.ARM_STATE.reader(), laws.ARM_STATE.writer(("started",))
-    read_out = laws.ARM_OUT.reader()
+    Sa, Pa, out = laws.pack_arm_state(S), laws.pack_arm_params(P), np.empty(laws.ARM_OUT.size(n))
     for _ in range(4):
         A = rng.normal(size=(n, n))
         H, C, G = A @ A.T + np.eye(n), rng.normal(size=(n, n)), rng.normal(size=n)
         args = tuple(rng.normal(size=n) for _ in range(6))
         tau, S, o = laws.ndob_arm_step(P, S, H, C, G, *args)
-        # the same step on the packed arrays, as arm_control does it
-        Sv, out = rd(Sa, n), np.empty(laws.ARM_OUT.size(n))
-        ov = read_out(out, n)
-        laws.ndob_arm_into(laws.ARM_PARAMS.reader()(Pa, n), Sv, H, C, G, *args, ov, Sv.y, Sv.prev_n,
-                           np.empty((n + 3, n)))
-        wd(Sa, (True,), n)
-        Sv.prev_Dm[:] = ov.Dm_hat
-        Sv.prev_H[:] = H
-        assert np.allclose(ov.tau, tau, rtol=1e-13, atol=1e-13)
-        assert np.allclose(ov.Dm_hat, o.Dm_hat, rtol=1e-13, atol=1e-13)
+        laws.ndob_arm_packed(Pa, Sa, out, H, C, G, *args, np.empty((n + 3, n)))
+        got = laws.unpack_arm_out(out, n)
+        for a, b in zip(got, o):
+            assert np.allclose(a, b, rtol=1e-13, atol=1e-13)
         got = laws.unpack_arm_state(Sa, n)
+        assert got.started
         for a, b in zip(got, S):
             assert np.allclose(a, b, rtol=1e-13, atol=1e-13)

@@ -22,8 +22,8 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import jitable, matvec
-from ..dynamics.algorithms import (add_joint_motion, frame_kinematics, motion_to_child, placements, rnea,
-                                   world_placements)
+from ..dynamics.algorithms import (add_joint_motion, frame_kinematics_into, frame_work, motion_to_child,
+                                   placements, rnea, world_placements)
 from ..dynamics.flat import FRAME_FLOAT, JOINT_INT
 from ..geometry import cross
 from ..layout import Layout
@@ -304,12 +304,13 @@ def ee_work(n, nj, nb):
     """The arrays :func:`ee_first_packed` works in, for an arm of ``n`` joints in ``nj`` flat joints and its
     moving-base model of ``nb`` (made once per chunk): the EE point, its velocity, Jacobian (6, n) and
     acceleration, at ``q`` and at the reference; zeros (n); the moving-base model's ``q, v, a``, gravity
-    rows and torques; the scratch of :func:`frame_acceleration_into`."""
+    rows and torques; the scratch of :func:`~aeroarm.dynamics.algorithms.frame_kinematics_into` and of
+    :func:`frame_acceleration_into`."""
     kin = (np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 6)),
            np.empty((nj, 6)), np.empty((2, 6)))
     return (np.empty(3), np.empty(3), np.empty((6, n)), np.empty(3), np.empty(3), np.empty(3), np.empty((6, n)),
             np.empty(3), np.zeros(n), np.zeros(7 + n), np.zeros(6 + n), np.zeros(6 + n), np.zeros((nb, 3)),
-            np.empty(6 + n), kin)
+            np.empty(6 + n), frame_work(nj), kin)
 
 
 @jitable
@@ -318,7 +319,7 @@ def ee_first_packed(Pa, Sa, out, log, ji, jf, fjoint, ff, bji, bjf, work, H, C, 
     """One ``ee_first`` step of the compiled engine: what :meth:`EEFirstArm.update
     <aeroarm.controllers.ee_first.EEFirstArm.update>` does, with the model terms from the flat model of the
     controller's arm (``ji, jf, fjoint, ff``) instead of Pinocchio: the EE point, Jacobian and classical
-    acceleration (:func:`~aeroarm.dynamics.algorithms.frame_kinematics`, :func:`frame_acceleration_into`) at
+    acceleration (:func:`~aeroarm.dynamics.algorithms.frame_kinematics_into`, :func:`frame_acceleration_into`) at
     ``(q, qd, 0)`` and at the reference ``(q_d, qd_d, qdd_d)``; ``H``, ``C``, ``G`` (``G`` with the gravity
     ``g_B = R^T g_W`` of the measured attitude) as the loop computed them; ``h = C qd + G``, or with
     ``base_dynamics`` RNEA on the moving-base model ``bji, bjf`` (its base at the origin, level, with the body
@@ -333,12 +334,12 @@ def ee_first_packed(Pa, Sa, out, log, ji, jf, fjoint, ff, bji, bjf, work, H, C, 
     Sp = _read_state(Sa, n)
     S = EEState(Sp.started, Sp.y, Sp.prev_H, Sp.prev_h, Sp.prev_Dm, np.array(Sp.prev_v_W), np.array(Sp.prev_w_B),
                 np.array(Sp.a_W), np.array(Sp.wd_B))
-    r_B, rd_B, J6, drift_B, r_d, rd_d, J6_d, rdd_d, zn, qf, vf, af, gf, tf, kin = work
+    r_B, rd_B, J6, drift_B, r_d, rd_d, J6_d, rdd_d, zn, qf, vf, af, gf, tf, fwk, kin = work
     a_W, wd_B = base_accel_estimate(P.accel_mode, P.accel_alpha, P.dt, S.started, S.prev_v_W, S.prev_w_B, S.a_W,
                                     S.wd_B, v_W, w_B, ref_a)  # (EE 5)
-    frame_kinematics(ji, jf, fjoint, ff, q, qd, M.ee_frame, r_B, rd_B, J6)
+    frame_kinematics_into(ji, jf, fjoint, ff, q, qd, M.ee_frame, r_B, rd_B, J6, fwk)
     frame_acceleration_into(ji, jf, fjoint, ff, q, qd, zn, M.ee_frame, kin, drift_B)  # Jdot_p qd
-    frame_kinematics(ji, jf, fjoint, ff, q_d, qd_d, M.ee_frame, r_d, rd_d, J6_d)
+    frame_kinematics_into(ji, jf, fjoint, ff, q_d, qd_d, M.ee_frame, r_d, rd_d, J6_d, fwk)
     frame_acceleration_into(ji, jf, fjoint, ff, q_d, qd_d, qdd_d, M.ee_frame, kin, rdd_d)
     p_d, v_d, a_d = ee_target_motion(ref_p, ref_v, ref_a, psi, psi_d, psi_dd, r_d, rd_d, rdd_d)  # (EE 4)
     if M.base_dynamics:  # (EE 9) h: RNEA of the arm on its moving base at qdd = 0

@@ -886,8 +886,23 @@ def pd_gravity_law(K_p, K_v, G, q, qd, q_d, qd_d):
 ARM_PARAMS = Layout(ArmParams, gamma="n", gamma_v="n", gamma_p="n", K_o=("n", "n"), Dm0="n", dt=())
 ARM_STATE = Layout(ArmState, started="bool", y="n", prev_H=("n", "n"), prev_n="n", prev_Dm="n")
 ARM_OUT = Layout(ArmOut, tau="n", Dm_hat="n", e_q="n", ed_q="n", s="n")
-_read_arm_params, _read_arm_state = ARM_PARAMS.reader(), ARM_STATE.reader()
-_write_arm_state, _write_arm_out = ARM_STATE.writer(), ARM_OUT.writer()
+_read_arm_params, _read_arm_state, _read_arm_out = ARM_PARAMS.reader(), ARM_STATE.reader(), ARM_OUT.reader()
+_write_arm_started = ARM_STATE.writer(("started",))
+
+
+@jitable
+def ndob_arm_packed(Pa, Sa, out, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app, work):
+    """:func:`ndob_arm_into` on the packed parameters ``Pa``, state ``Sa`` and outputs ``out``
+    (:data:`ARM_PARAMS`, :data:`ARM_STATE`, :data:`ARM_OUT`): the law writes into views of them, and the
+    state becomes ``(True, y, H, C qd + G, Dm_hat)``. ``work`` (n + 3, n) scratch; makes no array."""
+    n = q.shape[0]
+    S, o = _read_arm_state(Sa, n), _read_arm_out(out, n)
+    ndob_arm_into(_read_arm_params(Pa, n), S, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app, o, S.y, S.prev_n, work)
+    _write_arm_started(Sa, (True,), n)
+    for r in range(n):
+        S.prev_Dm[r] = o.Dm_hat[r]
+        for c in range(n):
+            S.prev_H[r, c] = H[r, c]
 
 
 def pack_arm_params(P: ArmParams) -> np.ndarray:
@@ -913,9 +928,7 @@ def unpack_arm_out(o: np.ndarray, n: int) -> ArmOut:
 @kernel("bbmmvvvvvvvb")
 def ARM_KERNEL(Pa, Sa, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app, out):
     """:func:`ndob_arm_step` with its parameters ``Pa`` and state ``Sa`` packed (:data:`ARM_PARAMS`,
-    :data:`ARM_STATE`); ``Sa`` is updated in place and ``out`` receives :data:`ARM_OUT`."""
+    :data:`ARM_STATE`); ``Sa`` is updated in place and ``out`` receives :data:`ARM_OUT`
+    (:func:`ndob_arm_packed`, as the compiled loop runs it)."""
     n = q.shape[0]
-    tau, N, o = ndob_arm_step(_read_arm_params(Pa, n), _read_arm_state(Sa, n), H, C, G, q, qd, q_d, qd_d, qdd_d,
-                              tau_app)
-    _write_arm_state(Sa, N, n)  # (N.started is True: the step has run)
-    _write_arm_out(out, o, n)
+    ndob_arm_packed(Pa, Sa, out, H, C, G, q, qd, q_d, qd_d, qdd_d, tau_app, np.empty((n + 3, n)))

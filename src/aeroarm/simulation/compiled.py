@@ -114,13 +114,14 @@ def held_offsets(n: int) -> np.ndarray:
 # -- the plant's generalized force (written once: the compiled engine's loop) --------------------------------
 @jitable
 def generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app_f, app_M, app_tau, dw, Q, J, Jp,
-                           pv, pe, ve, fwork, pfwork):
+                           pv, pe, ve, fwork, pfwork, kin_fresh):
     """``Q`` = the generalized force of the coupled plant (spec Part 1 C.3: ``[f_B + R^T Delta_p;
     M + Delta_o; tau + Delta_m] + J_ee^T [F_ee; tau_ee]``) or of the decoupled one (C.3, F: the arm feels
     ``J_p^T R^T F_ee + J_w^T R^T tau_ee``, the UAV too with ``reaction``), for the applied wrench and the
     disturbance record ``dw`` (force_W, moment_B, joint, F_ee_W, tau_ee_W). ``J`` (6, nv), ``Jp`` (6, n),
     ``pv``, ``pe``, ``ve`` scratch; ``fwork``, ``pfwork``: :func:`frame_work` of the plant's and the arm's
-    models."""
+    models. ``kin_fresh``: :func:`ee_point_into` has just filled ``J`` (coupled) or ``pe`` and ``Jp``
+    (decoupled) at this ``(q, v)``, so they are not computed again."""
     n = cfg.n
     ee = 6 + n
     F0, F1, F2 = dw[0], dw[1], dw[2]
@@ -133,7 +134,8 @@ def generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app
         Q[6 + i] = app_tau[i] + dw[6 + i]
     if cfg.plant == PLANT_COUPLED:
         if has_ee:
-            frame_kinematics_into(ji, jf, fj, ff, q, v, cfg.ee_frame, pe, ve, J, fwork)
+            if not kin_fresh:
+                frame_kinematics_into(ji, jf, fj, ff, q, v, cfg.ee_frame, pe, ve, J, fwork)
             for c in range(Q.shape[0]):
                 s = 0.0
                 for r in range(6):
@@ -148,7 +150,8 @@ def generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app
         return
     if has_ee and n > 0:  # the arm's own model (base = body frame) gives the end-effector Jacobian
         qa = q[7:]
-        frame_kinematics_into(pji, pjf, pfj, pff, qa, v[6:], cfg.ee_frame, pe, ve, Jp, pfwork)
+        if not kin_fresh:
+            frame_kinematics_into(pji, pjf, pfj, pff, qa, v[6:], cfg.ee_frame, pe, ve, Jp, pfwork)
         FB = (R[0, 0] * dw[ee] + R[1, 0] * dw[ee + 1] + R[2, 0] * dw[ee + 2],  # R^T [F_ee; tau_ee]
               R[0, 1] * dw[ee] + R[1, 1] * dw[ee + 1] + R[2, 1] * dw[ee + 2],
               R[0, 2] * dw[ee] + R[1, 2] * dw[ee + 1] + R[2, 2] * dw[ee + 2],
@@ -173,16 +176,17 @@ def generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app
 @jitable
 def ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve, fwork, pfwork):
     """The end effector's point and linear velocity, inertial (the UAV's CoM without an arm); ``fwork``,
-    ``pfwork`` as in :func:`generalized_force_into`."""
+    ``pfwork`` as in :func:`generalized_force_into`. True when it computed the end effector's kinematics
+    (``J``, or ``pe`` and ``Jp``), which the generalized force then reuses."""
     n = cfg.n
     if n == 0 or cfg.ee_frame < 0:
         for k in range(3):
             p_ee[k] = q[k]
             v_ee[k] = R[k, 0] * v[0] + R[k, 1] * v[1] + R[k, 2] * v[2]
-        return
+        return False
     if cfg.plant == PLANT_COUPLED:
         frame_kinematics_into(ji, jf, fj, ff, q, v, cfg.ee_frame, p_ee, v_ee, J, fwork)
-        return
+        return True
     frame_kinematics_into(pji, pjf, pfj, pff, q[7:], v[6:], cfg.ee_frame, pe, ve, Jp, pfwork)  # in the body frame
     w0, w1, w2 = v[3], v[4], v[5]
     c0 = v[0] + (w1 * pe[2] - w2 * pe[1]) + ve[0]  # v_B + w x p_ee^B + J_p qd
@@ -191,14 +195,14 @@ def ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee,
     for k in range(3):
         p_ee[k] = q[k] + R[k, 0] * pe[0] + R[k, 1] * pe[1] + R[k, 2] * pe[2]
         v_ee[k] = R[k, 0] * c0 + R[k, 1] * c1 + R[k, 2] * c2
+    return True
 
 
 # -- the controllers, by kind ----------------------------------------------------------------------------
 _read_ndob_params, _read_ndob_state = laws_ndob.UAV_PARAMS.reader(), laws_ndob.UAV_STATE.reader()
 _write_ndob_state = laws_ndob.UAV_STATE.writer()
 _write_ndob_out = laws_ndob.UAV_OUT.writer(laws_ndob.UAVOut._fields + ("rpy_d", "quat_d"))
-_read_ndob_arm_params, _read_ndob_arm_state = laws_ndob.ARM_PARAMS.reader(), laws_ndob.ARM_STATE.reader()
-_write_ndob_arm_started, _read_ndob_arm_out = laws_ndob.ARM_STATE.writer(("started",)), laws_ndob.ARM_OUT.reader()
+_read_ndob_arm_out = laws_ndob.ARM_OUT.reader()
 _read_asmc_params, _read_asmc_state = laws_asmc.UAV_PARAMS.reader(), laws_asmc.UAV_STATE.reader()
 _write_asmc_state = laws_asmc.UAV_STATE.writer()
 _write_asmc_cmd = laws_asmc.UAV_OUT.writer(("f_B", "M_B"))
@@ -246,21 +250,21 @@ def uav_control(cfg, uP, uS, uO, p, v_W, R, w, af, aM, ref, t, axis_sat):
 
 
 @jitable
-def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, jwork, awork, q, qd, R, tau_app, ref, joint_sat, t,
-                p_W, v_W, w_B, cfj, cff, bji, bjf, ewk):
+def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, jwork, awork, olwork, q, qd, R, tau_app, ref,
+                joint_sat, t, p_W, v_W, w_B, cfj, cff, bji, bjf, ewk):
     """The arm law of kind ``cfg.arm``: ``tau`` into ``cO[:n]``, the logged values into ``clog`` (``tau_app``:
     the applied torques). ``H, C, G``
     are the controller's nominal arm at ``(q, qd)`` (:func:`~aeroarm.dynamics.algorithms.joint_space_terms_into`,
-    with the gravity of the measured attitude or of a level base); ``awork`` (n + 3, n): the law's scratch.
+    with the gravity of the measured attitude or of a level base); ``awork`` (n + 3, n): the law's scratch;
+    ``olwork`` (6 + n): the open loop's command.
     ``ee_first`` also reads the measured UAV state ``p_W, v_W, w_B``, the frames ``cfj, cff`` of the
     controller's arm, its moving-base model ``bji, bjf`` and works in ``ewk``
     (:func:`~aeroarm.controllers.laws_ee.ee_work`)."""
     n = cfg.n
     if cfg.arm == ARM_OPEN_LOOP:  # the script's torques
-        ol = np.empty(6 + n)
-        open_loop.open_loop_into(cP, n, t, ol)
+        open_loop.open_loop_into(cP, n, t, olwork)
         for i in range(n):
-            cO[i] = ol[6 + i]
+            cO[i] = olwork[6 + i]
         return
     qr, qdr, qddr = ref[_RQ:_RQ + n], ref[_RQ + n:_RQ + 2 * n], ref[_RQ + 2 * n:_RQ + 3 * n]
     g = cfg.arm_g
@@ -270,14 +274,8 @@ def arm_control(cfg, cP, cS, cO, clog, cji, cjf, grav, H, C, G, jwork, awork, q,
         grav[0], grav[1], grav[2] = 0.0, 0.0, -g
     joint_space_terms_into(cji, cjf, q, qd, grav, H, C, G, jwork)
     if cfg.arm == ARM_NDOB:
-        S, o = _read_ndob_arm_state(cS, n), _read_ndob_arm_out(cO, n)  # (views: the law writes into them)
-        laws_ndob.ndob_arm_into(_read_ndob_arm_params(cP, n), S, H, C, G, q, qd, qr, qdr, qddr, tau_app, o, S.y,
-                                S.prev_n, awork)
-        _write_ndob_arm_started(cS, (True,), n)  # the next state: (True, y, H, C qd + G, Dm_hat)
-        for r in range(n):
-            S.prev_Dm[r] = o.Dm_hat[r]
-            for c in range(n):
-                S.prev_H[r, c] = H[r, c]
+        laws_ndob.ndob_arm_packed(cP, cS, cO, H, C, G, q, qd, qr, qdr, qddr, tau_app, awork)
+        o = _read_ndob_arm_out(cO, n)
         for i in range(n):  # Delta_m_hat, e_q, s
             clog[i] = o.Dm_hat[i]
             clog[n + i] = o.e_q[i]
@@ -408,7 +406,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
     R = np.empty((3, 3))
     H, C, G = np.empty((n, n)), np.empty((n, n)), np.empty(n)
     jwork = joint_space_work(cji.shape[0], n)  # (the arm's H, C, G: in place)
-    awork = np.empty((n + 3, n))  # (the arm law's scratch)
+    awork, olwork = np.empty((n + 3, n)), np.empty(6 + n)  # (the arm law's scratch, an open loop's command)
     fwork, pfwork = frame_work(ji.shape[0]), frame_work(pji.shape[0])  # (the end effector's kinematics)
     ewk = laws_ee.ee_work(n if cfg.arm == ARM_EE_FIRST else 0, cji.shape[0], bji.shape[0])
     cgrav = np.empty(3)
@@ -456,8 +454,8 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             for i in range(ulog_idx.shape[0]):
                 ulog[i] = uO[ulog_idx[i]]
             if cfg.arm != ARM_NONE:
-                arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, jwork, awork, q_arm, v_arm, R, app_tau,
-                            ref, joint_sat, t, p_W, v_W, w_B, cfj, cff, bji, bjf, ewk)
+                arm_control(cfg, cP, cS, cO, clog, cji, cjf, cgrav, H, C, G, jwork, awork, olwork, q_arm, v_arm, R,
+                            app_tau, ref, joint_sat, t, p_W, v_W, w_B, cfj, cff, bji, bjf, ewk)
                 for i in range(n):
                     cmd_tau[i] = cO[i]
             run[_IN_CONTROL] = 0.0
@@ -492,13 +490,14 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             run[_K] = k
             run[_DONE] = 1.0
             return
-        have_ee = False
+        have_ee = False  # (the end effector's point at this step's (q, v); kin_fresh: its kinematics too)
+        kin_fresh = False
         if dkinds.shape[0] > 0:
             for i in range(dw.shape[0]):
                 dw[i] = 0.0
             if cfg.needs_ee:
-                ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve, fwork,
-                              pfwork)
+                kin_fresh = ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve,
+                                          fwork, pfwork)
                 have_ee = True
                 from_ee_p, from_ee_v = p_ee, v_ee
             else:
@@ -514,8 +513,8 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
                 return
         if k % cfg.log_every == 0 or k == cfg.n_steps:
             if not have_ee:
-                ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve, fwork,
-                              pfwork)
+                kin_fresh = ee_point_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, J, Jp, p_ee, v_ee, pe, ve,
+                                          fwork, pfwork)
             _log_row(cfg, log[int(run[_ROWS])], t, q, v, R, p_ee, v_ee, ref, held, hof, thr, dw, jflags, ulog, clog)
             run[_ROWS] += 1
             _count_flags(jflags, ever)
@@ -539,7 +538,7 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
             joint_stop_into(q_arm, v_arm, q_lo, q_hi, stops, tau_s)
             tau_in = tau_s
         generalized_force_into(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, q, v, R, app_f, app_M, tau_in, dw, Q, J, Jp,
-                               pv, pe, ve, fwork, pfwork)
+                               pv, pe, ve, fwork, pfwork, kin_fresh)
         try:
             if cfg.rk4:
                 rk4_flat(ji, jf, q, v, Q, gravity, dt, q_new, v_new, work, rows_s, qs)
