@@ -56,6 +56,7 @@ if _wanted():
     try:
         import numba
         from numba import types
+        from numba.core import cgutils as _cgutils
         from numba.core.imputils import impl_ret_borrowed as _impl_ret_borrowed
         from numba.extending import intrinsic as _intrinsic
         from numba.extending import overload
@@ -362,6 +363,43 @@ if ENABLED:
         if isinstance(x, types.Float) and isinstance(y, types.Float):
             return lambda x, y: np.fmod(x, y)
         return None
+
+
+def borrow(x):
+    """``x`` (an array, or a tuple of arrays and tuples), for a kernel to use without reference counting:
+    the identity in Python. In a kernel the result is the same arrays (the same memory, shapes and strides)
+    with no owner attached, so that neither they nor any view sliced from them takes and drops a reference
+    at each use: Numba pays an atomic increment and decrement for each, which its pruning pass leaves
+    wherever a view crosses a call. The caller must keep ``x`` alive while the result is in use (a kernel
+    borrows its arguments, which its own caller holds)."""
+    return x
+
+
+if ENABLED:
+    def _borrowed_value(context, builder, ty, value):
+        if isinstance(ty, types.Array):
+            ary = context.make_array(ty)(context, builder, value=value)
+            ary.meminfo = _cgutils.get_null_value(ary.meminfo.type)
+            ary.parent = _cgutils.get_null_value(ary.parent.type)
+            return ary._getvalue()
+        if isinstance(ty, types.BaseTuple):
+            out = value
+            for i, t in enumerate(ty):
+                item = _borrowed_value(context, builder, t, builder.extract_value(value, i))
+                out = builder.insert_value(out, item, i)
+            return out
+        return value
+
+    @_intrinsic
+    def _borrowed(typingctx, x):
+        def codegen(context, builder, signature, args):
+            return _borrowed_value(context, builder, x, args[0])
+
+        return x(x), codegen
+
+    @overload(borrow)
+    def _borrow_compiled(x):
+        return lambda x: _borrowed(x)
 
 
 # -- small linear algebra, the same arithmetic in Python and in a kernel ------------------------------

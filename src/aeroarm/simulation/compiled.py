@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import get3, jitable, kernel
+from .._jit import borrow, get3, jitable, kernel
 from ..controllers import laws_asmc, laws_ee, laws_ndob, open_loop, pid
 from ..controllers.actuators import actuate_into, lateral_unallocated
 from ..dynamics.algorithms import aba_work, frame_kinematics_into, frame_work, joint_space_terms_into, joint_space_work
@@ -384,34 +384,45 @@ def _count_flags(jflags, ever):
 
 
 @jitable
+def chunk_scratch(cfg, nj, nq, nv, pnj, cnj, bnj):
+    """The arrays a chunk of :func:`run_chunk` works in (made once per chunk, by its caller), for a plant of
+    ``nj`` flat joints, ``nq``, ``nv`` coordinates, the arm's own model of ``pnj``, the controller's arm of
+    ``cnj`` and ``ee_first``'s moving-base model of ``bnj``."""
+    n = cfg.n
+    return (aba_work(nj), np.empty((10, nv)), np.empty(nq), np.empty(nq), np.empty(nv),  # ABA; RK4 rows, qs, q', v'
+            np.empty(nv), np.empty((6, nv)), np.empty((6, max(n, 1))),  # Q, J, Jp
+            (np.empty(nv), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty(3),
+             np.empty(n), np.empty(3)),  # pv, pe, ve, p_ee, v_ee, R, v_W, tau_s, the arm law's gravity
+            (np.empty((n, n)), np.empty((n, n)), np.empty(n)),  # the arm's H, C, G
+            joint_space_work(cnj, n), np.empty((n + 3, n)), np.empty(6 + n),  # (in place), the arm law's, open loop
+            frame_work(nj), frame_work(pnj),  # the end effector's kinematics
+            laws_ee.ee_work(n if cfg.arm == ARM_EE_FIRST else 0, cnj, bnj),
+            np.zeros(6, dtype=np.bool_), np.zeros(n, dtype=np.bool_))  # the axes' and joints' saturation
+
+
+@jitable
 def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx, cP, cS, cO,
               tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rkind, rparams,
               dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref, dw, jl, run, log,
-              max_rows, ulog, clog, cfj, cff, bji, bjf):
+              max_rows, ulog, clog, cfj, cff, bji, bjf, scratch):
     """Run the loop from step ``run[k]`` until ``max_rows`` more rows are logged, the run ends, or an
     allocation needs Python (``run[pause]``); every array is the run's state, updated in place. ``cfj, cff``:
-    the frames of the controller's arm; ``bji, bjf``: ``ee_first``'s model of that arm on its moving base."""
+    the frames of the controller's arm; ``bji, bjf``: ``ee_first``'s model of that arm on its moving base;
+    ``scratch``: :func:`chunk_scratch`. The caller holds every array: the loop uses them borrowed
+    (:func:`~aeroarm._jit.borrow`), so that no view of them costs a reference count."""
+    (ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx, cP, cS, cO) = borrow(
+        (ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx, cP, cS, cO))
+    (tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rparams) = borrow(
+        (tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref, rparams))
+    (dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref, dw, jl, run, log,
+     ulog, clog, cfj, cff, bji, bjf) = borrow((dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops,
+                                              hof, held, thr, ref, dw, jl, run, log, ulog, clog, cfj, cff, bji, bjf))
+    (work, rows_s, qs, q_new, v_new, Q, J, Jp, small, HCG, jwork, awork, olwork, fwork, pfwork, ewk, axis_sat,
+     joint_sat) = borrow(scratch)
+    pv, pe, ve, p_ee, v_ee, R, v_W, tau_s, cgrav = small
+    H, C, G = HCG
     n = cfg.n
     nv = v.shape[0]
-    # scratch, allocated once per chunk
-    work = aba_work(ji.shape[0])
-    rows_s = np.empty((10, nv))
-    qs = np.empty(q.shape[0])
-    q_new = np.empty(q.shape[0])
-    v_new = np.empty(nv)
-    Q = np.empty(nv)
-    J = np.empty((6, nv))
-    Jp = np.empty((6, max(n, 1)))
-    pv, pe, ve, p_ee, v_ee = np.empty(nv), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-    R = np.empty((3, 3))
-    H, C, G = np.empty((n, n)), np.empty((n, n)), np.empty(n)
-    jwork = joint_space_work(cji.shape[0], n)  # (the arm's H, C, G: in place)
-    awork, olwork = np.empty((n + 3, n)), np.empty(6 + n)  # (the arm law's scratch, an open loop's command)
-    fwork, pfwork = frame_work(ji.shape[0]), frame_work(pji.shape[0])  # (the end effector's kinematics)
-    ewk = laws_ee.ee_work(n if cfg.arm == ARM_EE_FIRST else 0, cji.shape[0], bji.shape[0])
-    cgrav = np.empty(3)
-    axis_sat = np.zeros(6, dtype=np.bool_)
-    joint_sat = np.zeros(n, dtype=np.bool_)
     jflags = jl[0:n]
     ever = jl[n:2 * n]
     for kk in range(6):
@@ -420,7 +431,6 @@ def run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, 
         joint_sat[i] = held[hof[_H_JOINT_SAT] + i] != 0.0
     # views made once (q, v and held are updated in place): no array is made per step
     p_W, w_B, q_arm, v_arm = q[0:3], v[3:6], q[7:], v[6:]
-    v_W, tau_s = np.empty(3), np.empty(n)
     cmd_f, cmd_M = held[hof[_H_CMD_F]:hof[_H_CMD_F] + 3], held[hof[_H_CMD_M]:hof[_H_CMD_M] + 3]
     cmd_tau = held[hof[_H_CMD_TAU]:hof[_H_CMD_TAU] + n]
     app_f, app_M = held[hof[_H_APP_F]:hof[_H_APP_F] + 3], held[hof[_H_APP_M]:hof[_H_APP_M] + 3]
@@ -574,10 +584,12 @@ def RUN_CHUNK(cfg_a, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v
               dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref, dw, jl, run, log,
               max_rows, ulog, clog, cfj, cff, bji, bjf):
     """:func:`run_chunk` with the loop's configuration packed (:data:`LOOP`)."""
-    run_chunk(_read_loop(cfg_a, 0), ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx,
+    cfg = _read_loop(cfg_a, 0)
+    scratch = chunk_scratch(cfg, ji.shape[0], q.shape[0], v.shape[0], pji.shape[0], cji.shape[0], bji.shape[0])
+    run_chunk(cfg, ji, jf, fj, ff, pji, pjf, pfj, pff, cji, cjf, gravity, q, v, uP, uS, uO, ulog_idx,
               cP, cS, cO, tau_max, B, Br, rows, K, k0, A, sqrtW, b_reg, T_min, T_max, lo, hi, res_floor, w_ref,
               int(rkind), rparams, dkinds, dpoff, dparams, dsoff, dstate, lim, q_lo, q_hi, qd_max, stops, hof, held, thr, ref,
-              dw, jl, run, log, int(max_rows), ulog, clog, cfj, cff, bji, bjf)
+              dw, jl, run, log, int(max_rows), ulog, clog, cfj, cff, bji, bjf, scratch)
 
 
 # -- the Python side: pack the built components, run the chunks, make the result ---------------------------------
