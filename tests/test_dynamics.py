@@ -267,3 +267,21 @@ def test_flat_step_equals_the_pinocchio_step(integrator, free_flyer):
                 q1, v1 = stepper.step(q, vel, tau, h, g)
                 q2, v2 = INTEGRATORS[integrator](model, data, q, vel, tau, h, free_flyer)
                 assert close(q1, q2) and close(v1, v2)
+
+
+def test_a_bodys_world_inertia_equals_the_general_transform(rng):
+    """``body_inertia_world`` (the rigid body's ``m, h, I_o`` moved to the world, which the world-frame ABA
+    and the joint-space terms use) equals the general ``X^T Y X`` of ``inertia_to_parent`` and Pinocchio's
+    ``oMi.act(Y)``, for random bodies and placements, to 1e-12."""
+    for _ in range(20):
+        Y = pin.Inertia.Random()
+        M = pin.SE3.Random()
+        M.translation = 3.0 * rng.normal(size=3)
+        jf = np.zeros((1, JOINT_FLOAT.size()))
+        jf[0, JOINT_FLOAT.slice("inertia")] = Y.matrix().ravel()
+        oR, op = M.rotation.reshape(1, 3, 3).copy(), M.translation.reshape(1, 3).copy()
+        fast, general = np.zeros((1, 6, 6)), np.zeros((1, 6, 6))
+        A.body_inertia_world(jf, 0, oR, op, fast, 0)
+        A.inertia_to_parent(oR, op, 0, Y.matrix(), general, 0, np.empty((6, 6)))
+        assert close(fast[0], general[0])
+        assert close(fast[0], M.act(Y).matrix())

@@ -362,13 +362,57 @@ def crba(ji, jf, q, M):
 
 @jitable
 def aba_work(nj):
-    """The arrays :func:`aba` works in, for ``nj`` joints (allocate once, reuse every call): local
-    placements, velocities, velocity-product accelerations, accelerations, bias forces, articulated
-    inertias, ``U = IA S``, ``D = S^T U``, ``u``, and scratch."""
-    return (np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 6)), np.empty((nj, 6)),
-            np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6, 6)), np.empty((nj, 6)),
-            np.empty(nj), np.empty((nj, 6)), np.empty((3, 3)), np.empty(3), np.empty((4, 6)),
-            np.empty((6, 6)), np.empty((6, 6)))
+    """The arrays :func:`aba` works in, for ``nj`` joints (allocate once, reuse every call): local and
+    world placements, world-frame joint subspaces, velocities, velocity-product accelerations,
+    accelerations, bias forces, articulated inertias, ``U = IA S``, ``D = S^T U``, ``u``, and scratch."""
+    return (np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 6)),
+            np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6, 6)),
+            np.empty((nj, 6)), np.empty(nj), np.empty((nj, 6)), np.empty((3, 3)), np.empty(3), np.empty((4, 6)),
+            np.empty((6, 6)))
+
+
+@jitable
+def body_inertia_world(jf, i, oR, op, out, oi):
+    """``out[oi]`` (6, 6): the spatial inertia of joint ``i``'s body in the world frame (about the world's
+    origin, world axes), its joint frame placed at ``(oR[i], op[i])`` (docs/models.md, "The
+    algorithms"). From the body's row of the flat model, its mass ``m``, first moment ``h = m c`` and rotational
+    inertia ``I_o`` about the joint origin: with ``h' = R h``, ``h_W = h' + m p``,
+    ``I_W = R I_o R^T - (p h'^T + h' p^T - 2 (h'.p) 1) - m (p p^T - |p|^2 1)`` and
+    ``Y_W = [[m 1, -[h_W]x], [[h_W]x, I_W]]``: the rigid body's structure makes it about a third of the
+    general ``X^T Y X``."""
+    b = _INER
+    m = jf[i, b]
+    h0, h1, h2 = jf[i, b + 31], jf[i, b + 20], jf[i, b + 24]  # the [h]x block: (5, 1), (3, 2), (4, 0)
+    px, py, pz = op[i, 0], op[i, 1], op[i, 2]
+    g0 = oR[i, 0, 0] * h0 + oR[i, 0, 1] * h1 + oR[i, 0, 2] * h2  # h' = R h
+    g1 = oR[i, 1, 0] * h0 + oR[i, 1, 1] * h1 + oR[i, 1, 2] * h2
+    g2 = oR[i, 2, 0] * h0 + oR[i, 2, 1] * h1 + oR[i, 2, 2] * h2
+    d2 = 2.0 * (g0 * px + g1 * py + g2 * pz) + m * (px * px + py * py + pz * pz)  # (the diagonal's share)
+    hw0, hw1, hw2 = g0 + m * px, g1 + m * py, g2 + m * pz
+    for r in range(3):  # A = R I_o (row r), then I_W = A R^T on and above the diagonal
+        a0 = oR[i, r, 0] * jf[i, b + 21] + oR[i, r, 1] * jf[i, b + 27] + oR[i, r, 2] * jf[i, b + 33]
+        a1 = oR[i, r, 0] * jf[i, b + 22] + oR[i, r, 1] * jf[i, b + 28] + oR[i, r, 2] * jf[i, b + 34]
+        a2 = oR[i, r, 0] * jf[i, b + 23] + oR[i, r, 1] * jf[i, b + 29] + oR[i, r, 2] * jf[i, b + 35]
+        pr = op[i, r]
+        gr = g0 if r == 0 else (g1 if r == 1 else g2)
+        for c in range(r, 3):
+            pc = op[i, c]
+            gc = g0 if c == 0 else (g1 if c == 1 else g2)
+            x = a0 * oR[i, c, 0] + a1 * oR[i, c, 1] + a2 * oR[i, c, 2] - (pr * gc + gr * pc) - m * pr * pc
+            if r == c:
+                x += d2
+            out[oi, 3 + r, 3 + c] = x
+            out[oi, 3 + c, 3 + r] = x
+    for r in range(3):
+        for c in range(3):
+            out[oi, r, c] = m if r == c else 0.0
+    # [h_W]x (lower left) and its transpose -[h_W]x (upper right)
+    out[oi, 3, 0], out[oi, 3, 1], out[oi, 3, 2] = 0.0, -hw2, hw1
+    out[oi, 4, 0], out[oi, 4, 1], out[oi, 4, 2] = hw2, 0.0, -hw0
+    out[oi, 5, 0], out[oi, 5, 1], out[oi, 5, 2] = -hw1, hw0, 0.0
+    for r in range(3):
+        for c in range(3):
+            out[oi, c, 3 + r] = out[oi, 3 + r, c]
 
 
 @jitable
@@ -443,80 +487,119 @@ def inertia_to_parent(R, p, i, Ia, IA, par, T):
 
 
 @jitable
+def _world_subspace(ji, jf, i, oR, op, S):
+    """``S[i]``: the motion subspace of one-axis joint ``i`` in the world frame (about the world's origin):
+    ``(p x w, w)`` with ``w = R e`` for a revolute joint, ``(R e, 0)`` for a prismatic one."""
+    e0, e1, e2 = jf[i, _AXIS], jf[i, _AXIS + 1], jf[i, _AXIS + 2]
+    w0 = oR[i, 0, 0] * e0 + oR[i, 0, 1] * e1 + oR[i, 0, 2] * e2
+    w1 = oR[i, 1, 0] * e0 + oR[i, 1, 1] * e1 + oR[i, 1, 2] * e2
+    w2 = oR[i, 2, 0] * e0 + oR[i, 2, 1] * e1 + oR[i, 2, 2] * e2
+    if ji[i, _TYPE] == _REV:
+        px, py, pz = op[i, 0], op[i, 1], op[i, 2]
+        S[i, 0], S[i, 1], S[i, 2] = py * w2 - pz * w1, pz * w0 - px * w2, px * w1 - py * w0
+        S[i, 3], S[i, 4], S[i, 5] = w0, w1, w2
+    else:
+        S[i, 0], S[i, 1], S[i, 2] = w0, w1, w2
+        S[i, 3] = S[i, 4] = S[i, 5] = 0.0
+
+
+@jitable
 def aba(ji, jf, q, v, tau, gravity, qdd, work):
-    """``qdd = M(q)^-1 (tau - b(q, v) - g(q))``: the articulated-body algorithm (Featherstone 7.3)
-    for free-flyer roots and one-axis joints, in the arrays ``work`` (:func:`aba_work`)."""
+    """``qdd = M(q)^-1 (tau - b(q, v) - g(q))``: the articulated-body algorithm (Featherstone 7.3) in the
+    world frame (docs/models.md, "The algorithms": every spatial quantity about the world's origin, so
+    that nothing is moved from a child to its parent), for free-flyer roots and one-axis joints, in the
+    arrays ``work`` (:func:`aba_work`). A free flyer's rates are its body twist and its ``tau`` its body
+    wrench, as Pinocchio's; it must be a root (no parent)."""
     nj = ji.shape[0]
-    Rl, pl, vel, c, acc, pA, IA, U, D, u, RJ, pJ, sc, T, L = work
+    Rl, pl, oR, op, S, vel, c, acc, pA, IA, U, D, u, RJ, pJ, sc, T = work
     placements_into(ji, jf, q, Rl, pl, RJ, pJ)
-    # pass 1 (root to leaves): velocities, velocity-product accelerations c = v x vJ, bias forces pA
+    world_placements(ji, Rl, pl, oR, op)
+    # pass 1 (root to leaves): velocities, velocity-product accelerations c = v x vJ, inertias, bias forces
     for i in range(nj):
         par = ji[i, _PARENT]
-        typ = ji[i, _TYPE]
         iv = ji[i, _IV]
-        if par >= 0:
-            motion_to_child(Rl, pl, i, vel, par, vel, i)
-        else:
+        if ji[i, _TYPE] == _FF:  # a root: v = X v_B (w = R w_B, v_O = R v_B + p x w); c = v x v = 0
+            w0 = oR[i, 0, 0] * v[iv + 3] + oR[i, 0, 1] * v[iv + 4] + oR[i, 0, 2] * v[iv + 5]
+            w1 = oR[i, 1, 0] * v[iv + 3] + oR[i, 1, 1] * v[iv + 4] + oR[i, 1, 2] * v[iv + 5]
+            w2 = oR[i, 2, 0] * v[iv + 3] + oR[i, 2, 1] * v[iv + 4] + oR[i, 2, 2] * v[iv + 5]
+            px, py, pz = op[i, 0], op[i, 1], op[i, 2]
+            for r in range(3):
+                vel[i, r] = oR[i, r, 0] * v[iv] + oR[i, r, 1] * v[iv + 1] + oR[i, r, 2] * v[iv + 2]
+            vel[i, 0] += py * w2 - pz * w1
+            vel[i, 1] += pz * w0 - px * w2
+            vel[i, 2] += px * w1 - py * w0
+            vel[i, 3], vel[i, 4], vel[i, 5] = w0, w1, w2
             for r in range(6):
-                vel[i, r] = 0.0
-        sc[0, :] = 0.0
-        _add_subspace(ji, jf, i, v, sc, 0)  # the joint's own motion v_J
-        _add_subspace(ji, jf, i, v, vel, i)
-        motion_cross(vel, i, sc, 0, c, i)
+                c[i, r] = 0.0
+        else:
+            _world_subspace(ji, jf, i, oR, op, S)
+            x = v[iv]
+            for r in range(6):
+                sc[0, r] = S[i, r] * x  # the joint's own motion v_J
+                vel[i, r] = (vel[par, r] if par >= 0 else 0.0) + sc[0, r]
+            motion_cross(vel, i, sc, 0, c, i)
+        body_inertia_world(jf, i, oR, op, IA, i)
         for r in range(6):
             s = 0.0
             for k in range(6):
-                x = jf[i, _INER + 6 * r + k]
-                IA[i, r, k] = x
-                s += x * vel[i, k]
+                s += IA[i, r, k] * vel[i, k]
             sc[1, r] = s
         force_cross(vel, i, sc, 1, pA, i)
-    # pass 2 (leaves to root): articulated inertias and bias forces, moved to the parents
+    # pass 2 (leaves to root): articulated inertias and bias forces, added to the parents'
     for i in range(nj - 1, -1, -1):
-        typ = ji[i, _TYPE]
         iv = ji[i, _IV]
         par = ji[i, _PARENT]
-        if typ == _FF:  # the root: D = IA, u = tau - pA (solved in pass 3)
+        if ji[i, _TYPE] == _FF:  # a root: u = X^-T tau - pA (f_W = R f_B, n_O = R n_B + p x f_W); solved in pass 3
+            px, py, pz = op[i, 0], op[i, 1], op[i, 2]
+            for r in range(3):
+                u[i, r] = oR[i, r, 0] * tau[iv] + oR[i, r, 1] * tau[iv + 1] + oR[i, r, 2] * tau[iv + 2]
+                u[i, 3 + r] = oR[i, r, 0] * tau[iv + 3] + oR[i, r, 1] * tau[iv + 4] + oR[i, r, 2] * tau[iv + 5]
+            u[i, 3] += py * u[i, 2] - pz * u[i, 1]
+            u[i, 4] += pz * u[i, 0] - px * u[i, 2]
+            u[i, 5] += px * u[i, 1] - py * u[i, 0]
             for r in range(6):
-                u[i, r] = tau[iv + r] - pA[i, r]
+                u[i, r] -= pA[i, r]
             continue
-        off = 3 if typ == _REV else 0
-        e0, e1, e2 = jf[i, _AXIS], jf[i, _AXIS + 1], jf[i, _AXIS + 2]
-        for r in range(6):  # U = IA S
-            U[i, r] = IA[i, r, off] * e0 + IA[i, r, off + 1] * e1 + IA[i, r, off + 2] * e2
-        D[i] = e0 * U[i, off] + e1 * U[i, off + 1] + e2 * U[i, off + 2]
-        u[i, 0] = tau[iv] - (e0 * pA[i, off] + e1 * pA[i, off + 1] + e2 * pA[i, off + 2])
-        if par >= 0:
-            inv_d = 1.0 / D[i]
-            ud = u[i, 0] * inv_d
-            for r in range(6):  # Ia = IA - U U^T / D (into T), pa = pA + Ia c + U u / D (into sc[2])
-                ur = U[i, r] * inv_d
-                for k in range(6):
-                    L[r, k] = IA[i, r, k] - ur * U[i, k]
+        d = 0.0
+        sp = 0.0
+        for r in range(6):  # U = IA S, D = S^T U, u = tau - S^T pA
+            s = 0.0
+            for k in range(6):
+                s += IA[i, r, k] * S[i, k]
+            U[i, r] = s
+            d += S[i, r] * s
+            sp += S[i, r] * pA[i, r]
+        D[i] = d
+        u[i, 0] = tau[iv] - sp
+        if par >= 0:  # IA_par += IA - U U^T / D, pA_par += pA + IA c - U (U^T c - u) / D
+            inv_d = 1.0 / d
+            uc = 0.0
+            for k in range(6):
+                uc += U[i, k] * c[i, k]
+            w = (uc - u[i, 0]) * inv_d
             for r in range(6):
-                s = pA[i, r] + U[i, r] * ud
+                ur = U[i, r] * inv_d
+                s = pA[i, r] - U[i, r] * w
                 for k in range(6):
-                    s += L[r, k] * c[i, k]
-                sc[2, r] = s
-            inertia_to_parent(Rl, pl, i, L, IA, par, T)
-            force_to_parent(Rl, pl, i, sc, 2, pA, par)
-    # pass 3 (root to leaves): accelerations
+                    s += IA[i, r, k] * c[i, k]
+                    IA[par, r, k] += IA[i, r, k] - ur * U[i, k]
+                pA[par, r] += s
+    # pass 3 (root to leaves): accelerations, the world's -g at each root
     for i in range(nj):
-        typ = ji[i, _TYPE]
         iv = ji[i, _IV]
         par = ji[i, _PARENT]
         if par < 0:
-            _world_acceleration(gravity, i, sc, 3)
-            motion_to_child(Rl, pl, i, sc, 3, acc, i)
+            for r in range(3):
+                sc[3, r] = -gravity[i, r]
+                sc[3, 3 + r] = 0.0
         else:
-            motion_to_child(Rl, pl, i, acc, par, acc, i)
-        for r in range(6):
-            acc[i, r] += c[i, r]
-        if typ == _FF:  # qdd = IA^-1 (u - IA a): a Cholesky solve of the 6 x 6 articulated inertia
+            for r in range(6):
+                sc[3, r] = acc[par, r]
+        if ji[i, _TYPE] == _FF:  # IA x = u - IA a_par (a Cholesky solve); qdd = X^-1 x, acc = a_par + x
             for r in range(6):
                 s = u[i, r]
                 for k in range(6):
-                    s -= IA[i, r, k] * acc[i, k]
+                    s -= IA[i, r, k] * sc[3, k]
                 sc[0, r] = s
             for j in range(6):
                 s = IA[i, j, j]
@@ -536,19 +619,26 @@ def aba(ji, jf, q, v, tau, gravity, qdd, work):
             for r in range(5, -1, -1):
                 s = sc[1, r]
                 for k in range(r + 1, 6):
-                    s -= T[k, r] * qdd[iv + k]
-                qdd[iv + r] = s / T[r, r]
+                    s -= T[k, r] * sc[2, k]
+                sc[2, r] = s / T[r, r]
             for r in range(6):
-                acc[i, r] += qdd[iv + r]
+                acc[i, r] = sc[3, r] + sc[2, r]
+            px, py, pz = op[i, 0], op[i, 1], op[i, 2]  # x at the body's origin: v_p = v_O - p x w
+            x0 = sc[2, 0] - (py * sc[2, 5] - pz * sc[2, 4])
+            x1 = sc[2, 1] - (pz * sc[2, 3] - px * sc[2, 5])
+            x2 = sc[2, 2] - (px * sc[2, 4] - py * sc[2, 3])
+            for r in range(3):
+                qdd[iv + r] = oR[i, 0, r] * x0 + oR[i, 1, r] * x1 + oR[i, 2, r] * x2
+                qdd[iv + 3 + r] = oR[i, 0, r] * sc[2, 3] + oR[i, 1, r] * sc[2, 4] + oR[i, 2, r] * sc[2, 5]
         else:
-            off = 3 if typ == _REV else 0
             s = u[i, 0]
-            for k in range(6):
-                s -= U[i, k] * acc[i, k]
+            for r in range(6):
+                acc[i, r] = sc[3, r] + c[i, r]
+                s -= U[i, r] * acc[i, r]
             x = s / D[i]
             qdd[iv] = x
-            for r in range(3):
-                acc[i, off + r] += jf[i, _AXIS + r] * x
+            for r in range(6):
+                acc[i, r] += S[i, r] * x
 
 
 @jitable
@@ -659,8 +749,8 @@ def joint_space_work(nj, nv):
     rates, the body velocities and inertias, and scratch."""
     return (np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((3, 3)),
             np.empty(3), np.empty((nv, 6)), np.empty((nv, 6)), np.empty((nj, 6)), np.empty((nj, 6, 6)),
-            np.empty((6, 6)), np.empty(6), np.empty((6, 6)), np.empty((6, 6)), np.empty(6), np.empty((6, nv)),
-            np.empty(6), np.empty((5, 6)), np.empty((6, nv)), np.empty(nv, dtype=np.bool_))
+            np.empty((6, 6)), np.empty(6), np.empty(6), np.empty((6, nv)), np.empty(6), np.empty((5, 6)),
+            np.empty((6, nv)), np.empty(nv, dtype=np.bool_))
 
 
 @unit
@@ -678,7 +768,7 @@ def joint_space_terms_into(ji, jf, q, v, g_W, M, C, g, work):
     """:func:`joint_space_terms` in the arrays ``work`` (:func:`joint_space_work`): it makes no array."""
     nj = ji.shape[0]
     nv = C.shape[0]
-    Rl, pl, oR, op, RJ, pJ, SWt, dSWt, vW, IW, S, col, T, Iloc, ag, IJ, fg, sc, Mi, anc = work
+    Rl, pl, oR, op, RJ, pJ, SWt, dSWt, vW, IW, S, col, ag, IJ, fg, sc, Mi, anc = work
     placements_into(ji, jf, q, Rl, pl, RJ, pJ)
     world_placements(ji, Rl, pl, oR, op)
     # world-frame subspaces S^W (a row per column of J), their rates dS^W = v_j x S^W, body velocities v^W,
@@ -686,7 +776,6 @@ def joint_space_terms_into(ji, jf, q, v, g_W, M, C, g, work):
     SWt[:, :] = 0.0
     dSWt[:, :] = 0.0
     vW[:, :] = 0.0
-    IW[:, :, :] = 0.0
     for i in range(nj):
         joint_subspace(ji, jf, i, S)
         iv = ji[i, _IV]
@@ -700,9 +789,7 @@ def joint_space_terms_into(ji, jf, q, v, g_W, M, C, g, work):
                 vW[i, r] += col[r] * v[iv + cc]
         for cc in range(ji[i, _NVJ]):
             motion_cross(vW, i, SWt, iv + cc, dSWt, iv + cc)
-        # I^W = X^T I X with X the motion transform world -> joint frame (the inverse placement)
-        _inertia_of(jf, i, Iloc)
-        inertia_to_parent(oR, op, i, Iloc, IW, i, T)
+        body_inertia_world(jf, i, oR, op, IW, i)
     C[:, :] = 0.0
     M[:, :] = 0.0
     for r in range(nv):
