@@ -21,15 +21,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import jitable, matvec
+from .._jit import jitable
 from ..dynamics.algorithms import (add_joint_motion, frame_kinematics_into, frame_work, motion_to_child,
-                                   placements, rnea, world_placements)
+                                   placements_into, rnea_into, rnea_work, world_placements)
 from ..dynamics.flat import FRAME_FLOAT, JOINT_INT
-from ..geometry import cross
 from ..layout import Layout
-from .laws_ndob import arm_observer_rate
-
-cross = jitable(cross)  # (the project's 3-vector cross product, made callable from kernels too)
+from .laws_ndob import _cross, arm_observer_rate_into
 
 #: Modes of the base-acceleration estimate (``base_accel``): filtered differences of the measured
 #: velocities, the UAV reference's acceleration (no angular part), nothing.
@@ -37,12 +34,41 @@ BASE_OBSERVED, BASE_COMMANDED, BASE_NONE = 0, 1, 2
 
 
 # -- kinematics of a point carried by a moving frame ------------------------------------------------
+# The cores take and return floats (3-tuples; arrays or tuples as inputs) and make no array, so that the
+# compiled loop runs them per step; the wrappers return arrays for the Python callers.
+@jitable
+def _rv(R, x):
+    """``R x`` for a (3, 3) array ``R`` and a 3-vector (array or tuple) ``x``, as a 3-tuple."""
+    return (R[0, 0] * x[0] + R[0, 1] * x[1] + R[0, 2] * x[2], R[1, 0] * x[0] + R[1, 1] * x[1] + R[1, 2] * x[2],
+            R[2, 0] * x[0] + R[2, 1] * x[1] + R[2, 2] * x[2])
+
+
+@jitable
+def point_velocity_t(R_WB, w_B, v_B_W, r_B, rd_B):
+    """:func:`point_velocity` as a 3-tuple."""
+    c = _cross(w_B, r_B)
+    u = _rv(R_WB, (c[0] + rd_B[0], c[1] + rd_B[1], c[2] + rd_B[2]))
+    return (v_B_W[0] + u[0], v_B_W[1] + u[1], v_B_W[2] + u[2])
+
+
+@jitable
+def point_bias_acceleration_t(R_WB, w_B, wd_B, a_B_W, r_B, rd_B, drift_B):
+    """:func:`point_bias_acceleration` as a 3-tuple."""
+    a = _cross(wd_B, r_B)
+    b = _cross(w_B, _cross(w_B, r_B))
+    c = _cross(w_B, rd_B)
+    u = _rv(R_WB, (a[0] + b[0] + 2.0 * c[0] + drift_B[0], a[1] + b[1] + 2.0 * c[1] + drift_B[1],
+                   a[2] + b[2] + 2.0 * c[2] + drift_B[2]))
+    return (a_B_W[0] + u[0], a_B_W[1] + u[1], a_B_W[2] + u[2])
+
+
 @jitable
 def point_velocity(R_WB, w_B, v_B_W, r_B, rd_B):
     """``v_W = v_B + R (w x r + r_dot)`` (EE 1): the world velocity of a point at ``r_B`` [m] in a frame
     B moving with origin velocity ``v_B_W`` [m/s] (W) and body rate ``w_B`` [rad/s] (B); ``rd_B`` [m/s]
     is the point's velocity relative to B, in B (for the end effector ``J_p(q) qd``)."""
-    return v_B_W + R_WB @ (cross(w_B, r_B) + rd_B)
+    x = point_velocity_t(R_WB, w_B, v_B_W, r_B, rd_B)
+    return np.array([x[0], x[1], x[2]])
 
 
 @jitable
@@ -50,7 +76,8 @@ def point_bias_acceleration(R_WB, w_B, wd_B, a_B_W, r_B, rd_B, drift_B):
     """The world acceleration of the point without its ``J_p qdd`` part (EE 2):
     ``a_B + R (wd x r + w x (w x r) + 2 w x r_dot + Jdot qd)`` [m/s^2]; ``a_B_W`` is the frame origin's
     acceleration (W), ``wd_B`` its angular acceleration (B), ``drift_B = Jdot_p(q, qd) qd`` (B)."""
-    return a_B_W + R_WB @ (cross(wd_B, r_B) + cross(w_B, cross(w_B, r_B)) + 2.0 * cross(w_B, rd_B) + drift_B)
+    x = point_bias_acceleration_t(R_WB, w_B, wd_B, a_B_W, r_B, rd_B, drift_B)
+    return np.array([x[0], x[1], x[2]])
 
 
 @jitable
@@ -60,46 +87,149 @@ def point_acceleration(R_WB, w_B, wd_B, a_B_W, r_B, rd_B, drift_B, rdd_B):
 
 
 @jitable
-def rot_z(psi):
-    """``R_z(psi)``, the rotation about the world z axis."""
+def ee_target_into(P_d, v_d, a_d, psi, psi_d, psi_dd, r_d_B, rd_d_B, rdd_d_B, p, v, a):
+    """The end-effector target of spec E.2 and its rates (EE 4) into ``p, v, a`` (W):
+    ``p_ee,d = P_d + R_z(psi_d) fk(q_d)``, differentiated with the same point kinematics on the level frame
+    ``R_z(psi_d)``, which turns at ``psi_dot e3`` about its origin ``P_d``. ``r_d_B = fk(q_d)``,
+    ``rd_d_B = J_p(q_d) qd_d`` and ``rdd_d_B = Jdot_p qd_d + J_p qdd_d`` [m, m/s, m/s^2], level frame."""
     c, s = math.cos(psi), math.sin(psi)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    Rz = ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
+    x0, x1, x2 = r_d_B[0], r_d_B[1], r_d_B[2]
+    for k in range(3):
+        p[k] = P_d[k] + Rz[k][0] * x0 + Rz[k][1] * x1 + Rz[k][2] * x2
+    # v = v_d + Rz (w x r + rd), a = a_d + Rz (wd x r + w x (w x r) + 2 w x rd + rdd), w = (0, 0, psi_d)
+    wr0, wr1 = -psi_d * x1, psi_d * x0  # w x r (z part 0)
+    u0, u1, u2 = wr0 + rd_d_B[0], wr1 + rd_d_B[1], rd_d_B[2]
+    wwr0, wwr1 = -psi_d * wr1, psi_d * wr0  # w x (w x r)
+    wrd0, wrd1 = -psi_d * rd_d_B[1], psi_d * rd_d_B[0]  # w x rd
+    b0 = -psi_dd * x1 + wwr0 + 2.0 * wrd0 + rdd_d_B[0]
+    b1 = psi_dd * x0 + wwr1 + 2.0 * wrd1 + rdd_d_B[1]
+    b2 = rdd_d_B[2]
+    for k in range(3):
+        v[k] = v_d[k] + Rz[k][0] * u0 + Rz[k][1] * u1 + Rz[k][2] * u2
+        a[k] = a_d[k] + Rz[k][0] * b0 + Rz[k][1] * b1 + Rz[k][2] * b2
 
 
 @jitable
 def ee_target_motion(P_d, v_d, a_d, psi, psi_d, psi_dd, r_d_B, rd_d_B, rdd_d_B):
-    """The end-effector target of spec E.2 and its rates (EE 4): ``p_ee,d = P_d + R_z(psi_d) fk(q_d)``,
-    differentiated with the same point kinematics on the level frame ``R_z(psi_d)``, which turns at
-    ``psi_dot e3`` about its origin ``P_d``. ``r_d_B = fk(q_d)``, ``rd_d_B = J_p(q_d) qd_d`` and
-    ``rdd_d_B = Jdot_p qd_d + J_p qdd_d`` [m, m/s, m/s^2], level frame. Returns ``(p, v, a)`` in W."""
-    Rz = rot_z(psi)
-    w = np.array([0.0, 0.0, psi_d])
-    wd = np.array([0.0, 0.0, psi_dd])
-    p = P_d + Rz @ r_d_B
-    v = point_velocity(Rz, w, v_d, r_d_B, rd_d_B)
-    a = point_acceleration(Rz, w, wd, a_d, r_d_B, rd_d_B, rdd_d_B, np.zeros(3))
+    """:func:`ee_target_into` as new arrays ``(p, v, a)`` (W)."""
+    p, v, a = np.empty(3), np.empty(3), np.empty(3)
+    ee_target_into(P_d, v_d, a_d, psi, psi_d, psi_dd, r_d_B, rd_d_B, rdd_d_B, p, v, a)
     return p, v, a
 
 
 # -- damped least squares and the posture task -------------------------------------------------------
 @jitable
-def dls_inverse(J, sigma_eps, lam_max):
-    """Damped right inverse of the task Jacobian ``J`` (m x n, m <= n) (EE 6):
-    ``J# = J^T (J J^T + lambda^2 I)^-1`` with ``lambda^2 = lam_max^2 (1 - (sigma_min / sigma_eps)^2)``
-    while the smallest singular value ``sigma_min`` of ``J`` is below ``sigma_eps``, else 0 (then ``J#``
-    is the exact minimum-norm inverse). Returns ``(J#, lambda^2, sigma_min)``."""
-    JJt = J @ J.T
-    ev = np.linalg.eigvalsh(JJt)  # ascending: sigma_i^2
-    sigma_min = math.sqrt(max(ev[0], 0.0))
+def sym_eig_min(E):
+    """The smallest eigenvalue of the symmetric matrix ``E`` (m, m), which it overwrites: cyclic Jacobi
+    rotations until the off-diagonal part is below round-off (a few sweeps for m = 3). Jacobi keeps small
+    eigenvalues to high relative accuracy, which is what the damping near a singularity reads; it makes
+    no array."""
+    m = E.shape[0]
+    for _ in range(60):
+        off = 0.0
+        diag = 0.0
+        for r in range(m):
+            diag += E[r, r] * E[r, r]
+            for c in range(r + 1, m):
+                off += E[r, c] * E[r, c]
+        if off <= 1e-36 * diag or off == 0.0:
+            break
+        for pp in range(m - 1):
+            for qq in range(pp + 1, m):
+                apq = E[pp, qq]
+                if apq == 0.0:
+                    continue
+                theta = (E[qq, qq] - E[pp, pp]) / (2.0 * apq)  # the rotation that zeroes E[p, q]
+                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                sn = t * c
+                for k in range(m):
+                    if k != pp and k != qq:
+                        akp, akq = E[k, pp], E[k, qq]
+                        E[k, pp] = E[pp, k] = c * akp - sn * akq
+                        E[k, qq] = E[qq, k] = sn * akp + c * akq
+                E[pp, pp] -= t * apq
+                E[qq, qq] += t * apq
+                E[pp, qq] = E[qq, pp] = 0.0
+    lo = E[0, 0]
+    for r in range(1, m):
+        lo = min(lo, E[r, r])
+    return lo
+
+
+@jitable
+def dls_inverse_into(J, sigma_eps, lam_max, Jp, work):
+    """:func:`dls_inverse` into ``Jp`` (n, m); ``work`` (2 m, m) scratch. Returns ``(lambda^2, sigma_min)``;
+    makes no array. ``J# = J^T A^-1`` with ``A = J J^T + lambda^2 I`` symmetric positive definite: a
+    Cholesky factorization of ``A``, then ``J#[j] = A^-1 J[:, j]`` for each column of ``J``."""
+    m, n = J.shape[0], J.shape[1]
+    L, E = work[0:m], work[m:2 * m]
+    for r in range(m):
+        for c in range(r, m):
+            s = 0.0
+            for k in range(n):
+                s += J[r, k] * J[c, k]
+            L[r, c] = L[c, r] = E[r, c] = E[c, r] = s
+    sigma_min = math.sqrt(max(sym_eig_min(E), 0.0))  # (E: sigma_i^2)
     lam2 = 0.0
     if sigma_min < sigma_eps:
         ratio = sigma_min / sigma_eps
         lam2 = lam_max * lam_max * (1.0 - ratio * ratio)
-    m = JJt.shape[0]
-    A = JJt + lam2 * np.eye(m)
-    # J# = J^T A^-1 (A symmetric): solve A X = J, J# = X^T
-    X = np.linalg.solve(A, np.ascontiguousarray(J))
-    return np.ascontiguousarray(X.T), lam2, sigma_min
+    for r in range(m):
+        L[r, r] += lam2
+    for c in range(m):  # A = L L^T, in place (lower triangle)
+        s = L[c, c]
+        for k in range(c):
+            s -= L[c, k] * L[c, k]
+        if not s > 0.0:
+            raise np.linalg.LinAlgError("dls_inverse: J J^T + lambda^2 I is not positive definite")
+        L[c, c] = math.sqrt(s)
+        for r in range(c + 1, m):
+            s = L[r, c]
+            for k in range(c):
+                s -= L[r, k] * L[c, k]
+            L[r, c] = s / L[c, c]
+    for j in range(n):  # L y = J[:, j], then L^T x = y, x into Jp[j]
+        for r in range(m):
+            s = J[r, j]
+            for k in range(r):
+                s -= L[r, k] * Jp[j, k]
+            Jp[j, r] = s / L[r, r]
+        for r in range(m - 1, -1, -1):
+            s = Jp[j, r]
+            for k in range(r + 1, m):
+                s -= L[k, r] * Jp[j, k]
+            Jp[j, r] = s / L[r, r]
+    return lam2, sigma_min
+
+
+@jitable
+def dls_inverse(J, sigma_eps, lam_max):
+    """Damped right inverse of the task Jacobian ``J`` (m x n, m <= n) (EE 6):
+    ``J# = J^T (J J^T + lambda^2 I)^-1`` with ``lambda^2 = lam_max^2 (1 - (sigma_min / sigma_eps)^2)``
+    while the smallest singular value ``sigma_min`` of ``J`` is below ``sigma_eps``, else 0 (then ``J#``
+    is the exact minimum-norm inverse). Returns ``(J#, lambda^2, sigma_min)`` (:func:`dls_inverse_into`)."""
+    m, n = J.shape[0], J.shape[1]
+    Jp = np.empty((n, m))
+    lam2, sigma_min = dls_inverse_into(J, sigma_eps, lam_max, Jp, np.empty((2 * m, m)))
+    return Jp, lam2, sigma_min
+
+
+@jitable
+def limit_accel_into(q, qd, q_lo, q_hi, margin, k_lim, out):
+    """:func:`limit_accel` into ``out`` (n)."""
+    kd = 2.0 * math.sqrt(k_lim)
+    for i in range(q.shape[0]):
+        top = q_hi[i] - margin[i]
+        bottom = q_lo[i] + margin[i]
+        out[i] = 0.0
+        if q[i] > top:
+            out[i] = -k_lim * (q[i] - top) - kd * max(qd[i], 0.0)
+        elif q[i] < bottom:
+            out[i] = k_lim * (bottom - q[i]) - kd * min(qd[i], 0.0)
 
 
 @jitable
@@ -107,16 +237,8 @@ def limit_accel(q, qd, q_lo, q_hi, margin, k_lim):
     """A joint acceleration [rad/s^2] that pushes joints out of the band ``margin`` inside their limits
     (EE 8): ``-k_lim (q - (q_hi - margin))`` above ``q_hi - margin``, ``+k_lim ((q_lo + margin) - q)``
     below ``q_lo + margin``, with a damping ``-2 sqrt(k_lim) qd`` on those joints; 0 elsewhere."""
-    n = q.shape[0]
-    out = np.zeros(n)
-    kd = 2.0 * math.sqrt(k_lim)
-    for i in range(n):
-        top = q_hi[i] - margin[i]
-        bottom = q_lo[i] + margin[i]
-        if q[i] > top:
-            out[i] = -k_lim * (q[i] - top) - kd * max(qd[i], 0.0)
-        elif q[i] < bottom:
-            out[i] = k_lim * (bottom - q[i]) - kd * min(qd[i], 0.0)
+    out = np.empty(q.shape[0])
+    limit_accel_into(q, qd, q_lo, q_hi, margin, k_lim, out)
     return out
 
 
@@ -171,6 +293,19 @@ def ee_initial_state(n: int) -> EEState:
 
 
 @jitable
+def base_accel_into(mode, alpha, dt, started, prev_v_W, prev_w_B, a_prev_W, wd_prev_B, v_W, w_B, a_ref_W, a_W, wd_B):
+    """:func:`base_accel_estimate` into ``a_W``, ``wd_B`` (3); the inputs arrays or 3-tuples."""
+    for k in range(3):
+        if mode == BASE_COMMANDED:
+            a_W[k], wd_B[k] = a_ref_W[k], 0.0
+        elif mode == BASE_NONE or not started:
+            a_W[k], wd_B[k] = 0.0, 0.0
+        else:
+            a_W[k] = a_prev_W[k] + alpha * ((v_W[k] - prev_v_W[k]) / dt - a_prev_W[k])
+            wd_B[k] = wd_prev_B[k] + alpha * ((w_B[k] - prev_w_B[k]) / dt - wd_prev_B[k])
+
+
+@jitable
 def base_accel_estimate(mode, alpha, dt, started, prev_v_W, prev_w_B, a_prev_W, wd_prev_B, v_W, w_B, a_ref_W):
     """The base acceleration the law uses (EE 5): ``(a_W, wd_B)``.
 
@@ -178,13 +313,76 @@ def base_accel_estimate(mode, alpha, dt, started, prev_v_W, prev_w_B, a_prev_W, 
     ``a_k = a_{k-1} + alpha ((v_k - v_{k-1}) / dt - a_{k-1})`` (the same for ``w_B``), zero at the first
     sample; ``BASE_COMMANDED``: the UAV reference's acceleration ``a_ref_W`` and no angular
     acceleration; ``BASE_NONE``: zeros."""
-    if mode == BASE_COMMANDED:
-        return a_ref_W.copy(), np.zeros(3)
-    if mode == BASE_NONE or not started:
-        return np.zeros(3), np.zeros(3)
-    a = a_prev_W + alpha * ((v_W - prev_v_W) / dt - a_prev_W)
-    wd = wd_prev_B + alpha * ((w_B - prev_w_B) / dt - wd_prev_B)
-    return a, wd
+    a_W, wd_B = np.empty(3), np.empty(3)
+    base_accel_into(mode, alpha, dt, started, prev_v_W, prev_w_B, a_prev_W, wd_prev_B, v_W, w_B, a_ref_W, a_W, wd_B)
+    return a_W, wd_B
+
+
+@jitable
+def ee_step_work(n):
+    """The arrays :func:`ee_first_into` works in for ``n`` joints: ``J#`` (n, 3), the DLS's scratch, the
+    posture's acceleration, the observer's rate and its scratch."""
+    return np.empty((n, 3)), np.empty((6, 3)), np.empty(n), np.empty(n), np.empty((n + 2, n))
+
+
+@jitable
+def ee_first_into(P, S, a_W, wd_B, p_W, R_WB, v_W, w_B, q, qd, r_B, J_B, drift_B, H, h, p_d, v_d, a_d, q_post,
+                  qd_post, qdd_post, tau_app, tau, qdd, e, ed, y, Dm_hat, work):
+    """One step of ``ee_first`` into ``tau, qdd`` (n), the EE errors ``e, ed`` (3), the observer's next state
+    ``y`` (n; it may be ``S.y`` itself) and ``Dm_hat`` (n); ``work``: :func:`ee_step_work`. Returns
+    ``(lambda^2, sigma_min)`` of the DLS. The inputs are those of :func:`ee_first_step` (3-vectors as arrays
+    or tuples); it makes no array."""
+    n = q.shape[0]
+    Jp, dwork, v0, ydot, owork = work
+    rd0 = rd1 = rd2 = 0.0
+    for k in range(n):
+        rd0 += J_B[0, k] * qd[k]
+        rd1 += J_B[1, k] * qd[k]
+        rd2 += J_B[2, k] * qd[k]
+    rd = (rd0, rd1, rd2)
+    x = _rv(R_WB, r_B)
+    v_ee = point_velocity_t(R_WB, w_B, v_W, r_B, rd)  # (EE 1)
+    bias = point_bias_acceleration_t(R_WB, w_B, wd_B, a_W, r_B, rd, drift_B)  # (EE 2)
+    d0 = d1 = d2 = 0.0
+    for k in range(3):
+        e[k] = p_W[k] + x[k] - p_d[k]  # (E.2) p_ee = P + R fk(q)
+        ed[k] = v_ee[k] - v_d[k]
+        a_star = a_d[k] - P.K_d[k] * ed[k] - P.K_p[k] * e[k]  # (EE 7) desired EE acceleration
+        c = a_star - bias[k]  # (EE 3) J_p qdd = R^T (a* - bias): column k of R^T's sum
+        d0 += R_WB[k, 0] * c
+        d1 += R_WB[k, 1] * c
+        d2 += R_WB[k, 2] * c
+    lam2, smin = dls_inverse_into(J_B, P.sigma_eps, P.lam_max, Jp, dwork)  # (EE 6)
+    limit_accel_into(q, qd, P.q_lo, P.q_hi, P.margin, P.k_lim, v0)  # (EE 8) posture and limits
+    for i in range(n):
+        v0[i] += qdd_post[i] - P.K_dn[i] * (qd[i] - qd_post[i]) - P.K_pn[i] * (q[i] - q_post[i])
+    j0 = j1 = j2 = 0.0  # qdd = J# b + (I - J# J) qdd_0 = qdd_0 + J# (b - J qdd_0)   (EE 8)
+    for k in range(n):
+        j0 += J_B[0, k] * v0[k]
+        j1 += J_B[1, k] * v0[k]
+        j2 += J_B[2, k] * v0[k]
+    for i in range(n):
+        qdd[i] = v0[i] + Jp[i, 0] * (d0 - j0) + Jp[i, 1] * (d1 - j1) + Jp[i, 2] * (d2 - j2)
+    if S.started and P.observer:  # (EE 10), as (35)
+        arm_observer_rate_into(P.K_o, S.prev_H, S.prev_h, tau_app, S.prev_Dm, ydot, owork)
+        for i in range(n):
+            y[i] = S.y[i] + P.dt * ydot[i]
+    else:
+        for i in range(n):
+            y[i] = S.y[i]
+    for i in range(n):
+        p_x = 0.0
+        for k in range(n):
+            p_x += P.K_o[i, k] * qd[k]
+        if not S.started:
+            y[i] = -p_x  # the estimate starts at 0
+        Dm_hat[i] = y[i] + p_x if P.observer else 0.0  # (EE 10), as (34)
+    for i in range(n):  # (EE 9)
+        s = h[i] - Dm_hat[i]
+        for k in range(n):
+            s += H[i, k] * qdd[k]
+        tau[i] = s
+    return lam2, smin
 
 
 @jitable
@@ -198,30 +396,11 @@ def ee_first_step(P: EEParams, S: EEState, a_W, wd_B, p_W, R_WB, v_W, w_B, q, qd
     ``q_post, qd_post, qdd_post``; the torque applied over the last period ``tau_app``.
 
     Returns ``tau``, the new state (which keeps ``v_W``, ``w_B``, ``a_W``, ``wd_B`` for the next
-    :func:`base_accel_estimate`) and an :class:`EEOut`."""
-    rd_B = J_B @ qd
-    p_ee = p_W + R_WB @ r_B  # (E.2) p_ee = P + R fk(q)
-    v_ee = point_velocity(R_WB, w_B, v_W, r_B, rd_B)  # (EE 1)
-    e = p_ee - p_d
-    ed = v_ee - v_d
-    a_star = a_d - P.K_d * ed - P.K_p * e  # (EE 7) desired EE acceleration
-    bias = point_bias_acceleration(R_WB, w_B, wd_B, a_W, r_B, rd_B, drift_B)  # (EE 2)
-    b_B = R_WB.T @ (a_star - bias)  # (EE 3) J_p qdd = R^T (a* - bias)
-    J_pinv, lam2, smin = dls_inverse(J_B, P.sigma_eps, P.lam_max)  # (EE 6)
-    qdd_task = J_pinv @ b_B
-    qdd_0 = (qdd_post - P.K_dn * (qd - qd_post) - P.K_pn * (q - q_post)
-             + limit_accel(q, qd, P.q_lo, P.q_hi, P.margin, P.k_lim))  # (EE 8) posture and limits
+    :func:`base_accel_estimate`) and an :class:`EEOut` (:func:`ee_first_into` into new arrays)."""
     n = q.shape[0]
-    N = np.eye(n) - J_pinv @ J_B  # (EE 8) null-space projector of the task
-    qdd = qdd_task + N @ qdd_0
-    y = S.y
-    if S.started and P.observer:
-        y = y + P.dt * arm_observer_rate(P.K_o, S.prev_H, S.prev_h, tau_app, S.prev_Dm)  # (EE 10), as (35)
-    p_x = P.K_o @ qd
-    if not S.started:
-        y = -p_x  # the estimate starts at 0
-    Dm_hat = y + p_x if P.observer else np.zeros(n)  # (EE 10), as (34)
-    tau = H @ qdd + h - Dm_hat  # (EE 9)
+    tau, qdd, e, ed, y, Dm_hat = np.empty(n), np.empty(n), np.empty(3), np.empty(3), np.empty(n), np.empty(n)
+    lam2, smin = ee_first_into(P, S, a_W, wd_B, p_W, R_WB, v_W, w_B, q, qd, r_B, J_B, drift_B, H, h, p_d, v_d, a_d,
+                               q_post, qd_post, qdd_post, tau_app, tau, qdd, e, ed, y, Dm_hat, ee_step_work(n))
     S_new = EEState(True, y, H.copy(), h.copy(), Dm_hat, v_W.copy(), w_B.copy(), a_W, wd_B)
     return tau, S_new, EEOut(tau, qdd, e, ed, lam2, smin, 1.0 if lam2 > 0.0 else 0.0, Dm_hat)
 
@@ -236,9 +415,9 @@ def frame_acceleration_into(ji, jf, fjoint, ff, q, v, a, frame, work, out):
     tree, world axes: ``J a + Jdot v`` (Pinocchio's ``getFrameClassicalAcceleration``, LOCAL_WORLD_ALIGNED).
     The forward pass of RNEA without gravity (Featherstone 5.3): ``a_i = X_i a_par + S_i a + v_i x S_i v``
     (joint frames), then the point's ``a_p = a_lin + wd x p_f + w x (v_lin + w x p_f)`` turned to the world.
-    ``work``: ``(Rl, pl, oR, op, vel, acc, sc)`` of :func:`ee_work`."""
-    Rl, pl, oR, op, vel, acc, sc = work
-    placements(ji, jf, q, Rl, pl)
+    ``work``: ``(Rl, pl, oR, op, vel, acc, sc, RJ, pJ)`` of :func:`ee_work`."""
+    Rl, pl, oR, op, vel, acc, sc, RJ, pJ = work
+    placements_into(ji, jf, q, Rl, pl, RJ, pJ)
     world_placements(ji, Rl, pl, oR, op)
     for i in range(ji.shape[0]):
         par = ji[i, _PARENT]
@@ -285,7 +464,11 @@ EE_OUT = Layout(EEOut, name="ee_out", tau="n", qdd="n", e_ee=3, ed_ee=3, damping
 EE_LOG = Layout(name="ee_log", e_ee=3, damping=(), singular=(), sigma_min=(), Delta_m_hat="n", a_base=3)
 _MODEL_SIZE = EE_MODEL.size()
 _read_model, _read_params, _read_state = EE_MODEL.reader(), EE_PARAMS.reader(), EE_STATE.reader()
-_write_state, _write_out, _write_log = EE_STATE.writer(), EE_OUT.writer(), EE_LOG.writer()
+_read_out = EE_OUT.reader()
+# (the law writes y, tau, qdd and Dm_hat into their views itself; these write the rest)
+_write_state_rest = EE_STATE.writer(("started", "prev_H", "prev_h", "prev_Dm", "prev_v_W", "prev_w_B", "a_W", "wd_B"))
+_write_out_rest = EE_OUT.writer(("e_ee", "ed_ee", "damping", "sigma_min", "singular"))
+_write_log = EE_LOG.writer()
 
 
 def pack_params(ee_frame: int, base_dynamics: bool, P: EEParams) -> np.ndarray:
@@ -304,13 +487,16 @@ def ee_work(n, nj, nb):
     """The arrays :func:`ee_first_packed` works in, for an arm of ``n`` joints in ``nj`` flat joints and its
     moving-base model of ``nb`` (made once per chunk): the EE point, its velocity, Jacobian (6, n) and
     acceleration, at ``q`` and at the reference; zeros (n); the moving-base model's ``q, v, a``, gravity
-    rows and torques; the scratch of :func:`~aeroarm.dynamics.algorithms.frame_kinematics_into` and of
+    rows and torques; the base acceleration estimate ``a_W, wd_B``; the target ``p, v, a``; the bias torques ``h``; the EE errors;
+    :func:`ee_step_work`; the scratch of :func:`~aeroarm.dynamics.algorithms.rnea_into`, of
+    :func:`~aeroarm.dynamics.algorithms.frame_kinematics_into` and of
     :func:`frame_acceleration_into`."""
     kin = (np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 6)),
-           np.empty((nj, 6)), np.empty((2, 6)))
+           np.empty((nj, 6)), np.empty((2, 6)), np.empty((3, 3)), np.empty(3))
     return (np.empty(3), np.empty(3), np.empty((6, n)), np.empty(3), np.empty(3), np.empty(3), np.empty((6, n)),
             np.empty(3), np.zeros(n), np.zeros(7 + n), np.zeros(6 + n), np.zeros(6 + n), np.zeros((nb, 3)),
-            np.empty(6 + n), frame_work(nj), kin)
+            np.empty(6 + n), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(n), np.empty(3),
+            np.empty(3), ee_step_work(n), rnea_work(nb), frame_work(nj), kin)
 
 
 @jitable
@@ -328,20 +514,17 @@ def ee_first_packed(Pa, Sa, out, log, ji, jf, fjoint, ff, bji, bjf, work, H, C, 
     updated, ``out`` receives :data:`EE_OUT` and ``log`` :data:`EE_LOG`."""
     n = q.shape[0]
     M = _read_model(Pa, 0)
-    Pp = _read_params(Pa[_MODEL_SIZE:], n)
-    P = EEParams(np.array(Pp.K_p), np.array(Pp.K_d), Pp.K_pn, Pp.K_dn, Pp.sigma_eps, Pp.lam_max, Pp.q_lo, Pp.q_hi,
-                 Pp.margin, Pp.k_lim, Pp.K_o, Pp.observer, Pp.dt, Pp.accel_mode, Pp.accel_alpha)
-    Sp = _read_state(Sa, n)
-    S = EEState(Sp.started, Sp.y, Sp.prev_H, Sp.prev_h, Sp.prev_Dm, np.array(Sp.prev_v_W), np.array(Sp.prev_w_B),
-                np.array(Sp.a_W), np.array(Sp.wd_B))
-    r_B, rd_B, J6, drift_B, r_d, rd_d, J6_d, rdd_d, zn, qf, vf, af, gf, tf, fwk, kin = work
-    a_W, wd_B = base_accel_estimate(P.accel_mode, P.accel_alpha, P.dt, S.started, S.prev_v_W, S.prev_w_B, S.a_W,
-                                    S.wd_B, v_W, w_B, ref_a)  # (EE 5)
+    P = _read_params(Pa[_MODEL_SIZE:], n)  # (its 3-vectors as tuples, its n-vectors as views: the law indexes both)
+    S = _read_state(Sa, n)  # (y, prev_H, prev_h, prev_Dm: views of Sa)
+    (r_B, rd_B, J6, drift_B, r_d, rd_d, J6_d, rdd_d, zn, qf, vf, af, gf, tf, a_W, wd_B, p_d, v_d, a_d, hn, e, ed, step,
+     rwork, fwk, kin) = work
+    base_accel_into(P.accel_mode, P.accel_alpha, P.dt, S.started, S.prev_v_W, S.prev_w_B, S.a_W, S.wd_B, v_W, w_B,
+                    ref_a, a_W, wd_B)  # (EE 5)
     frame_kinematics_into(ji, jf, fjoint, ff, q, qd, M.ee_frame, r_B, rd_B, J6, fwk)
     frame_acceleration_into(ji, jf, fjoint, ff, q, qd, zn, M.ee_frame, kin, drift_B)  # Jdot_p qd
     frame_kinematics_into(ji, jf, fjoint, ff, q_d, qd_d, M.ee_frame, r_d, rd_d, J6_d, fwk)
     frame_acceleration_into(ji, jf, fjoint, ff, q_d, qd_d, qdd_d, M.ee_frame, kin, rdd_d)
-    p_d, v_d, a_d = ee_target_motion(ref_p, ref_v, ref_a, psi, psi_d, psi_dd, r_d, rd_d, rdd_d)  # (EE 4)
+    ee_target_into(ref_p, ref_v, ref_a, psi, psi_d, psi_dd, r_d, rd_d, rdd_d, p_d, v_d, a_d)  # (EE 4)
     if M.base_dynamics:  # (EE 9) h: RNEA of the arm on its moving base at qdd = 0
         qf[6] = 1.0  # (the base level at the origin; its attitude is in g_B)
         for k in range(3):
@@ -352,13 +535,19 @@ def ee_first_packed(Pa, Sa, out, log, ji, jf, fjoint, ff, bji, bjf, work, H, C, 
         for i in range(n):
             qf[7 + i] = q[i]
             vf[6 + i] = qd[i]
-        rnea(bji, bjf, qf, vf, af, gf, tf)
-        h = tf[6:].copy()
+        rnea_into(bji, bjf, qf, vf, af, gf, tf, rwork)
+        for i in range(n):
+            hn[i] = tf[6 + i]
     else:
-        h = matvec(C, qd) + G
-    J_B = np.ascontiguousarray(J6[0:3, :])
-    tau, S_new, o = ee_first_step(P, S, a_W, wd_B, p_W, R_WB, v_W, w_B, q, qd, r_B, J_B, drift_B, H, h, p_d, v_d,
-                                  a_d, q_d, qd_d, qdd_d, tau_app)
-    _write_state(Sa, S_new, n)
-    _write_out(out, o, n)
-    _write_log(log, (o.e_ee, o.damping, o.singular, o.sigma_min, o.Dm_hat, S_new.a_W), n)
+        for i in range(n):  # h = C qd + G
+            s = G[i]
+            for k in range(n):
+                s += C[i, k] * qd[k]
+            hn[i] = s
+    o = _read_out(out, n)  # (tau, qdd, Dm_hat: views of out)
+    lam2, smin = ee_first_into(P, S, a_W, wd_B, p_W, R_WB, v_W, w_B, q, qd, r_B, J6[0:3], drift_B, H, hn, p_d, v_d,
+                               a_d, q_d, qd_d, qdd_d, tau_app, o.tau, o.qdd, e, ed, S.y, o.Dm_hat, step)
+    singular = 1.0 if lam2 > 0.0 else 0.0
+    _write_state_rest(Sa, (True, H, hn, o.Dm_hat, v_W, w_B, a_W, wd_B), n)
+    _write_out_rest(out, (e, ed, lam2, smin, singular), n)
+    _write_log(log, (e, lam2, singular, smin, o.Dm_hat, a_W), n)

@@ -273,17 +273,31 @@ def add_joint_motion(ji, jf, i, v, a, vel, acc, sc):
 
 
 @jitable
+def rnea_work(nj):
+    """The arrays :func:`rnea_into` works in, for ``nj`` joints: local placements, velocities, accelerations,
+    forces, scratch rows, a body inertia and the placement's scratch."""
+    return (np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6)),
+            np.empty((4, 6)), np.empty((6, 6)), np.empty((3, 3)), np.empty(3))
+
+
+@jitable
 def rnea(ji, jf, q, v, a, gravity, tau):
     """``tau = M(q) a + b(q, v) + g(q)``: RNEA (Featherstone 5.3), every joint's generalised force."""
+    rnea_into(ji, jf, q, v, a, gravity, tau, rnea_work(ji.shape[0]))
+
+
+@jitable
+def rnea_into(ji, jf, q, v, a, gravity, tau, work):
+    """:func:`rnea` in the arrays ``work`` (:func:`rnea_work`): it makes no array."""
     nj = ji.shape[0]
-    Rl = np.empty((nj, 3, 3))
-    pl = np.empty((nj, 3))
-    placements(ji, jf, q, Rl, pl)
-    vel = np.zeros((nj, 6))
-    acc = np.zeros((nj, 6))
-    f = np.zeros((nj, 6))
-    sc = np.zeros((4, 6))  # rows: the joint's own motion, two products, the world's acceleration
-    Ii = np.empty((6, 6))
+    Rl, pl, vel, acc, f, sc, Ii, RJ, pJ = work
+    placements_into(ji, jf, q, Rl, pl, RJ, pJ)
+    for i in range(nj):
+        for r in range(6):
+            vel[i, r] = acc[i, r] = f[i, r] = 0.0
+    for r in range(6):
+        for k in range(4):
+            sc[k, r] = 0.0  # rows: the joint's own motion, two products, the world's acceleration
     for i in range(nj):
         par = ji[i, _PARENT]
         if par < 0:
@@ -297,7 +311,8 @@ def rnea(ji, jf, q, v, a, gravity, tau):
         _mat6_vec(Ii, acc[i], f[i])
         _mat6_vec(Ii, vel[i], sc[1])
         force_cross(vel, i, sc, 1, sc, 2)
-        f[i, :] += sc[2, :]
+        for r in range(6):
+            f[i, r] += sc[2, r]
     for i in range(nj - 1, -1, -1):
         _project(ji, jf, i, f[i], tau)
         par = ji[i, _PARENT]
