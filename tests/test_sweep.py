@@ -398,6 +398,25 @@ def test_the_library_sweep_paper_robustness_holds_what_the_issue_asks():
             ("sinusoid", "uav_force"), ("sinusoid", "uav_moment"), ("sinusoid", "joint")]
 
 
+def test_the_overrides_a_configuration_shares_are_written_once_not_per_run(monkeypatch):
+    """``Sweep.run`` of paper_robustness's 6000 runs took 11 s before the first run (a YAML dump of a
+    case's disturbance list per run): the shared overrides are written once per case and grid point,
+    and each run's overrides are the same strings as written from scratch."""
+    import aeroarm.sweep.spec as S
+
+    sweep = load_sweep("paper_robustness")
+    fresh = [sweep.run(i) for i in (0, 999, 4000, 5999)]
+    calls = []
+    real = S.yaml_value
+    monkeypatch.setattr(S, "yaml_value", lambda v: calls.append(v) or real(v))
+    again = S.Sweep(sweep.spec, sweep.path, sweep.text, sweep.bases, sweep.grid_points, sweep.samples,
+                    sweep.spec_hash, sweep.metrics)
+    runs = [again.run(i) for i in range(sweep.n_runs)]
+    shared = len(sweep.spec.set) + len(sweep.spec.grid) + max(len(c.set) for c in sweep.spec.cases)
+    assert len(calls) <= len(sweep.case_names) * len(sweep.grid_points) * shared  # not 6000 x that
+    assert [runs[r.index] for r in fresh] == fresh
+
+
 def test_the_library_sweep_runs_short_and_its_report_answers_per_case(tmp_path, capsys):
     from aeroarm.sweep.spec import LIBRARY_DIR
 

@@ -20,6 +20,7 @@ import json
 import math
 import re
 from dataclasses import dataclass
+from dataclasses import field as dc_field
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, Union
 
@@ -188,6 +189,10 @@ class Sweep:
     samples: np.ndarray  # (samples, len(vary)) draws, in the order of spec.vary
     spec_hash: str
     metrics: list[str]
+    #: (case index, grid point index) -> the overrides every run of that configuration shares (case set,
+    #: SPEC set, grid point), written once: a case's ``set`` of a whole disturbance list is a YAML dump of
+    #: about a millisecond, which :meth:`run` would otherwise repeat for each of the thousands of runs.
+    _fixed: dict = dc_field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def n_runs(self) -> int:
@@ -208,8 +213,7 @@ class Sweep:
         g, k = divmod(rest, n_s)
         case = self.case_names[c]
         params = dict(self.grid_points[g])
-        ov = [*self._case_set(case), *(f"{normalize_key(key)}={yaml_value(v)}" for key, v in s.set.items())]
-        ov += [f"{normalize_key(key)}={yaml_value(v)}" for key, v in self.grid_points[g].items()]
+        ov = list(self.fixed_overrides(c, g))
         for j, key in enumerate(s.vary):
             v = float(self.samples[k, j])
             params[key] = v
@@ -217,6 +221,17 @@ class Sweep:
         seed = run_seed(s.seed, i)
         ov.append(f"seed={seed}")
         return Run(i, case, self.bases[case], tuple(ov), params, seed)
+
+    def fixed_overrides(self, c: int, g: int) -> tuple[str, ...]:
+        """The overrides of case ``c`` at grid point ``g``, shared by its runs: the case's ``set``, the
+        SPEC's ``set``, the grid point's values (in that order; :meth:`run` adds the draws and the seed)."""
+        key = (c, g)
+        if key not in self._fixed:
+            ov = [*self._case_set(self.case_names[c]),
+                  *(f"{normalize_key(k)}={yaml_value(v)}" for k, v in self.spec.set.items()),
+                  *(f"{normalize_key(k)}={yaml_value(v)}" for k, v in self.grid_points[g].items())]
+            self._fixed[key] = tuple(ov)
+        return self._fixed[key]
 
     def _case_set(self, case: str) -> list[str]:
         for c in self.spec.cases:
