@@ -165,6 +165,9 @@ def test_the_page_holds_its_sections_and_answers_the_question(tmp_path):
     assert sens[1].split(",")[2] == "uncertainty.uav_mass" and sens[1].endswith(",1")
     stats_csv = (tmp_path / "fake" / "report" / "tables" / "statistics.csv").read_text()
     assert "mean_low" in stats_csv and "p95_high" in stats_csv
+    # the scatter's SVG holds its 400 points as one image, not 400 vector markers (vector axes and text)
+    svg = (tmp_path / "fake" / "report" / "figures" / "scatter.svg").read_text()
+    assert "<image" in svg and svg.count("<use xlink:href=\"#m") < 50  # (markers; glyphs are #DejaVuSans-*)
 
 
 def test_an_unfinished_sweep_has_no_report_yet(tmp_path):

@@ -208,7 +208,9 @@ def _figures(spec, cols, groups, ok, crit) -> list:
             ax = axes[j // ncols, j % ncols]
             x = np.asarray(cols[p], float)
             for label, _, mask in groups:
-                ax.scatter(x[mask & ok], y[mask & ok], s=4, alpha=0.6, label=label)
+                # rasterized: in the SVG the points are one embedded image (the PNG is the same bytes); as
+                # vector markers, paper_robustness's 16 x 6000 points made a 14 MB SVG in 5 s
+                ax.scatter(x[mask & ok], y[mask & ok], s=4, alpha=0.6, label=label, rasterized=True)
             ax.set_xlabel(p, fontsize=7)
             ax.set_ylabel(crit.metric, fontsize=7)
         for j in range(len(spec.vary), nrows * ncols):
