@@ -8,7 +8,10 @@ Measured on a copy of the SPEC with ``--samples`` draws per case, ``--workers`` 
   and extreme draw built once) timed on their own, because they are paid once per sweep, not per run;
 - the kernel: every call of the compiled loop's kernel (``RUN_CHUNK``) timed in its thread (CPU time,
   ``time.thread_time``) during the sweep; their sum is the kernel time of the sweep's runs, and the
-  sum over ``--workers`` cores is the **kernel-time bound**: no sweep on that many cores can be faster;
+  sum over ``--workers`` cores is the **kernel-time bound**: no sweep on that many cores can be faster.
+  The kernel calls' wall time summed over the threads, over the span from the first call to the end of
+  the last, is the mean number of kernels running at once (``--workers`` at best: the threads never wait for each
+  other); unlike a wall-time throughput it holds on a busy host too;
 - the projection of the whole SPEC (6000 runs): the checks once, plus the per-run wall time times the
   runs; the same from CPU time (what the machine would give with nothing else running on it, its cores
   busy with this sweep alone); each as a ratio to the kernel-time bound;
@@ -43,11 +46,15 @@ from aeroarm.sweep.spec import LIBRARY_DIR, load_sweep
 
 
 class KernelClock:
-    """Times every call of the compiled loop's kernel in the calling thread (CPU seconds)."""
+    """Times every call of the compiled loop's kernel in the calling thread: its CPU seconds (``cpu_s``) and
+    its wall seconds (``wall_s``, summed over the threads: over the span from the first call's start to the
+    last one's end, the mean number of kernels running at once, ``workers`` when nothing else runs)."""
 
     def __init__(self):
         self.cpu_s = 0.0
+        self.wall_s = 0.0
         self.calls = 0
+        self.first = self.last = None  # perf_counter of the first call's start and the last one's end
         self._lock = threading.Lock()
         self._get = compiled.RUN_CHUNK.get
 
@@ -56,14 +63,17 @@ class KernelClock:
             fn = self._get()
 
             def call(*args):
-                t0 = time.thread_time()
+                t0, w0 = time.thread_time(), time.perf_counter()
                 try:
                     return fn(*args)
                 finally:
-                    dt = time.thread_time() - t0
+                    dt, dw = time.thread_time() - t0, time.perf_counter() - w0
                     with self._lock:
                         self.cpu_s += dt
+                        self.wall_s += dw
                         self.calls += 1
+                        self.first = w0 if self.first is None else min(self.first, w0)
+                        self.last = w0 + dw if self.last is None else max(self.last, w0 + dw)
             return call
 
         compiled.RUN_CHUNK.get = timed_get
@@ -136,7 +146,8 @@ def main() -> None:
     print(f"  sweep   {wall:8.1f} s  {n / wall:6.2f} runs/s  {steps / wall:10.3g} steps/s  (SPEC checks {checks:.1f} s "
           f"of it); CPU {(cpu - checks_cpu) / n * 1e3:.0f} ms/run after the checks")
     print(f"  kernel  {kc.cpu_s / n * 1e3:8.0f} ms CPU/run ({kc.calls / n:.1f} calls/run): {duration * n / kc.cpu_s:.1f}x "
-          f"real time; {100 * kc.cpu_s / (cpu - checks_cpu):.1f} % of the sweep's CPU time after its checks")
+          f"real time; {100 * kc.cpu_s / (cpu - checks_cpu):.1f} % of the sweep's CPU time after its checks; "
+          f"{kc.wall_s / (kc.last - kc.first):.2f} kernels running at once (of {args.workers})")
     print(f"  -> {full.n_runs} runs: {proj / 60:.1f} min (wall rate), {proj_cpu / 60:.1f} min (CPU rate, the cores "
           f"to itself); kernel-time bound {bound / 60:.1f} min (x {proj / bound:.2f} wall, x {proj_cpu / bound:.2f} CPU)")
     print(f"  report  {report:8.1f} s for a table of {full.n_runs} rows (aeroarm sweep writes it at the end)")
