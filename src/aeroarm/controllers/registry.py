@@ -31,15 +31,16 @@ def _uav_entries():
 def _arm_entries():
     from .asmc_arm import ArmASMC, ArmASMCGainsSpec
     from .ee_first import EEFirstArm, EEFirstGains
+    from .ee_mpc import EEMPCArm, EEMPCGains
     from .ndob_arm import ComputedTorque, ComputedTorqueGains, NDOBArm, NDOBArmGains, PDGravity, PDGravityGains
 
     return {"ndob": (NDOBArm, NDOBArmGains), "asmc": (ArmASMC, ArmASMCGainsSpec),
             "computed_torque": (ComputedTorque, ComputedTorqueGains), "pd_gravity": (PDGravity, PDGravityGains),
-            "ee_first": (EEFirstArm, EEFirstGains)}
+            "ee_first": (EEFirstArm, EEFirstGains), "ee_mpc": (EEMPCArm, EEMPCGains)}
 
 
 UAV_CONTROLLERS = ("open_loop", "ndobc", "asmc", "geometric", "pid")
-ARM_CONTROLLERS = ("open_loop", "ndob", "asmc", "computed_torque", "pd_gravity", "ee_first")
+ARM_CONTROLLERS = ("open_loop", "ndob", "asmc", "computed_torque", "pd_gravity", "ee_first", "ee_mpc")
 
 
 def validate_gains(schema: Any, data: dict, field: str):

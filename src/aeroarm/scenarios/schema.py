@@ -150,7 +150,7 @@ class ControllerSpec(Strict):
 
     uav: Literal["open_loop", "ndobc", "asmc", "geometric", "pid"] = "open_loop"  # the UAV controller
     # the arm controller
-    arm: Literal["open_loop", "ndob", "asmc", "computed_torque", "pd_gravity", "ee_first"] = "open_loop"
+    arm: Literal["open_loop", "ndob", "asmc", "computed_torque", "pd_gravity", "ee_first", "ee_mpc"] = "open_loop"
     uav_gains: dict[str, Any] = {}  # the chosen UAV controller's gains (aeroarm gains show NAME)
     arm_gains: dict[str, Any] = {}  # the chosen arm controller's gains (aeroarm gains show NAME)
     open_loop: OpenLoopSpec = OpenLoopSpec()  # the scripted command of an open_loop side
