@@ -181,44 +181,57 @@ def _beyond_rows_from_the_folders(res, plant):
     from aeroarm.reproduce.data import RunData
     recs = {(r.job.scenario, r.job.case): r for r in res.runs if r.job.plant == plant}
     out = {}
-    for _, members in COMPARISONS:
+    for comp, members in COMPARISONS:
         for label, scen, case, base in members:
             if (scen, case) in recs:
                 d = RunData(recs[scen, case])  # (read back from its folder)
                 yaw = np.degrees(np.abs(np.angle(np.exp(1j * (d.col("yaw") - d.col("ref_psi"))))))
-                out[label] = (d.name, 100 * d.ee.norm.mean(), 100 * d.ee.norm.max(), base, yaw.max())
+                out[comp, label] = (d.name, 100 * d.ee.norm.mean(), 100 * d.ee.norm.max(), base, yaw.max())
     return out
 
 
 def _check_beyond_table(out: Path, res, plant: str) -> dict:
-    """The table's rows of ``plant`` are the numbers of the runs (CSV at full precision); returns them by label."""
+    """The table's rows of ``plant`` are the numbers of the runs (CSV at full precision); returns them by
+    (comparison, label)."""
     from aeroarm.reproduce.beyond import RATIO, TABLE_TITLE
     from aeroarm.reporting.page import slug
     rows = [r for r in _read_csv(out / "tables" / f"{slug(TABLE_TITLE)}.csv") if r["plant"] == plant]
     assert (out / "tables" / f"{slug(TABLE_TITLE)}.md").is_file()
     want = _beyond_rows_from_the_folders(res, plant)
-    got = {r["controller"]: r for r in rows}
-    for label, r in got.items():
-        name, mean, mx, base, yaw = want[label]
+    got = {(r["helix"], r["controller"]): r for r in rows}
+    assert len(got) == len(rows)
+    for (comp, label), r in got.items():
+        name, mean, mx, base, yaw = want[comp, label]
         assert r["run"] == name and r["compared with"] == base
         assert float(r["mean||e_ee|| [cm]"]) == pytest.approx(mean, rel=1e-12)
         assert float(r["max||e_ee|| [cm]"]) == pytest.approx(mx, rel=1e-12)
-        assert float(r[RATIO]) == pytest.approx(mean / want[base][1], rel=1e-12)
+        assert float(r[RATIO]) == pytest.approx(mean / want[comp, base][1], rel=1e-12)
         assert float(r["max|yaw error| [deg]"]) == pytest.approx(yaw, rel=1e-12, abs=1e-12)
     return got
 
 
 def test_beyond_the_paper_section_reads_the_paper_and_ee_first_runs(short_run):
+    from aeroarm.reproduce.beyond import RATIO, TABLE_TITLE
+    from aeroarm.reporting.page import slug
     # The section, its table and figure, with the numbers of the disturbed helix runs: the paper's NDOBC +
     # NDOB arm and ASMC beside NDOBC + ee_first on the same references, disturbances and seed.
     out, res, _ = short_run
     names = {r.job.name for r in res.runs}
     assert "helix_under_ee_first__disturbed__decoupled" in names
     assert not [n for n in names if "tilt" in n]  # (the tilt runs: the coupled plant only)
+    assert "helix_under_ee_mpc__disturbed-10s__decoupled" in names
     got = _check_beyond_table(out, res, "decoupled")
-    assert list(got) == ["NDOBC + NDOB arm (paper)", "ASMC + ASMC arm (paper)", "NDOBC + ee_first"]
-    ee, ndob = float(got["NDOBC + ee_first"]["mean||e_ee|| [cm]"]), float(got["NDOBC + NDOB arm (paper)"]["mean||e_ee|| [cm]"])
+    U, U10 = "under-actuated helix", "under-actuated helix, first 10 s"
+    assert list(got) == [(U, "NDOBC + NDOB arm (paper)"), (U, "ASMC + ASMC arm (paper)"), (U, "NDOBC + ee_first"),
+                         (U10, "NDOBC + NDOB arm (paper)"), (U10, "NDOBC + ee_first"), (U10, "NDOBC + ee_mpc")]
+    ee, ndob = float(got[U, "NDOBC + ee_first"]["mean||e_ee|| [cm]"]), float(got[U, "NDOBC + NDOB arm (paper)"]["mean||e_ee|| [cm]"])
     assert ee < 0.1 * ndob  # issue 13's target, on this shortened run too
+    # the two end-effector-first arms on the same (shortened) run: ee_mpc beside ee_first and the paper's NDOBC
+    short = [r for k, r in got.items() if k[0] == U10]
+    assert [r["run"] for r in short] == [f"{s}__disturbed-10s__decoupled" for s in
+                                         ("helix_under_ndobc", "helix_under_ee_first", "helix_under_ee_mpc")]
+    mpc = short[2]
+    assert mpc["status"] == "completed" and float(mpc[RATIO]) < 0.1
     text = res.index_html.read_text(encoding="utf-8")
     i = text.index("<h2>Beyond the paper</h2>")
     section = text[i:text.index("</section>", i)]
@@ -234,17 +247,19 @@ def test_beyond_the_paper_on_the_coupled_plant_adds_the_tilt_and_leaves_the_clai
     with_b = reproduce(tmp_path / "b", **kw)
     without = reproduce(tmp_path / "n", beyond=False, **kw)
     got = _check_beyond_table(tmp_path / "b", with_b, "coupled")
-    assert list(got) == ["NDOBC + NDOB arm (paper)", "ASMC + ASMC arm (paper)", "NDOBC + ee_first",
-                         "NDOBC, level (paper)", "NDOBC, lateral: tilt"]
-    for label in ("NDOBC, lateral: tilt",):
-        scen = (tmp_path / "b" / "runs" / got[label]["run"] / "scenario.yaml").read_text(encoding="utf-8")
+    assert [k[1] for k in got] == ["NDOBC + NDOB arm (paper)", "ASMC + ASMC arm (paper)", "NDOBC + ee_first",
+                                   "NDOBC + NDOB arm (paper)", "NDOBC + ee_first", "NDOBC + ee_mpc",
+                                   "NDOBC, level (paper)", "NDOBC, lateral: tilt"]
+    for key in (("fully actuated helix", "NDOBC, lateral: tilt"),):
+        scen = (tmp_path / "b" / "runs" / got[key]["run"] / "scenario.yaml").read_text(encoding="utf-8")
         assert "lateral: tilt" in scen, label
     assert "Beyond the paper" in with_b.index_html.read_text(encoding="utf-8")
     assert "Beyond the paper" not in without.index_html.read_text(encoding="utf-8")
     assert not list((tmp_path / "n" / "tables").glob("Beyond*"))
     # the paper's claims and their verdicts do not change with the section's runs
     assert [c.as_row() for c in with_b.claims] == [c.as_row() for c in without.claims]
-    assert len(with_b.runs) == len(without.runs) + 2  # ee_first, the NDOBC's tilt
+    # ee_first, the NDOBC's tilt; the first 10 s of NDOBC, ee_first and ee_mpc
+    assert len(with_b.runs) == len(without.runs) + 5
 
 
 def test_claims_have_hard_and_soft_parts_as_in_e3(short_run):

@@ -116,8 +116,8 @@ def condensed_axis(N: int, A, B, Q, P_f):
 
 
 class _Pattern:
-    """A sparse matrix whose nonzero pattern is fixed (the mask), its values read from a dense array of the
-    same shape: what OSQP's ``update(Px=..., Ax=...)`` takes (every stored value, in CSC order)."""
+    """The fixed nonzero pattern (the mask) of a sparse matrix in CSC order: the row and column of each stored
+    entry, whose values are what OSQP's ``update(Px=..., Ax=...)`` takes."""
 
     def __init__(self, mask: np.ndarray, upper: bool = False):
         mask = np.triu(mask) if upper else mask
@@ -129,9 +129,6 @@ class _Pattern:
 
     def values(self, dense: np.ndarray) -> np.ndarray:
         return dense[self.rows, self.cols]
-
-    def matrix(self, dense: np.ndarray) -> sp.csc_matrix:
-        return sp.csc_matrix((self.values(dense), self.rows.copy(), self.indptr.copy()), shape=self.shape)
 
 
 class EEMPCArm(_ArmController):
@@ -207,14 +204,32 @@ class EEMPCArm(_ArmController):
             [d * d * np.kron(Lq, I_n), Sq, Z],
             [np.zeros((2 * n, nN)), np.eye(2 * n)],
         ])
-        self._A_const = Ad
         self._A = _Pattern(Ad != 0.0)
-        m = Ad.shape[0]
-        self._nz, self._m = nN + 2 * n, m
+        self._nz, self._m = nN + 2 * n, Ad.shape[0]
         P_mask = np.zeros((self._nz, self._nz), dtype=bool)
         P_mask[:nN, :nN] = True  # (kron(Hs, J^T J): dense)
         P_mask[nN:, nN:] = np.eye(2 * n, dtype=bool)
         self._P = _Pattern(P_mask, upper=True)
+        # Each step's values are gathered into these stored entries (CSC order) without forming the matrices:
+        # P's u-block entry (r, c) is 2 (Hs[r // n, c // n] (J^T J)[r % n, c % n] + rho [r = c]) (MPC 5), its
+        # slack entries 2 limit_weight; A's torque entries H[r % n, c % n], the others constant.
+        r, c = self._P.rows, self._P.cols
+        u = (r < nN) & (c < nN)
+        self._P_u = np.flatnonzero(u)
+        self._P_hs = 2.0 * self.Hs[r[u] // n, c[u] // n]
+        self._P_j = (r[u] % n) * n + c[u] % n
+        self._P_rho = 2.0 * self.rho * (r[u] == c[u])
+        self._Px = np.where(u, 0.0, 2.0 * gains.limit_weight)
+        r, c = self._A.rows, self._A.cols
+        t_rows = (r < nN) & (c < nN)
+        self._A_t = np.flatnonzero(t_rows)
+        self._A_h = (r[t_rows] % n) * n + c[t_rows] % n
+        self._Ax = self._A.values(Ad)
+        self._c = np.concatenate([np.zeros(nN), np.full(2 * n, float(gains.limit_weight))])
+        inf = np.full(nN, np.inf)
+        qdm, qlo, qhi = np.tile(self.qd_max, N), np.tile(self.q_lo, N), np.tile(self.q_hi, N)
+        self._lo = np.concatenate([np.zeros(nN), -inf, -qdm, -inf, qlo, np.zeros(2 * n)])  # (the parts of q, qd
+        self._up = np.concatenate([np.zeros(nN), qdm, inf, qhi, inf, np.full(2 * n, np.inf)])  # added per step)
         self.reset()
 
     def reset(self) -> None:
@@ -227,38 +242,47 @@ class EEMPCArm(_ArmController):
 
     # -- the QP of one step -----------------------------------------------------------------------------
     def qp(self, R_WB, J_B, e, ed, w, H, h, Dm_hat, q, qd, qdd_post):
-        """The step's QP in OSQP's form ``min 1/2 z^T P z + c^T z`` s.t. ``l <= A z <= u`` (dense ``P`` and
-        ``A``): the error ``e, ed`` (W), the error's drift acceleration ``w = b_ee - a_ee,d`` (W), the model
-        ``J_B``, ``H``, ``h``, the disturbance estimate, the joints and the posture acceleration."""
+        """The step's QP in OSQP's form ``min 1/2 z^T P z + c^T z`` s.t. ``l <= A z <= u``: ``(Px, c, Ax, l, u)``,
+        ``Px`` and ``Ax`` the values of the fixed structure (:meth:`matrices` makes the matrices). Inputs: the
+        error ``e, ed`` (W), the error's drift acceleration ``w = b_ee - a_ee,d`` (W), the model ``J_B``, ``H``,
+        ``h``, the disturbance estimate, the joints and the posture acceleration."""
         n, N, nN = self.n, self.N, self.n * self.N
         G = R_WB @ J_B  # (MPC 1) e''_k = w + G u_k
-        Pd = np.zeros((self._nz, self._nz))
-        Pd[:nN, :nN] = 2.0 * (np.kron(self.Hs, J_B.T @ J_B) + self.rho * np.eye(nN))  # (MPC 5): G^T G = J^T J
-        lw = self.gains.limit_weight
-        Pd[nN:, nN:] = 2.0 * lw * np.eye(2 * n)
-        M = self._Hs1[:, None] * w[None, :] + self.Fs[:, 0:1] * e[None, :] + self.Fs[:, 1:2] * ed[None, :]
-        c = np.concatenate([2.0 * (M @ G - self.rho * qdd_post[None, :]).ravel(), np.full(2 * n, lw)])
-        Ad = self._A_const.copy()
-        Ad[:nN, :nN] = np.kron(np.eye(N), H)
-        t_lo, t_hi = -self.tau_max - h + Dm_hat, self.tau_max - h + Dm_hat  # (MPC 6) H u_k + h - Delta in +-tau_max
-        qd0, q0 = np.tile(qd, N), np.tile(q, N)
-        q_free = q0 + self._kd * qd0  # (MPC 7) the positions without the moves
-        inf = np.full(nN, np.inf)
-        qdm, qlo, qhi = np.tile(self.qd_max, N), np.tile(self.q_lo, N), np.tile(self.q_hi, N)
-        lo = np.concatenate([np.tile(t_lo, N), -inf, -qdm - qd0, -inf, qlo - q_free, np.zeros(2 * n)])
-        up = np.concatenate([np.tile(t_hi, N), qdm - qd0, inf, qhi - q_free, inf, np.full(2 * n, np.inf)])
-        return Pd, c, Ad, lo, up
+        Px = self._Px.copy()
+        Px[self._P_u] = self._P_hs * (J_B.T @ J_B).ravel()[self._P_j] + self._P_rho  # (MPC 5): G^T G = J^T J
+        # (MPC 5) the linear cost: block k is 2 (G^T ((Hs 1)_k w + Fs[k, 0] e + Fs[k, 1] e') - rho qdd_post)
+        M = np.outer(self._Hs1, w) + np.outer(self.Fs[:, 0], e) + np.outer(self.Fs[:, 1], ed)
+        c = self._c.copy()
+        c[:nN] = (2.0 * (M @ G - self.rho * qdd_post)).ravel()
+        Ax = self._Ax.copy()
+        Ax[self._A_t] = H.ravel()[self._A_h]
+        lo, up = self._lo.copy(), self._up.copy()
+        lo[:nN] = np.tile(-self.tau_max - h + Dm_hat, N)  # (MPC 6) -tau_max <= H u_k + h - Delta_hat <= tau_max
+        up[:nN] = np.tile(self.tau_max - h + Dm_hat, N)
+        qd0 = np.tile(qd, N)
+        q_free = np.tile(q, N) + self._kd * qd0  # (MPC 7) the positions without the moves
+        lo[2 * nN:3 * nN] -= qd0
+        up[nN:2 * nN] -= qd0
+        lo[4 * nN:5 * nN] -= q_free
+        up[3 * nN:4 * nN] -= q_free
+        return Px, c, Ax, lo, up
 
-    def _solve(self, Pd, c, Ad, lo, up) -> np.ndarray:
+    def matrices(self, Px, Ax):
+        """``(P, A)`` as sparse matrices (``P`` its upper triangle, as OSQP takes it) from :meth:`qp`'s values."""
+        return (sp.csc_matrix((Px, self._P.rows, self._P.indptr), shape=self._P.shape),
+                sp.csc_matrix((Ax, self._A.rows, self._A.indptr), shape=self._A.shape))
+
+    def _solve(self, Px, c, Ax, lo, up) -> np.ndarray:
         import osqp
         if self._solver is None:  # the structure, once per run; OSQP's settings from the gains
             g = self.gains
             self._solver = osqp.OSQP()
-            self._solver.setup(self._P.matrix(Pd), c, self._A.matrix(Ad), lo, up, verbose=False, eps_abs=g.eps,
+            P, A = self.matrices(Px, Ax)
+            self._solver.setup(P, c, A, lo, up, verbose=False, eps_abs=g.eps,
                                eps_rel=g.eps, max_iter=int(g.max_iter), polishing=bool(g.polish), polish_refine_iter=20,
                                warm_starting=True)  # (refinement: the slack weight makes the KKT matrix badly scaled)
         else:  # new values on the same structure; start from the last solution shifted by one step
-            self._solver.update(q=c, l=lo, u=up, Px=self._P.values(Pd), Ax=self._A.values(Ad))
+            self._solver.update(q=c, l=lo, u=up, Px=Px, Ax=Ax)
             n, nN = self.n, self.n * self.N
             z0 = self._z.copy()
             z0[:nN - n] = self._z[n:nN]

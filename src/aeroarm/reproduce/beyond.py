@@ -6,6 +6,9 @@ uncertainty and seed):
 
 - the under-actuated octorotor's helix: the paper's NDOBC + NDOB arm and ASMC + ASMC arm against NDOBC +
   the end-effector-first arm (``helix_under_ee_first``: ``controller.arm: ee_first``);
+- the under-actuated helix's first 10 s (one turn): the paper's NDOBC + NDOB arm against the two end-effector-first
+  arms, ``ee_first`` and the model-predictive ``ee_mpc`` (``helix_under_ee_mpc``, the Python engine; 10 s keeps
+  the reproduction's time);
 - the fully actuated hexarotor's helix on the coupled plant: NDOBC as the paper runs it (level platform,
   spec C.3's yaw-last allocator) against the same controller with the saturation-aware full pose
   (``controller.uav_gains.lateral: tilt``, which tilts the platform when the lateral force runs out and lets
@@ -21,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..reporting import plot_ee_error
-from .jobs import DISTURBED, DISTURBED_TILT, HELIX, HELIX_EE_FIRST
+from .jobs import DISTURBED, DISTURBED_10S, DISTURBED_TILT, HELIX, HELIX_EE_FIRST, HELIX_EE_MPC
 
 _NDOB_UNDER, _NDOB_FULL = "NDOBC + NDOB arm (paper)", "NDOBC, level (paper)"
 #: (comparison, [(controller label, scenario, case, the paper's run it is compared with)]), in the order of
@@ -31,6 +34,11 @@ COMPARISONS = (
         (_NDOB_UNDER, HELIX["under", "ndobc"], DISTURBED, _NDOB_UNDER),
         ("ASMC + ASMC arm (paper)", HELIX["under", "asmc"], DISTURBED, "ASMC + ASMC arm (paper)"),
         ("NDOBC + ee_first", HELIX_EE_FIRST, DISTURBED, _NDOB_UNDER),
+    )),
+    ("under-actuated helix, first 10 s", (
+        (_NDOB_UNDER, HELIX["under", "ndobc"], DISTURBED_10S, _NDOB_UNDER),
+        ("NDOBC + ee_first", HELIX_EE_FIRST, DISTURBED_10S, _NDOB_UNDER),
+        ("NDOBC + ee_mpc", HELIX_EE_MPC, DISTURBED_10S, _NDOB_UNDER),
     )),
     ("fully actuated helix", (
         (_NDOB_FULL, HELIX["full", "ndobc"], DISTURBED, _NDOB_FULL),
@@ -97,7 +105,10 @@ def beyond_text(rows: list[dict]) -> str:
         "helix and the arm runs ee_first (controller.arm: ee_first, task-space inverse dynamics of the end-"
         "effector point on the moving base, docs/controllers.md) instead of the paper's NDOB arm; the UAV must "
         "roll and pitch to reject the forces and the paper's arm, tracking its joint reference, lets the end "
-        "effector swing with it. Fully actuated hexarotor (coupled plant): NDOBC with the saturation-aware full pose "
+        "effector swing with it. On the helix's first 10 s (one turn) the second end-effector-first arm, ee_mpc "
+        "(controller.arm: ee_mpc, a quadratic program on the end-effector error over a short horizon with the "
+        "torque and joint limits as constraints, solved by OSQP at every control step; the Python engine), runs "
+        "beside ee_first and the paper's NDOB arm. Fully actuated hexarotor (coupled plant): NDOBC with the saturation-aware full pose "
         "(controller.uav_gains.lateral: tilt: when the lateral force the tilted rotors can give runs out, the "
         "platform tilts for the rest and yaw is kept) against the paper's level platform, whose allocator gives "
         "yaw up first at the lateral demand peaks. The end-effector error is E.2's (e_ee = p_ee - p_ee,d, the "

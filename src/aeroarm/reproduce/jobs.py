@@ -9,6 +9,8 @@ Every run is a library scenario (spec Part 2 Table D) with a few ``--set`` overr
 - ``ideal-rest``: the ideal run started at rest, ``helix.start: rest`` (E.3 item 9, soft);
 - ``disturbed-tilt``: the disturbed run with the saturation-aware full pose, ``controller.uav_gains.lateral:
   tilt`` (beyond the paper, issue 13: the fully actuated helix);
+- ``disturbed-10s``: the disturbed run's first 10 s, one turn of the helix (``sim.duration=10``; beyond the
+  paper: the two end-effector-first arms beside NDOBC, the model-predictive one on the Python engine);
 
 each on the plant ``sim.plant`` asked for, written by :func:`~aeroarm.scenarios.build.run_to_dir`
 into ``runs/<scenario>__<case>__<plant>/``. A run depends only on its scenario, overrides and
@@ -45,19 +47,31 @@ HELIX = {
 HOVER = {"ndobc": "hover_sampling_ndobc", "asmc": "hover_sampling_asmc"}
 #: Beyond the paper (issue 13): the under-actuated helix with the end-effector-first arm (``ee_first``).
 HELIX_EE_FIRST = "helix_under_ee_first"
+#: ... and with the model-predictive end-effector arm (``ee_mpc``, the Python engine).
+HELIX_EE_MPC = "helix_under_ee_mpc"
 
 IDEAL, DISTURBED = "ideal", "disturbed"
 DISTURBED_SCALE2 = "disturbed-scale2"
 IDEAL_REST = "ideal-rest"
 DISTURBED_TILT = "disturbed-tilt"
 TILT_OVERRIDES = ("controller.uav_gains.lateral=tilt",)
+DISTURBED_10S = "disturbed-10s"
+SHORT_S = 10.0  # s, the duration of the disturbed-10s case (a shorter ``duration`` of paper_jobs shortens it too)
+SHORT_OVERRIDES = (f"sim.duration={SHORT_S!r}",)
 #: The runs of the section "Beyond the paper" that the paper's runs do not already give, and the plants they
 #: are made on: the end-effector-first arm on the disturbed under-actuated helix (both plants), and the fully
 #: actuated disturbed NDOBC helix with the saturation-aware full pose on the coupled plant, where the paper's
 #: level run loses yaw at the lateral demand peaks (on the decoupled plant it holds yaw within 0.02 deg and
 #: claims 14-16 hold); each beside the paper's disturbed run of the same scenario. Three runs, so that the
 #: reproduction's wall time stays close to the paper's runs' alone (the ASMC's tilt run is docs/scenarios.md's).
-BEYOND_CASES = ((HELIX_EE_FIRST, DISTURBED, PLANTS), (HELIX["full", "ndobc"], DISTURBED_TILT, ("coupled",)))
+#: The two end-effector-first arms side by side (issue 13: at least two approaches on the same runs): the
+#: model-predictive arm runs on the Python engine only, about 1.2 s of wall time per simulated second (30 s runs
+#: would add about 40 s to the reproduction on two cores), so that comparison is made on the first 10 s (one turn)
+#: of the disturbed helix, NDOBC + NDOB arm, NDOBC + ee_first (both compiled, about a second each) and
+#: NDOBC + ee_mpc, on each plant.
+BEYOND_CASES = ((HELIX_EE_FIRST, DISTURBED, PLANTS), (HELIX["full", "ndobc"], DISTURBED_TILT, ("coupled",)),
+                (HELIX["under", "ndobc"], DISTURBED_10S, PLANTS), (HELIX_EE_FIRST, DISTURBED_10S, PLANTS),
+                (HELIX_EE_MPC, DISTURBED_10S, PLANTS))
 IDEAL_OVERRIDES = ("disturbances=[]", "uncertainty={}")
 #: Table D ``dist.scale`` of the E.3 item 14 variant.
 SCALE2 = 2.0
@@ -113,8 +127,10 @@ def case_overrides(scenario: str, case: str) -> tuple[str, ...]:
         return IDEAL_OVERRIDES + ("initial.velocity=[0.0, 0.0, 0.0]",)
     if case == DISTURBED_TILT:
         return TILT_OVERRIDES
+    if case == DISTURBED_10S:
+        return SHORT_OVERRIDES
     raise ConfigError("case", case, f"one of {IDEAL}, {DISTURBED}, {DISTURBED_SCALE2}, {IDEAL_REST}, "
-                                    f"{DISTURBED_TILT}")
+                                    f"{DISTURBED_TILT}, {DISTURBED_10S}")
 
 
 def check_plants(plants: Sequence[str]) -> tuple[str, ...]:
@@ -152,7 +168,8 @@ def paper_jobs(plants: Sequence[str] = PLANTS, *, duration: float | None = None,
         for scenario, case in mine:
             ov = case_overrides(scenario, case) + (f"sim.plant={plant}",)
             if duration is not None:
-                ov += (f"sim.duration={duration!r}",)
+                d = min(duration, SHORT_S) if case == DISTURBED_10S else duration
+                ov = tuple(o for o in ov if not o.startswith("sim.duration=")) + (f"sim.duration={d!r}",)
             jobs.append(RunJob(scenario, case, plant, ov))
     return jobs
 
