@@ -224,7 +224,8 @@ def test_beyond_the_paper_section_reads_the_paper_and_ee_first_runs(short_run):
     U, U10 = "under-actuated helix", "under-actuated helix, first 10 s"
     assert list(got) == [(U, "NDOBC + NDOB arm (paper)"), (U, "ASMC + ASMC arm (paper)"), (U, "NDOBC + ee_first"),
                          (U10, "NDOBC + NDOB arm (paper)"), (U10, "NDOBC + ee_first"), (U10, "NDOBC + ee_mpc")]
-    ee, ndob = float(got[U, "NDOBC + ee_first"]["mean||e_ee|| [cm]"]), float(got[U, "NDOBC + NDOB arm (paper)"]["mean||e_ee|| [cm]"])
+    ee = float(got[U, "NDOBC + ee_first"]["mean||e_ee|| [cm]"])
+    ndob = float(got[U, "NDOBC + NDOB arm (paper)"]["mean||e_ee|| [cm]"])
     assert ee < 0.1 * ndob  # issue 13's target, on this shortened run too
     # the two end-effector-first arms on the same (shortened) run: ee_mpc beside ee_first and the paper's NDOBC
     short = [r for k, r in got.items() if k[0] == U10]
@@ -248,8 +249,7 @@ def test_beyond_the_paper_on_the_coupled_plant_adds_the_tilt_and_leaves_the_clai
     without = reproduce(tmp_path / "n", beyond=False, **kw)
     got = _check_beyond_table(tmp_path / "b", with_b, "coupled")
     assert [k[1] for k in got] == ["NDOBC + NDOB arm (paper)", "ASMC + ASMC arm (paper)", "NDOBC + ee_first",
-                                   "NDOBC + NDOB arm (paper)", "NDOBC + ee_first", "NDOBC + ee_mpc",
-                                   "NDOBC, level (paper)", "NDOBC, lateral: tilt"]
+                                   "NDOBC, level (paper)", "NDOBC, lateral: tilt"]  # (ee_mpc: the decoupled plant)
     for key in (("fully actuated helix", "NDOBC, lateral: tilt"),):
         scen = (tmp_path / "b" / "runs" / got[key]["run"] / "scenario.yaml").read_text(encoding="utf-8")
         assert "lateral: tilt" in scen, label
@@ -258,8 +258,7 @@ def test_beyond_the_paper_on_the_coupled_plant_adds_the_tilt_and_leaves_the_clai
     assert not list((tmp_path / "n" / "tables").glob("Beyond*"))
     # the paper's claims and their verdicts do not change with the section's runs
     assert [c.as_row() for c in with_b.claims] == [c.as_row() for c in without.claims]
-    # ee_first, the NDOBC's tilt; the first 10 s of NDOBC, ee_first and ee_mpc
-    assert len(with_b.runs) == len(without.runs) + 5
+    assert len(with_b.runs) == len(without.runs) + 2  # ee_first, the NDOBC's tilt
 
 
 def test_claims_have_hard_and_soft_parts_as_in_e3(short_run):

@@ -66,7 +66,7 @@ class EEMPCGains(Strict):
     q_vel: PositiveFloat = 1800.0  # weight of ||e'||^2 [s^2/m^2] per r_acc
     r_acc: PositiveFloat = 1.0  # weight of ||e''||^2 [s^4/m^2]
     r_joint: PositiveFloat = 1e-4  # weight of ||qdd - qdd_posture||^2 [s^4/rad^2], per r_acc
-    terminal: Literal["lqr", "stage"] = "lqr"
+    terminal: Literal["lqr", "stage"] = "lqr"  # the cost of the last predicted error: the LQR's (DARE), or a stage
     limit_weight: PositiveFloat = 1e4  # weight of the slack of the joint-position and rate limits (linear and square)
     omega_posture: PositiveFloat = 4.0  # rad/s, the posture acceleration's loop (as ee_first's)
     base_accel: Literal["observed", "commanded", "none"] = "observed"  # as ee_first's (EE 5)
@@ -289,8 +289,8 @@ class EEMPCArm(_ArmController):
             self._solver.warm_start(x=z0)
         res = self._solver.solve(raise_error=False)  # (its status is checked here)
         if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED or not np.all(np.isfinite(res.x)):
-            raise MPCSolveError(f"the QP was not solved: OSQP ended {res.info.status!r} after {res.info.iter} iterations "
-                                f"(controller.arm_gains.max_iter = {self.gains.max_iter}, eps = {self.gains.eps:g})")
+            raise MPCSolveError(f"the QP was not solved: OSQP ended {res.info.status!r} after {res.info.iter} "
+                                f"iterations (controller.arm_gains.max_iter = {self.gains.max_iter}, eps = {self.gains.eps:g})")
         self._iter = int(res.info.iter)
         return np.asarray(res.x, dtype=float)
 

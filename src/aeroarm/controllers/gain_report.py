@@ -107,12 +107,13 @@ def _uav_lines(platform) -> list[str]:
 def _arm_lines(arm) -> list[str]:
     from .asmc_arm import ArmASMC
     from .ee_first import EEFirstArm
+    from .ee_mpc import EEMPCArm
     from .ndob_arm import ComputedTorque, NDOBArm, PDGravity
 
     Hd = np.diag(arm.H(arm.q_home))
     out = [f"    arm (H_ii = diag H(q_home) = {_fmt(Hd, 'kg m^2')}):"]
     for name, build in (("ndob", NDOBArm), ("asmc", ArmASMC), ("computed_torque", ComputedTorque),
-                        ("pd_gravity", PDGravity), ("ee_first", EEFirstArm)):
+                        ("pd_gravity", PDGravity), ("ee_first", EEFirstArm), ("ee_mpc", EEMPCArm)):
         try:
             c = _build(build, arm, None, dt=CHECK_DT)
         except ConfigError as exc:
@@ -136,6 +137,11 @@ def _arm_lines(arm) -> list[str]:
         elif name == "pd_gravity":
             out.append(f"    pd_gravity K_p = {_fmt(c.K_p, 'N m/rad')}, K_v = {_fmt(c.K_v, 'N m s/rad')}; "
                        + _poles([[H, kv, kp] for H, kp, kv in zip(Hd, c.K_p, c.K_v)]))
+        elif name == "ee_mpc":  # the unconstrained first move is the discrete LQR's (docs/controllers.md, MPC 4)
+            K = c.K_lqr
+            out.append(f"    ee_mpc horizon {c.N} x {c.gains.step:g} s; unconstrained move e'' = -K_p e - K_d e' with "
+                       f"K_p = {K[0]:.4g} 1/s^2, K_d = {K[1]:.4g} 1/s (the LQR of q_pos, q_vel, r_acc); "
+                       + _poles([[1.0, K[1], K[0]]]))
         else:  # the EE task per world axis, e'' + K_d e' + K_p e = 0 (docs/controllers.md, EE 7)
             P = c.P
             _, J, _, _ = c.ee_kinematics(arm.q_home, np.zeros(arm.n))
