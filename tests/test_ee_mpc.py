@@ -49,6 +49,14 @@ def test_the_condensed_cost_gives_the_lqr_first_move(N):
     for k in range(N):
         x = A @ x + B[:, 0] * a[k]
         np.testing.assert_allclose((Phi @ x0 + Gam @ a)[2 * k:2 * k + 2], x, rtol=1e-12, atol=1e-15)
+    # (MPC 2) the one-step map is the kinematics of a constant acceleration over the step
+    d, e0, ed0, acc = 0.005, 0.01, -0.3, 2.0
+    np.testing.assert_allclose(A @ [e0, ed0] + B[:, 0] * acc, [e0 + d * ed0 + 0.5 * d * d * acc, ed0 + d * acc],
+                               rtol=1e-14)
+    # (MPC 4) as the step shrinks, the LQR's gain tends to the continuous-time one of the double integrator,
+    # K_p = sqrt(q_pos), K_d = sqrt(q_vel + 2 sqrt(q_pos)) (900 and 60 with the defaults)
+    K_c = lqr_axis(1e-5, 8.1e5, 1800.0, 1.0)[4]
+    np.testing.assert_allclose(K_c, [900.0, 60.0], rtol=2e-3)
     Hs1, Fs1, _, _ = condensed_axis(1, A, B, Q, Q)
     closed = -(B.T @ Q @ A)[0] / (1.0 + (B.T @ Q @ B)[0, 0])
     np.testing.assert_allclose(-np.linalg.solve(Hs1, Fs1)[0], closed, rtol=1e-12)
@@ -97,28 +105,30 @@ def test_first_move_is_ee_firsts_in_the_unconstrained_limit(octo, N, terminal):
         np.testing.assert_allclose(mpc.update(0.0, m, ref), other.update(0.0, m, ref), rtol=1e-6, atol=1e-9)
 
 
-def _hover(arm, ctrl, q0, T=0.6, sub=10):
+def _hover(arm, ctrl, q0, T=0.6, sub=10, rates=False):
     """The UAV hovering still at the origin (level), the arm started at ``q0`` with its exact fixed-base
     dynamics (semi-implicit Euler at DT / sub, the torques clipped at ``tau_max`` as the actuators do) under
     ``ctrl`` (zero-order hold at DT); the target ``fk(q_home)``. Returns the times, the EE error vectors (W) and
-    the commanded torques."""
+    the commanded torques (and with ``rates``, the joint rates too)."""
     n = arm.n
     q, qd, tau_app = q0.copy(), np.zeros(n), np.zeros(n)
     ref = _reference(arm.q_home.copy())
     target = arm.fk(arm.q_home)[0]
-    ts, es, taus = [], [], []
+    ts, es, taus, qds = [], [], [], []
     for k in range(int(round(T / DT))):
         t = k * DT
         tau = np.asarray(ctrl.update(t, _meas(t, q, qd, tau_app), ref), dtype=float)
         ts.append(t)
         es.append(arm.fk(q)[0] - target)
         taus.append(tau)
+        qds.append(qd.copy())
         tau_app = np.clip(tau, -arm.tau_max, arm.tau_max)
         for _ in range(sub):
             qdd = np.linalg.solve(arm.H(q), tau_app - arm.C(q, qd) @ qd - arm.G(q))
             qd = qd + (DT / sub) * qdd
             q = q + (DT / sub) * qd
-    return np.array(ts), np.array(es), np.array(taus)
+    out = np.array(ts), np.array(es), np.array(taus)
+    return out + (np.array(qds),) if rates else out
 
 
 def test_hovering_ee_tracks_a_fixed_target_within_the_lqr_bound(octo):
@@ -145,10 +155,12 @@ def test_hovering_ee_tracks_a_fixed_target_within_the_lqr_bound(octo):
     assert np.linalg.norm(e[t >= 0.5], axis=1).max() < 1e-4 * e0
 
 
-def _tight_platform(tmp_path, tau_max):
+def _tight_platform(tmp_path, tau_max, qd_max_deg=None):
     data = yaml.safe_load((PRESET_DIR / "octo_s1000.yaml").read_text())
     data["arm"]["tau_max"] = [float(x) for x in tau_max]
-    f = tmp_path / "octo_tight.yaml"
+    if qd_max_deg is not None:
+        data["arm"]["qd_max"] = [float(qd_max_deg)] * 3
+    f = tmp_path / f"octo_tight_{len(list(tmp_path.iterdir()))}.yaml"
     f.write_text(yaml.safe_dump(data))
     return Platform.from_file(f)
 
@@ -165,6 +177,32 @@ def test_the_torques_respect_a_tight_bound_that_the_unconstrained_law_exceeds(oc
     assert np.all(np.abs(tau_t) <= tight * (1.0 + 1e-6)), np.abs(tau_t).max(axis=0)
     assert np.any(np.abs(tau_t).max(axis=0) > 0.99 * tight)  # the bound is used
     assert np.linalg.norm(e[t >= 1.2], axis=1).max() < 1e-3  # and the target reached
+
+
+def test_the_joint_rates_respect_qd_max_hard_and_the_soft_slack_is_logged(tmp_path):
+    """(MPC 7) The same start under a rate limit of 60 deg/s (torques loose): with ``limits: hard`` no joint
+    rate leaves it (to the prediction's discretisation, 0.1 %), while with a loose limit the start takes the joints
+    past 100 deg/s; with ``limits: soft`` and a cheap slack the limit is given up and the log says so."""
+    loose = _tight_platform(tmp_path, [100.0] * 3, qd_max_deg=1e4).arm
+    limited = _tight_platform(tmp_path, [100.0] * 3, qd_max_deg=60.0).arm
+    q0 = loose.q_home + np.array([0.3, -0.21, 0.3])
+    _, _, _, qd_l = _hover(loose, EEMPCArm(loose, dt=DT), q0, T=0.3, rates=True)
+    assert np.degrees(np.abs(qd_l).max()) > 100.0
+    t, e, _, qd_h = _hover(limited, EEMPCArm(limited, dt=DT), q0, T=0.6, rates=True)
+    assert np.degrees(np.abs(qd_h).max()) <= 60.0 * 1.001, np.degrees(np.abs(qd_h).max(axis=0))
+    assert np.linalg.norm(e[-1]) < 1e-4  # (and the target reached)
+    soft = EEMPCArm(limited, EEMPCGains(limits="soft", limit_weight=1e4), dt=DT)
+    slack = []
+    step = soft.update
+
+    def logged(t, m, r):
+        tau = step(t, m, r)
+        slack.append(soft.log_values()["limit_slack"][0])
+        return tau
+
+    soft.update = logged
+    _, _, _, qd_s = _hover(limited, soft, q0, T=0.3, rates=True)
+    assert np.degrees(np.abs(qd_s).max()) > 70.0 and max(slack) > 0.1
 
 
 @pytest.mark.parametrize("key, value", [("horizon", 0), ("horizon", -3), ("step", 0), ("q_pos", -1), ("q_vel", 0),

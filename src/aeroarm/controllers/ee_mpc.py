@@ -13,8 +13,8 @@ at every control step (docs/controllers.md, "Model-predictive end-effector contr
   each ``qdd_k`` from the posture acceleration (MPC 5): while no constraint binds the first move is the
   LQR's, whatever the horizon;
 * the constraints are the joint torques of the arm's model on the moving base, ``tau_k = H qdd_k + h -
-  Delta_hat`` within ``+-tau_max`` (hard), and the predicted joint positions and rates within the joint
-  limits and ``qd_max`` (softened by a slack per joint, weighted by ``limit_weight``, logged) (MPC 6-7);
+  Delta_hat`` within ``+-tau_max``, and the predicted joint positions and rates within the joint limits and
+  ``qd_max`` (``limits: hard``, or ``soft``: a slack per joint weighted by ``limit_weight``, logged) (MPC 6-7);
 * the first move ``qdd_0`` gives the torque ``tau = H qdd_0 + h - Delta_hat`` (EE 9) with ``ee_first``'s
   disturbance observer (EE 10).
 
@@ -67,7 +67,11 @@ class EEMPCGains(Strict):
     r_acc: PositiveFloat = 1.0  # weight of ||e''||^2 [s^4/m^2]
     r_joint: PositiveFloat = 1e-4  # weight of ||qdd - qdd_posture||^2 [s^4/rad^2], per r_acc
     terminal: Literal["lqr", "stage"] = "lqr"  # the cost of the last predicted error: the LQR's (DARE), or a stage
-    limit_weight: PositiveFloat = 1e4  # weight of the slack of the joint-position and rate limits (linear and square)
+    # the joint-position and rate limits in the prediction: hard constraints (a state from which the torques
+    # cannot keep them makes the QP infeasible: the run ends with its status), or soft, each joint's slack costing
+    # limit_weight (linear and square; the log's limit_slack says how far they were given up)
+    limits: Literal["hard", "soft"] = "hard"
+    limit_weight: PositiveFloat = 1e4  # weight of the slack of the limits (limits: soft)
     omega_posture: PositiveFloat = 4.0  # rad/s, the posture acceleration's loop (as ee_first's)
     base_accel: Literal["observed", "commanded", "none"] = "observed"  # as ee_first's (EE 5)
     accel_tau: PositiveFloat = 0.005  # s, as ee_first's
@@ -230,6 +234,8 @@ class EEMPCArm(_ArmController):
         qdm, qlo, qhi = np.tile(self.qd_max, N), np.tile(self.q_lo, N), np.tile(self.q_hi, N)
         self._lo = np.concatenate([np.zeros(nN), -inf, -qdm, -inf, qlo, np.zeros(2 * n)])  # (the parts of q, qd
         self._up = np.concatenate([np.zeros(nN), qdm, inf, qhi, inf, np.full(2 * n, np.inf)])  # added per step)
+        if gains.limits == "hard":  # (MPC 7) the slacks held at 0
+            self._up[-2 * n:] = 0.0
         self.reset()
 
     def reset(self) -> None:
