@@ -249,7 +249,8 @@ def test_beyond_the_paper_on_the_coupled_plant_adds_the_tilt_and_leaves_the_clai
     without = reproduce(tmp_path / "n", beyond=False, **kw)
     got = _check_beyond_table(tmp_path / "b", with_b, "coupled")
     assert [k[1] for k in got] == ["NDOBC + NDOB arm (paper)", "ASMC + ASMC arm (paper)", "NDOBC + ee_first",
-                                   "NDOBC, level (paper)", "NDOBC, lateral: tilt"]  # (ee_mpc: the decoupled plant)
+                                   "NDOBC + NDOB arm (paper)", "NDOBC + ee_first", "NDOBC + ee_mpc",
+                                   "NDOBC, level (paper)", "NDOBC, lateral: tilt"]
     for key in (("fully actuated helix", "NDOBC, lateral: tilt"),):
         scen = (tmp_path / "b" / "runs" / got[key]["run"] / "scenario.yaml").read_text(encoding="utf-8")
         assert "lateral: tilt" in scen, label
@@ -258,7 +259,8 @@ def test_beyond_the_paper_on_the_coupled_plant_adds_the_tilt_and_leaves_the_clai
     assert not list((tmp_path / "n" / "tables").glob("Beyond*"))
     # the paper's claims and their verdicts do not change with the section's runs
     assert [c.as_row() for c in with_b.claims] == [c.as_row() for c in without.claims]
-    assert len(with_b.runs) == len(without.runs) + 2  # ee_first, the NDOBC's tilt
+    # ee_first, the NDOBC's tilt; the first 10 s of NDOBC, ee_first and ee_mpc
+    assert len(with_b.runs) == len(without.runs) + 5
 
 
 def test_claims_have_hard_and_soft_parts_as_in_e3(short_run):

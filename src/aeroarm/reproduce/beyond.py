@@ -6,9 +6,9 @@ uncertainty and seed):
 
 - the under-actuated octorotor's helix: the paper's NDOBC + NDOB arm and ASMC + ASMC arm against NDOBC +
   the end-effector-first arm (``helix_under_ee_first``: ``controller.arm: ee_first``);
-- the under-actuated helix's first 10 s (one turn), decoupled plant: the paper's NDOBC + NDOB arm against the two
-  end-effector-first arms, ``ee_first`` and the model-predictive ``ee_mpc`` (``helix_under_ee_mpc``, the Python
-  engine; 10 s and one plant keep the reproduction's time, :data:`~.jobs.BEYOND_CASES`);
+- the under-actuated helix's first 10 s (one turn): the paper's NDOBC + NDOB arm against the two end-effector-first
+  arms, ``ee_first`` and the model-predictive ``ee_mpc`` (``helix_under_ee_mpc``, the Python engine; 10 s keep the
+  reproduction's time, :data:`~.jobs.BEYOND_CASES`);
 - the fully actuated hexarotor's helix on the coupled plant: NDOBC as the paper runs it (level platform,
   spec C.3's yaw-last allocator) against the same controller with the saturation-aware full pose
   (``controller.uav_gains.lateral: tilt``, which tilts the platform when the lateral force runs out and lets
@@ -105,8 +105,8 @@ def beyond_text(rows: list[dict]) -> str:
         "helix and the arm runs ee_first (controller.arm: ee_first, task-space inverse dynamics of the end-"
         "effector point on the moving base, docs/controllers.md) instead of the paper's NDOB arm; the UAV must "
         "roll and pitch to reject the forces and the paper's arm, tracking its joint reference, lets the end "
-        "effector swing with it. On the helix's first 10 s (one turn, decoupled plant) the second end-effector-"
-        "first arm, ee_mpc (controller.arm: ee_mpc, a quadratic program on the end-effector error over a short "
+        "effector swing with it. On the helix's first 10 s (one turn) the second end-effector-first "
+        "arm, ee_mpc (controller.arm: ee_mpc, a quadratic program on the end-effector error over a short "
         "horizon with the torque and joint limits as constraints, solved by OSQP at every control step; the "
         "Python engine), runs beside ee_first and the paper's NDOB arm. Fully actuated hexarotor (coupled "
         "plant): NDOBC with the saturation-aware full pose "

@@ -65,14 +65,13 @@ SHORT_OVERRIDES = (f"sim.duration={SHORT_S!r}",)
 #: claims 14-16 hold); each beside the paper's disturbed run of the same scenario. Three runs, so that the
 #: reproduction's wall time stays close to the paper's runs' alone (the ASMC's tilt run is docs/scenarios.md's).
 #: The two end-effector-first arms side by side (issue 13: at least two approaches on the same runs): the
-#: model-predictive arm runs on the Python engine only, so that comparison is made on the first 10 s (one turn) of
-#: the disturbed helix, NDOBC + NDOB arm, NDOBC + ee_first (both compiled, about a second each) and NDOBC + ee_mpc,
-#: on the decoupled plant (10 s of wall time). On the coupled plant the Python engine's plant costs about 45 s for
-#: those 10 s (measured), which would add half a minute to the reproduction on two cores: that run is made by
-#: hand (docs/scenarios.md, "Beyond the paper").
+#: model-predictive arm runs on the Python engine only (1 to 2 s of wall time per simulated second on either plant,
+#: on a loaded 2-core machine; a 30 s run on each plant would add about a minute to the reproduction), so that
+#: comparison is made on the first 10 s (one turn) of the disturbed helix: NDOBC + NDOB arm, NDOBC + ee_first (both
+#: compiled, about a second each) and NDOBC + ee_mpc, on each plant.
 BEYOND_CASES = ((HELIX_EE_FIRST, DISTURBED, PLANTS), (HELIX["full", "ndobc"], DISTURBED_TILT, ("coupled",)),
-                (HELIX["under", "ndobc"], DISTURBED_10S, ("decoupled",)),
-                (HELIX_EE_FIRST, DISTURBED_10S, ("decoupled",)), (HELIX_EE_MPC, DISTURBED_10S, ("decoupled",)))
+                (HELIX["under", "ndobc"], DISTURBED_10S, PLANTS), (HELIX_EE_FIRST, DISTURBED_10S, PLANTS),
+                (HELIX_EE_MPC, DISTURBED_10S, PLANTS))
 IDEAL_OVERRIDES = ("disturbances=[]", "uncertainty={}")
 #: Table D ``dist.scale`` of the E.3 item 14 variant.
 SCALE2 = 2.0
