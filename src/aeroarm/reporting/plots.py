@@ -2,13 +2,15 @@
 
 Every function returns ``(fig, axes)`` (a :class:`matplotlib.figure.Figure` and a 2-D array of
 axes) and never shows anything. Figures are built on :class:`~matplotlib.figure.Figure` directly,
-so no pyplot state and no interactive backend is involved (rendering uses Agg).
-:func:`save_figure` writes PNG and SVG atomically.
+so no pyplot state and no interactive backend is involved (rendering uses Agg, through
+:class:`TextBitmapCanvas`: each distinct text is rasterized once per process). :func:`save_figure`
+writes PNG and SVG atomically.
 
 ``runs`` arguments take one :class:`~aeroarm.simulation.result.SimResult` or a mapping
 ``label -> SimResult`` (e.g. ``{"ideal": r0, "disturbed": r1}``). Units on the axes: m, deg,
-N, N m, cm (end-effector error). Long lines are thinned by :func:`decimate` (each keeps its
-extrema and ends); ``legends="first"`` puts one legend in the first panel instead of one in each.
+N, N m, cm (end-effector error). A line of more than ``max_points`` samples is drawn through its
+envelope per pixel column (:class:`PixelEnvelope`: what the image shows of it, at any resolution, with
+a fraction of the points); ``legends="first"`` puts one legend in the first panel instead of one in each.
 Inside :func:`recycled_figures`, figures handed back with :func:`recycle` are drawn over again.
 """
 
@@ -21,13 +23,16 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.figure import Figure
+from matplotlib.path import Path as MplPath
+from matplotlib.patheffects import AbstractPathEffect
 from matplotlib.transforms import Bbox
 
 from ..config import atomic_write_bytes
 
-#: Largest number of points drawn per line (longer series are thinned by :func:`decimate`, which keeps
-#: each line's extrema and ends).
+#: Lines of more samples are drawn through their envelope per pixel column (:class:`PixelEnvelope`)
+#: and hold at most this many (:func:`decimate`: each line keeps its extrema and ends).
 MAX_POINTS = 4000
 PANEL_SIZE = (3.6, 2.2)  # inches per subplot
 DPI = 110
@@ -43,6 +48,41 @@ def _runs(runs) -> dict:
     if hasattr(runs, "columns"):
         return {"run": runs}
     raise TypeError(f"runs: expected a SimResult or a mapping label -> SimResult, got {type(runs).__name__}")
+
+
+def envelope_indices(x_px, y) -> np.ndarray | None:
+    """The samples that draw the same line as all of ``(x_px, y)`` at the resolution of ``x_px``.
+
+    ``x_px`` are the samples' horizontal positions in pixels (non-decreasing, as a time axis maps a
+    log), ``y`` their values in any coordinate monotonic in the vertical pixel position. Each pixel
+    column ``floor(x_px)`` keeps its first and last sample (so the segments joining it to its
+    neighbours are those of the whole line) and one lowest and one highest sample (so the line's
+    vertical extent in the column, every peak and trough, is the whole line's); a column holding a
+    non-finite value keeps all its samples (the gap Agg leaves in the line stays as it is). Returns
+    the sorted indices kept, or None when ``x_px`` is not non-decreasing or not finite (draw it all).
+    """
+    x_px = np.asarray(x_px, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = x_px.size
+    if n < 3 or not np.isfinite(x_px).all():
+        return None
+    col = np.floor(x_px)
+    step = np.diff(col)
+    if (step < 0).any():
+        return None
+    starts = np.flatnonzero(np.concatenate([[True], step > 0]))
+    lens = np.diff(np.append(starts, n))
+    seg = np.repeat(np.arange(starts.size), lens)  # each sample's column (numbered from 0)
+    keep = [starts, starts + lens - 1]
+    with np.errstate(invalid="ignore"):
+        for extreme in (np.minimum, np.maximum):
+            hit = np.flatnonzero(y == extreme.reduceat(y, starts)[seg])  # (a column with a NaN: none)
+            first = np.concatenate([[True], seg[hit][1:] != seg[hit][:-1]])  # its first such sample
+            keep.append(hit[first])
+    bad = ~np.isfinite(y)
+    if bad.any():
+        keep.append(np.flatnonzero(np.isin(seg, np.unique(seg[bad]))))
+    return np.unique(np.concatenate(keep))
 
 
 def decimate(t, y, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
@@ -78,6 +118,123 @@ def decimate(t, y, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray
     i_hi = np.minimum(start + np.argmax(hi, axis=1), m - 1)
     keep = np.unique(np.concatenate([[0], 1 + i_lo, 1 + i_hi, [n - 1]]))  # sorted: time order
     return t[keep], y[keep]
+
+
+class PixelEnvelope(AbstractPathEffect):
+    """The path effect of a long line: it is drawn through :func:`envelope_indices` of all its samples
+    ``(x, y)`` (given here; the line itself holds a :func:`decimate` of them, for its data limits and
+    the legend's placement), computed from the pixel positions of this rendering, so at the
+    resolution it is drawn at: every pixel column of the image gets the line's extent in that column
+    and the segments to its neighbours as all the samples draw it, from at most four samples a column
+    (a 30 s log at 1 kHz across a panel about 200 pixels wide: some 800 of its 30001 samples). For
+    lines on linear axes (the plot functions of this module); with a rotated or skewed transform the
+    line's own path is drawn."""
+
+    def __init__(self, x, y, held):
+        """``x, y``: all the samples; ``held``: the x values the line holds (the effect draws the line's
+        own path, not the samples, when it is given another path: a legend's handle that copied it)."""
+        super().__init__()
+        self._x = np.asarray(x, dtype=float)
+        self._y = np.asarray(y, dtype=float)
+        held = np.asarray(held, dtype=float)
+        self._held = (held.size, held[0], held[-1])
+
+    def draw_path(self, renderer, gc, tpath, affine, rgbFace=None):
+        m = affine.get_matrix()
+        v = tpath.vertices
+        if m[0, 1] == 0.0 and m[1, 0] == 0.0 and (len(v), v[0, 0], v[-1, 0]) == self._held:
+            keep = envelope_indices(m[0, 0] * self._x + m[0, 2], self._y)  # (pixel x = a x + b)
+            if keep is not None:
+                tpath = MplPath(np.column_stack([self._x[keep], self._y[keep]]))
+                if gc.get_snap() is None and self._x.size > AGG_SNAP_MAX_VERTICES:
+                    gc.set_snap(False)  # (as Agg draws all the samples: it snaps no path that long)
+        super().draw_path(renderer, gc, tpath, affine, rgbFace)
+
+
+#: Agg snaps a path of only horizontal and vertical segments to the pixel grid when it has at most
+#: this many vertices (``snap=None``, its auto mode): the envelope of a long flat line must not be.
+AGG_SNAP_MAX_VERTICES = 1024
+
+
+def plot_line(ax, t, y, *fmt, max_points: int = MAX_POINTS, **kw):
+    """``ax.plot(t, y, *fmt, **kw)``; a line of more than ``max_points`` samples is drawn through its
+    pixel-column envelope (:class:`PixelEnvelope`) and holds ``decimate(t, y, max_points)``. Returns
+    the line."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if t.size <= max_points:
+        return ax.plot(t, y, *fmt, **kw)[0]
+    held = decimate(t, y, max_points)
+    (line,) = ax.plot(*held, *fmt, **kw)
+    if ax.get_xscale() == "linear" and ax.get_yscale() == "linear":
+        line.set_path_effects([PixelEnvelope(t, y, held[0])])
+    return line
+
+
+#: Bitmaps of the texts drawn in this process, by string, font, angle, antialiasing and resolution:
+#: (coverage array, column and row of its lower left corner from the text's anchor pixel).
+_TEXT_BITMAPS: dict[tuple, tuple] = {}
+_TEXT_BITMAPS_MAX = 4096  # (emptied when full: a process drawing many figures keeps at most this many)
+
+
+class TextBitmapRenderer(RendererAgg):
+    """The Agg renderer, rasterizing each distinct text once per process.
+
+    Matplotlib's Agg lays out and rasterizes every text it draws, glyph by glyph, each time (about
+    2 ms a text); a figure of the reproduction draws some 60 texts, mostly the same few strings (tick
+    labels, axis labels, titles: 2604 texts of 175 strings in 45 figures). This renderer draws a text
+    once into a bitmap (with Agg's own ``draw_text``, so with its fonts, hinting and antialiasing),
+    keeps the bitmap, and blits it at the text's anchor rounded to the whole pixel, as Matplotlib
+    placed texts up to 3.9 (3.10 and later place each glyph to 1/64 pixel: a text lands at most
+    half a pixel from where they would put it). Mathtext and TeX go to Agg as they are.
+    """
+
+    def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        if ismath:
+            return super().draw_text(gc, x, y, s, prop, angle, ismath, mtext)
+        aa = bool(gc.get_antialiased())
+        features = mtext.get_fontfeatures() if mtext is not None else None
+        language = mtext.get_language() if mtext is not None else None
+        key = (s, tuple(prop.get_family()), prop.get_style(), prop.get_variant(), prop.get_weight(),
+               prop.get_stretch(), prop.get_size_in_points(), prop.get_file(), float(angle), aa, float(self.dpi),
+               None if features is None else tuple(features), language)
+        bitmap = _TEXT_BITMAPS.get(key)
+        if bitmap is None:
+            bitmap = self._text_bitmap(s, prop, angle, aa, mtext)
+            if len(_TEXT_BITMAPS) >= _TEXT_BITMAPS_MAX:
+                _TEXT_BITMAPS.clear()
+            _TEXT_BITMAPS[key] = bitmap
+        coverage, dx, dy = bitmap
+        if coverage is not None:  # (draw_text_image's y: the bitmap's lower side, rows downwards)
+            self._renderer.draw_text_image(coverage, int(round(x)) + dx, int(round(y)) + dy, 0, gc)
+
+    def _text_bitmap(self, s, prop, angle, aa, mtext) -> tuple:
+        """Agg's drawing of the text, in black on a transparent scratch canvas with its anchor on a
+        whole pixel: the alpha channel is the text's coverage."""
+        w, h, _ = self.get_text_width_height_descent(s, prop, False)
+        half = int(math.ceil(w + h)) + 4  # (room for the text at any angle around the anchor)
+        scratch = RendererAgg(2 * half, 2 * half, self.dpi)
+        gc = scratch.new_gc()
+        gc.set_antialiased(aa)
+        gc.set_foreground((0.0, 0.0, 0.0, 1.0))
+        RendererAgg.draw_text(scratch, gc, half, half, s, prop, angle, False, mtext)
+        gc.restore()
+        alpha = np.asarray(scratch.buffer_rgba())[:, :, 3]
+        rows, cols = np.flatnonzero(alpha.any(axis=1)), np.flatnonzero(alpha.any(axis=0))
+        if rows.size == 0:  # (blank: spaces)
+            return None, 0, 0
+        coverage = np.ascontiguousarray(alpha[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1])
+        return coverage, int(cols[0]) - half, int(rows[-1]) + 1 - half
+
+
+class TextBitmapCanvas(FigureCanvasAgg):
+    """The Agg canvas with :class:`TextBitmapRenderer` (the figures of this module are made on it)."""
+
+    def get_renderer(self):
+        renderer = super().get_renderer()
+        if type(renderer) is RendererAgg:  # (a new one: the figure's size or resolution changed)
+            renderer.__class__ = TextBitmapRenderer
+        return renderer
 
 
 #: Fixed margins around and between the panels [inches]: room for tick labels, axis labels and
@@ -149,6 +306,7 @@ def _new_figure(nrows: int, ncols: int, title: str | None = None):
     w_in = PANEL_SIZE[0] * ncols
     h_in = PANEL_SIZE[1] * nrows + (MARGINS["title"] if title else 0.0)
     fig = Figure(figsize=(w_in, h_in), dpi=DPI)
+    TextBitmapCanvas(fig)
     m = MARGINS
     ax_w = (w_in - m["left"] - m["right"] - (ncols - 1) * m["wgap"]) / ncols  # one panel [in]
     top = m["top"] + (m["title"] if title else 0.0)
@@ -213,14 +371,14 @@ def _grid(runs: dict, rows: list, *, title: str | None, reference: bool, max_poi
                 c = res.columns
                 if col not in c:
                     continue
-                t, y = decimate(c["t"], np.asarray(c[col], dtype=float) * scale, max_points)
-                ax.plot(t, y, _RUN_STYLES[k % len(_RUN_STYLES)], lw=1.1, label=label)
+                plot_line(ax, c["t"], np.asarray(c[col], dtype=float) * scale, _RUN_STYLES[k % len(_RUN_STYLES)],
+                      max_points=max_points, lw=1.1, label=label)
                 drawn = True
             if reference and refs and j < len(refs):
                 first = next(iter(runs.values())).columns
                 if refs[j] in first:
-                    t, y = decimate(first["t"], np.asarray(first[refs[j]], dtype=float) * scale, max_points)
-                    ax.plot(t, y, color="0.45", lw=0.9, ls=":", label="reference")
+                    plot_line(ax, first["t"], np.asarray(first[refs[j]], dtype=float) * scale, max_points=max_points,
+                          color="0.45", lw=0.9, ls=":", label="reference")
                     drawn = True
             ax.set_title(panel_title, fontsize=9, y=1.0)  # (a given y skips the title placement pass)
             ax.set_xlabel("t [s]")
@@ -330,8 +488,8 @@ def plot_estimates(result, estimates: Sequence[str], truths: Sequence, *, labels
             y_true, true_name = np.asarray(tru, dtype=float), truth_label
             if y_true.shape != t.shape:
                 raise ValueError(f"truth for {est!r} has shape {y_true.shape}, expected {t.shape}")
-        ax.plot(*decimate(t, y_true, max_points), color="0.2", lw=1.0, ls="--", label=true_name)
-        ax.plot(*decimate(t, c[est], max_points), lw=1.1, label=f"estimate ({est})")
+        plot_line(ax, t, y_true, max_points=max_points, color="0.2", lw=1.0, ls="--", label=true_name)
+        plot_line(ax, t, c[est], max_points=max_points, lw=1.1, label=f"estimate ({est})")
         ax.set_title(lab, fontsize=9, y=1.0)
         ax.set_xlabel("t [s]")
         ax.set_ylabel(f"disturbance [{unit}]")
@@ -360,8 +518,8 @@ def plot_ee_error(errors, *, title: str | None = "End-effector error", max_point
     for k, (label, e) in enumerate(errors.items()):
         series = (e.e_W[:, 0], e.e_W[:, 1], e.e_W[:, 2], e.norm)
         for j, y in enumerate(series):
-            axes[0, j].plot(*decimate(e.t, 100.0 * np.asarray(y, dtype=float), max_points),
-                            _RUN_STYLES[k % len(_RUN_STYLES)], lw=1.1, label=label)
+            plot_line(axes[0, j], e.t, 100.0 * np.asarray(y, dtype=float), _RUN_STYLES[k % len(_RUN_STYLES)],
+                  max_points=max_points, lw=1.1, label=label)
     for j, name in enumerate(names):
         ax = axes[0, j]
         ax.set_title(name, fontsize=9, y=1.0)
@@ -374,6 +532,11 @@ def plot_ee_error(errors, *, title: str | None = "End-effector error", max_point
 
 
 # -- files ------------------------------------------------------------------------------------------
+#: zlib level of the PNG files (PIL's default is 6): a figure of the reproduction encodes in about
+#: half the time (measured 47 -> 28 ms) for some 20 % more bytes (44 -> 53 kB).
+PNG_COMPRESS_LEVEL = 3
+
+
 def figure_bytes(fig, fmt: str, *, dpi: int = DPI) -> bytes:
     """The figure rendered as ``png`` or ``svg`` bytes (no date in the metadata: reproducible SVG).
 
@@ -384,7 +547,8 @@ def figure_bytes(fig, fmt: str, *, dpi: int = DPI) -> bytes:
         raise ValueError(f"format {fmt!r}: expected 'png' or 'svg'")
     buf = io.BytesIO()
     meta = {"Date": None} if fmt == "svg" else {}
-    fig.savefig(buf, format=fmt, dpi=dpi, metadata=meta)
+    extra = {"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}} if fmt == "png" else {}
+    fig.savefig(buf, format=fmt, dpi=dpi, metadata=meta, **extra)
     if fig.get_layout_engine() is not None:
         fig.set_layout_engine("none")
     return buf.getvalue()

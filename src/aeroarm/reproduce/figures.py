@@ -6,8 +6,9 @@ disturbed run against the injected disturbance *and* the lumped disturbance in t
 model ``Delta^eq`` (Figs. 5, 10; E.3 item 10), and the end-effector error (E.2). Hover sampling
 (section 4.2): NDOBC and ASMC side by side (states, controls, end-effector error) and the
 estimates of each. Beyond the paper (:mod:`.beyond`): the end-effector error of the paper's controller
-against end-effector-first control on the same run. Long runs are drawn with at most :data:`MAX_POINTS` points per line
-(:func:`aeroarm.reporting.plots.decimate`: each line keeps its extrema and its ends).
+against end-effector-first control on the same run. A line of more than :data:`MAX_POINTS` samples is drawn through its
+envelope per pixel column (:class:`aeroarm.reporting.plots.PixelEnvelope`: the image of every sample, from a few
+samples a column).
 
 The figures are drawn in worker processes (:func:`render_task`), from :class:`FigureRun`: the log
 columns they plot and the end-effector error computed in the parent (where the tables read it
@@ -30,15 +31,14 @@ from ..reporting import (
     plot_ideal_vs_disturbed,
     plot_states,
 )
-from ..reporting.plots import decimate, recycle, recycled_figures
+from ..reporting.plots import plot_line, recycle, recycled_figures
 from ..simulation.result import SimResult
 from .beyond import beyond_figures, beyond_keys
 from .data import RunData
 from .jobs import DISTURBED, DISTURBED_TILT, HELIX, HELIX_EE_FIRST, HOVER, IDEAL
 
-#: Points per plotted line: a 30 s log at 1 kHz is drawn by the smallest and largest sample of each
-#: 31 samples (about 1000 buckets across a panel some 200 pixels wide: the eye cannot tell it from
-#: every sample).
+#: Lines of more samples than this are drawn through their envelope per pixel column (a 30 s log at
+#: 1 kHz across a panel some 200 pixels wide: about 800 of its 30001 samples, the same image).
 MAX_POINTS = 2000
 #: Resolution of the figures on the page and in the PNG files [dots per inch].
 DPI = 80
@@ -94,8 +94,8 @@ def estimates_figure(run: RunData, title: str, *, max_points: int = MAX_POINTS):
     for k, (col, unit) in enumerate(zip(injected, units)):
         ax = axes[k // nc, k % nc]
         if col in run.result.columns:
-            ax.plot(*decimate(run.t, run.col(col), max_points), color="tab:red", lw=0.9, ls=":",
-                    label="injected Δ")
+            plot_line(ax, run.t, run.col(col), max_points=max_points, color="tab:red", lw=0.9, ls=":",
+                      label="injected Δ")
         ax.set_ylabel(f"disturbance [{unit}]")
         if k == 0:  # (one legend, in the first panel)
             ax.legend(fontsize=6, loc="best")
