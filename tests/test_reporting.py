@@ -181,6 +181,120 @@ def test_long_lines_are_drawn_with_their_spikes():
         assert line.get_xdata()[-1] == 30.0
 
 
+def _column_envelope(X, Y) -> dict[int, tuple[float, float]]:
+    """Pixel column c -> (lowest, highest) y of the polyline (X, Y) over c <= x < c + 1: its vertices in
+    the column and the points where its segments cross the column's sides."""
+    X, Y = np.asarray(X, float), np.asarray(Y, float)
+    env: dict[int, list[float]] = {}
+    for c, y in zip(np.floor(X).astype(int), Y):
+        env.setdefault(int(c), []).append(float(y))
+    for b in range(int(np.floor(X[0])) + 1, int(np.floor(X[-1])) + 1):  # each column side the line crosses
+        i = int(np.searchsorted(X, b, side="right")) - 1  # the segment (i, i + 1) with X[i] <= b < X[i + 1]
+        if i + 1 < X.size and X[i] < b:
+            y = float(Y[i] + (Y[i + 1] - Y[i]) * (b - X[i]) / (X[i + 1] - X[i]))
+            env.setdefault(b - 1, []).append(y)
+            env.setdefault(b, []).append(y)
+    return {c: (min(v), max(v)) for c, v in env.items()}
+
+
+def _noisy(n: int = 30001):
+    """``_spiky`` with fast noise (many samples a pixel column, each column's extremes inside it)."""
+    t, y = _spiky(n)
+    y = y + 0.05 * np.random.default_rng(3).standard_normal(n) * (t > 20)
+    return t, y
+
+
+def test_a_long_line_is_drawn_through_its_envelope_at_the_figures_resolution(monkeypatch):
+    # The path Agg is given for a 30001-sample line, in the pixels of the PNG (80 and 110 dpi): in every
+    # pixel column it spans what all the samples span (vertices and the segments crossing its sides), from
+    # at most four samples a column; and the image is that of all the samples, to a pixel.
+    from matplotlib.patheffects import AbstractPathEffect
+    t, y = _noisy()
+    drawn = []
+    draw = AbstractPathEffect.draw_path
+
+    def record(self, renderer, gc, tpath, affine, rgbFace=None):
+        drawn.append((affine.transform(tpath.vertices), affine.frozen()))
+        return draw(self, renderer, gc, tpath, affine, rgbFace)
+
+    monkeypatch.setattr(AbstractPathEffect, "draw_path", record)
+    from PIL import Image
+    for dpi in (80, 110):
+        fig, axes = plots._new_figure(1, 1)
+        line = plots.plot_line(axes[0, 0], t, y, "-", lw=1.1, antialiased=False)
+        assert line.get_xdata().size <= plots.MAX_POINTS  # (what the line holds: limits, legend placement)
+        drawn.clear()
+        png = figure_bytes(fig, "png", dpi=dpi)
+        ((path, affine),) = drawn
+        full = affine.transform(np.column_stack([t, y]))  # (every sample, in the pixels of this rendering)
+        want, got = _column_envelope(full[:, 0], full[:, 1]), _column_envelope(path[:, 0], path[:, 1])
+        assert got == want
+        columns = len(want)
+        assert 100 < columns < 400 and path.shape[0] <= 8 * columns < t.size / 10
+        # the image against that of a figure drawing every sample
+        fig_all, axes_all = plots._new_figure(1, 1)
+        axes_all[0, 0].plot(t, y, "-", lw=1.1, antialiased=False)
+        a, b = (np.asarray(Image.open(io.BytesIO(x)).convert("RGB")).astype(int)
+                for x in (png, figure_bytes(fig_all, "png", dpi=dpi)))
+        a, b = ((np.abs(x - (31, 119, 180)).sum(axis=2) < 60) for x in (a, b))  # the line's pixels (C0)
+        lit = a.any(axis=0)
+        assert np.array_equal(lit, b.any(axis=0)) and lit.sum() >= columns - 2
+        a, b = a[:, lit], b[:, lit]
+        top = [np.argmax(m, axis=0) for m in (a, b)]
+        bottom = [m.shape[0] - 1 - np.argmax(m[::-1], axis=0) for m in (a, b)]
+        assert np.abs(top[0] - top[1]).max() <= 1 and np.abs(bottom[0] - bottom[1]).max() <= 1
+        assert (a != b).sum() < 0.02 * b.sum()
+
+
+def test_envelope_indices_keep_ends_extremes_and_gaps():
+    x = 0.05 * np.arange(60)  # three pixel columns of 20 samples
+    y = np.zeros(60)
+    y[7], y[12] = 5.0, -2.0  # column 0: a peak and a trough inside
+    y[20:40] = np.arange(20.0)  # column 1: rising (its ends are its extremes)
+    y[45] = np.nan  # column 2: a gap
+    keep = plots.envelope_indices(x, y)
+    assert keep.tolist() == [0, 6, 7, 8, 11, 12, 13, 19] + [20, 21, 38, 39] + list(range(40, 60))
+    assert plots.envelope_indices(x[::-1], y) is None  # (not a time axis: drawn whole)
+    t, yy = _noisy()
+    k = plots.envelope_indices(t * 7.0, yy)  # 211 columns
+    assert k.size <= 8 * 211 and yy[k].max() == 5.0 and yy[k].min() == yy.min() and (k[0], k[-1]) == (0, t.size - 1)
+
+
+def test_each_distinct_text_is_rasterized_once_and_drawn_as_agg_draws_it(monkeypatch):
+    # A text at a whole pixel: the same pixels as Matplotlib's Agg, at any angle; drawn again (another
+    # figure, another place), its bitmap is not made again.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.transforms import IdentityTransform
+
+    def page(canvas):
+        fig = Figure(figsize=(3, 2), dpi=100)
+        canvas(fig)
+        for i, (s, angle) in enumerate((("Δp_x (inertial) [N m]", 0), ("joints [deg]", 90), ("−0.25", 0))):
+            fig.text(20 + 60 * i, 40 + 30 * i, s, rotation=angle, transform=IdentityTransform(), fontsize=9)
+        return fig
+
+    plots._TEXT_BITMAPS.clear()
+    made = []
+    make = plots.TextBitmapRenderer._text_bitmap
+    monkeypatch.setattr(plots.TextBitmapRenderer, "_text_bitmap",
+                        lambda self, *a: made.append(a[0]) or make(self, *a))
+    ours = figure_bytes(page(plots.TextBitmapCanvas), "png", dpi=100)
+    agg = figure_bytes(page(FigureCanvasAgg), "png", dpi=100)
+    from PIL import Image
+    a, b = (np.asarray(Image.open(io.BytesIO(x))) for x in (ours, agg))
+    assert np.array_equal(a, b) and (a[..., :3] < 128).any()
+    assert sorted(made) == sorted(["Δp_x (inertial) [N m]", "joints [deg]", "−0.25"])
+    figure_bytes(page(plots.TextBitmapCanvas), "png", dpi=100)
+    assert len(made) == 3  # (the same texts again: no bitmap made)
+    figure_bytes(page(plots.TextBitmapCanvas), "png", dpi=90)
+    assert len(made) == 6  # (another resolution: new bitmaps)
+    # the figures of this module are drawn on it
+    fig, _ = plot_states(SimResult({"t": np.arange(3.0), "p_x": np.zeros(3)}, "completed", "", 2.0),
+                         groups=("position",), reference=False)
+    assert isinstance(fig.canvas, plots.TextBitmapCanvas)
+
+
 def test_a_recycled_figure_renders_as_a_new_one(runs):
     # Three figures of one layout (3 x 3 panels, titled) with other lines, legends and limits: drawn
     # again into the figures handed back, each renders to the bytes of a new figure.

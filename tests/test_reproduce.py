@@ -294,6 +294,26 @@ def test_reproduce_is_deterministic_over_process_counts(tmp_path):
         assert la == lb, job.name
 
 
+def test_figures_drawn_in_worker_processes_are_those_drawn_serially_and_svg_is_written_when_asked(tmp_path):
+    # processes=2: the runs in threads, the figures in forked workers as each group of runs ends;
+    # processes=1: everything in this process, one after the other. The same PNG files, byte for byte;
+    # formats png,svg adds an SVG of each figure, png alone writes none.
+    import xml.etree.ElementTree as ET
+    kw = {"plants": ("decoupled",), "duration": 1.0, "extras": False, "beyond": False,
+          "progress": lambda *a: None}
+    reproduce(tmp_path / "serial", processes=1, formats="png,svg", **kw)
+    reproduce(tmp_path / "parallel", processes=2, **kw)
+    figs = {d: sorted((tmp_path / d / "figures").glob("*.png")) for d in ("serial", "parallel")}
+    assert [p.name for p in figs["serial"]] == [p.name for p in figs["parallel"]]
+    assert len(figs["serial"]) == 21  # 4 helix scenarios x 4 figures, hover 3 + 2
+    for a, b in zip(figs["serial"], figs["parallel"]):
+        assert a.read_bytes() == b.read_bytes(), a.name
+    svgs = sorted((tmp_path / "serial" / "figures").glob("*.svg"))
+    assert [p.stem for p in svgs] == [p.stem for p in figs["serial"]]
+    assert all(ET.parse(p).getroot().tag.endswith("svg") for p in svgs)
+    assert not list((tmp_path / "parallel" / "figures").glob("*.svg"))
+
+
 # -- inputs and entry point -------------------------------------------------------------------------
 def test_bad_plants_duration_and_processes_are_refused(tmp_path):
     with pytest.raises(ConfigError, match="plants"):

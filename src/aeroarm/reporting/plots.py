@@ -56,10 +56,12 @@ def envelope_indices(x_px, y) -> np.ndarray | None:
     ``x_px`` are the samples' horizontal positions in pixels (non-decreasing, as a time axis maps a
     log), ``y`` their values in any coordinate monotonic in the vertical pixel position. Each pixel
     column ``floor(x_px)`` keeps its first and last sample (so the segments joining it to its
-    neighbours are those of the whole line) and one lowest and one highest sample (so the line's
-    vertical extent in the column, every peak and trough, is the whole line's); a column holding a
-    non-finite value keeps all its samples (the gap Agg leaves in the line stays as it is). Returns
-    the sorted indices kept, or None when ``x_px`` is not non-decreasing or not finite (draw it all).
+    neighbours are those of the whole line) and one lowest and one highest sample with the samples
+    either side of each (so the line's vertical extent in the column, every peak and trough, is the
+    whole line's, and so are the segments into and out of a spike, whose stroke can reach the next
+    column); a column holding a non-finite value keeps all its samples (the gap Agg leaves in the
+    line stays as it is). At most eight samples a column. Returns the sorted indices kept, or None
+    when ``x_px`` is not non-decreasing or not finite (draw it all).
     """
     x_px = np.asarray(x_px, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -78,11 +80,23 @@ def envelope_indices(x_px, y) -> np.ndarray | None:
         for extreme in (np.minimum, np.maximum):
             hit = np.flatnonzero(y == extreme.reduceat(y, starts)[seg])  # (a column with a NaN: none)
             first = np.concatenate([[True], seg[hit][1:] != seg[hit][:-1]])  # its first such sample
-            keep.append(hit[first])
+            at = hit[first]
+            keep += [at, np.maximum(at - 1, 0), np.minimum(at + 1, n - 1)]  # (and its neighbours: see above)
     bad = ~np.isfinite(y)
     if bad.any():
-        keep.append(np.flatnonzero(np.isin(seg, np.unique(seg[bad]))))
-    return np.unique(np.concatenate(keep))
+        has_bad = np.zeros(starts.size, dtype=bool)
+        has_bad[seg[bad]] = True
+        keep.append(np.flatnonzero(has_bad[seg]))
+    return _sorted_once(keep, n)
+
+
+def _sorted_once(indices, n: int) -> np.ndarray:
+    """The distinct values of the index arrays ``indices`` (each in ``[0, n)``), sorted: a mask, not a
+    sort (``np.unique`` hashes and sorts)."""
+    mask = np.zeros(n, dtype=bool)
+    for i in indices:
+        mask[i] = True
+    return np.flatnonzero(mask)
 
 
 def decimate(t, y, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
@@ -116,7 +130,7 @@ def decimate(t, y, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray
     start = np.arange(buckets) * size
     i_lo = np.minimum(start + np.argmin(lo, axis=1), m - 1)  # (a padded last bucket has a sample first)
     i_hi = np.minimum(start + np.argmax(hi, axis=1), m - 1)
-    keep = np.unique(np.concatenate([[0], 1 + i_lo, 1 + i_hi, [n - 1]]))  # sorted: time order
+    keep = _sorted_once([[0], 1 + i_lo, 1 + i_hi, [n - 1]], n)  # sorted: time order
     return t[keep], y[keep]
 
 
@@ -125,8 +139,8 @@ class PixelEnvelope(AbstractPathEffect):
     ``(x, y)`` (given here; the line itself holds a :func:`decimate` of them, for its data limits and
     the legend's placement), computed from the pixel positions of this rendering, so at the
     resolution it is drawn at: every pixel column of the image gets the line's extent in that column
-    and the segments to its neighbours as all the samples draw it, from at most four samples a column
-    (a 30 s log at 1 kHz across a panel about 200 pixels wide: some 800 of its 30001 samples). For
+    and the segments to its neighbours as all the samples draw it, from at most eight samples a column
+    (a 30 s log at 1 kHz across a panel about 200 pixels wide: 1000-1700 of its 30001 samples). For
     lines on linear axes (the plot functions of this module); with a rotated or skewed transform the
     line's own path is drawn."""
 

@@ -247,7 +247,7 @@ class Prerendered:
     """A rendered figure in the place of a Matplotlib figure for :func:`aeroarm.reporting.render_report`.
 
     ``render_report`` renders each figure through :func:`aeroarm.reporting.figure_bytes`, which
-    calls ``savefig(buffer, format=..., dpi=..., metadata=...)`` and ``get_layout_engine()``; this
+    calls ``savefig(buffer, format=..., dpi=..., metadata=..., pil_kwargs=...)`` and ``get_layout_engine()``; this
     object answers both with the bytes rendered in a worker process, so that the figures of a
     reproduction are drawn in parallel with the runs.
     """
@@ -255,7 +255,7 @@ class Prerendered:
     def __init__(self, fig: RenderedFigure):
         self._fig = fig
 
-    def savefig(self, buf, *, format: str, dpi=None, metadata=None) -> None:
+    def savefig(self, buf, *, format: str, dpi=None, metadata=None, pil_kwargs=None) -> None:
         data = {"png": self._fig.png, "svg": self._fig.svg}.get(format)
         if data is None:
             raise ValueError(f"format {format!r}: this figure was rendered as "
