@@ -48,7 +48,7 @@ def _read_csv(path: Path) -> list[dict]:
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce") / "out"
     calls = []
-    res = reproduce(out, plants=("decoupled",), duration=SHORT, processes=2,
+    res = reproduce(out, plants=("decoupled",), duration=SHORT, processes=2, mpc=True,
                     progress=lambda done, total, label: calls.append((done, total, label)))
     return out, res, calls
 
@@ -56,7 +56,7 @@ def short_run(tmp_path_factory):
 # -- the pipeline -----------------------------------------------------------------------------------
 def test_pipeline_writes_page_tables_claims_and_runs(short_run):
     out, res, calls = short_run
-    jobs = paper_jobs(("decoupled",), duration=SHORT)
+    jobs = paper_jobs(("decoupled",), duration=SHORT, mpc=True)
     # progress: one call per finished run, counting up to the total
     assert [c[0] for c in calls] == list(range(1, len(jobs) + 1))
     assert all(c[1] == len(jobs) for c in calls)
@@ -249,8 +249,8 @@ def test_beyond_the_paper_on_the_coupled_plant_adds_the_tilt_and_leaves_the_clai
     without = reproduce(tmp_path / "n", beyond=False, **kw)
     got = _check_beyond_table(tmp_path / "b", with_b, "coupled")
     assert [k[1] for k in got] == ["NDOBC + NDOB arm (paper)", "ASMC + ASMC arm (paper)", "NDOBC + ee_first",
-                                   "NDOBC + NDOB arm (paper)", "NDOBC + ee_first", "NDOBC + ee_mpc",
-                                   "NDOBC, level (paper)", "NDOBC, lateral: tilt"]
+                                   "NDOBC + NDOB arm (paper)", "NDOBC + ee_first",
+                                   "NDOBC, level (paper)", "NDOBC, lateral: tilt"]  # (ee_mpc: only with mpc=True)
     for key in (("fully actuated helix", "NDOBC, lateral: tilt"),):
         scen = (tmp_path / "b" / "runs" / got[key]["run"] / "scenario.yaml").read_text(encoding="utf-8")
         assert "lateral: tilt" in scen, label
@@ -259,8 +259,9 @@ def test_beyond_the_paper_on_the_coupled_plant_adds_the_tilt_and_leaves_the_clai
     assert not list((tmp_path / "n" / "tables").glob("Beyond*"))
     # the paper's claims and their verdicts do not change with the section's runs
     assert [c.as_row() for c in with_b.claims] == [c.as_row() for c in without.claims]
-    # ee_first, the NDOBC's tilt; the first 10 s of NDOBC, ee_first and ee_mpc
-    assert len(with_b.runs) == len(without.runs) + 5
+    # ee_first, the NDOBC's tilt; the first 10 s of NDOBC and ee_first (ee_mpc's run only when asked)
+    assert len(with_b.runs) == len(without.runs) + 4
+    assert not [r for r in with_b.runs if "ee_mpc" in r.job.name]
 
 
 def test_claims_have_hard_and_soft_parts_as_in_e3(short_run):

@@ -190,7 +190,7 @@ def _cmd_reproduce(args) -> int:
     check_figure_formats(args.formats, "--formats")  # (before anything is written)
     check_output_dir(args.out, "--out")
     return int(main_reproduce(args.out, args.plant, processes=args.processes, duration=args.duration,
-                              formats=args.formats))
+                              formats=args.formats, mpc=args.mpc))
 
 
 def _cmd_schema(args) -> int:
@@ -362,6 +362,9 @@ def build_parser() -> argparse.ArgumentParser:
     rr.add_argument("--duration", type=float, default=None,
                     help="shorten every run to this many seconds (claim windows scale with it; default: 30 s)")
     rr.add_argument("--formats", default="png", help="figure files: png, or png,svg (default: png)")
+    rr.add_argument("--mpc", action="store_true",
+                    help="also run the model-predictive end-effector arm (ee_mpc, Python engine, about 40 s of CPU "
+                         "more) in 'Beyond the paper'")
     rr.set_defaults(func=_cmd_reproduce)
 
     rp = sub.add_parser("report", help="one self-contained HTML page for a set of run folders")

@@ -69,9 +69,12 @@ SHORT_OVERRIDES = (f"sim.duration={SHORT_S!r}",)
 #: on a loaded 2-core machine; a 30 s run on each plant would add about a minute to the reproduction), so that
 #: comparison is made on the first 10 s (one turn) of the disturbed helix: NDOBC + NDOB arm, NDOBC + ee_first (both
 #: compiled, about a second each) and NDOBC + ee_mpc, on each plant.
+#: The model-predictive arm's runs cost about 40 s of CPU on the two plants (twice all the compiled runs of the
+#: reproduction), so they are made only when asked (``reproduce(mpc=True)``, ``aeroarm reproduce --mpc``).
 BEYOND_CASES = ((HELIX_EE_FIRST, DISTURBED, PLANTS), (HELIX["full", "ndobc"], DISTURBED_TILT, ("coupled",)),
                 (HELIX["under", "ndobc"], DISTURBED_10S, PLANTS), (HELIX_EE_FIRST, DISTURBED_10S, PLANTS),
                 (HELIX_EE_MPC, DISTURBED_10S, PLANTS))
+MPC_SCENARIOS = (HELIX_EE_MPC,)
 IDEAL_OVERRIDES = ("disturbances=[]", "uncertainty={}")
 #: Table D ``dist.scale`` of the E.3 item 14 variant.
 SCALE2 = 2.0
@@ -142,14 +145,14 @@ def check_plants(plants: Sequence[str]) -> tuple[str, ...]:
 
 
 def paper_jobs(plants: Sequence[str] = PLANTS, *, duration: float | None = None,
-               extras: bool = True, beyond: bool = True) -> list[RunJob]:
+               extras: bool = True, beyond: bool = True, mpc: bool = False) -> list[RunJob]:
     """The runs of the paper's section 4 for each plant, in a fixed order.
 
     Per plant: ideal and disturbed of the four helix scenarios, the two disturbed hover-sampling
     runs and, with ``extras``, the runs of the soft parts of E.3 items 9 (ASMC under-actuated
     ideal from rest) and 14 (under-actuated disturbed at ``dist.scale: 2``) and, with ``beyond``, the runs
-    of the section "Beyond the paper" (:data:`BEYOND_CASES`). ``duration`` [s] shortens every run
-    (``sim.duration``).
+    of the section "Beyond the paper" (:data:`BEYOND_CASES`; with ``mpc`` also those of
+    :data:`MPC_SCENARIOS`, on the Python engine). ``duration`` [s] shortens every run (``sim.duration``).
     """
     plants = check_plants(plants)
     if duration is not None and not (duration > 0):
@@ -164,7 +167,8 @@ def paper_jobs(plants: Sequence[str] = PLANTS, *, duration: float | None = None,
         cases += [(HELIX["under", c], DISTURBED_SCALE2) for c in ("ndobc", "asmc")]
     jobs = []
     for plant in plants:
-        mine = cases + ([(scen, case) for scen, case, on in BEYOND_CASES if plant in on] if beyond else [])
+        mine = cases + ([(scen, case) for scen, case, on in BEYOND_CASES
+                         if plant in on and (mpc or scen not in MPC_SCENARIOS)] if beyond else [])
         for scenario, case in mine:
             ov = case_overrides(scenario, case) + (f"sim.plant={plant}",)
             if duration is not None:

@@ -400,7 +400,8 @@ def _method_text(plants, w: Windows, duration, extras: bool, processes: int) -> 
 
 def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes: int | None = None,
               duration: float | None = None, progress: Progress | None = None, figures: bool = True,
-              extras: bool = True, formats: Sequence[str] | str = ("png",), beyond: bool = True) -> ReproduceResult:
+              extras: bool = True, formats: Sequence[str] | str = ("png",), beyond: bool = True,
+              mpc: bool = False) -> ReproduceResult:
     """Run the paper's section 4 on each plant and write the report into ``out_dir``.
 
     Parameters
@@ -426,6 +427,9 @@ def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes:
         (it costs about as much again to render).
     beyond : bool
         Make the runs of the section "Beyond the paper" (:mod:`.beyond`) and write that section.
+    mpc : bool
+        In that section, also the model-predictive arm ``ee_mpc`` beside ``ee_first`` (Python engine: about
+        40 s of CPU more on the two plants).
 
     Returns
     -------
@@ -437,7 +441,7 @@ def reproduce(out_dir: str | Path, *, plants: Sequence[str] = PLANTS, processes:
     out = check_output_dir(out_dir, "out_dir")  # before any run
     out.mkdir(parents=True, exist_ok=True)
     progress = default_progress if progress is None else progress
-    jobs = paper_jobs(plants, duration=duration, extras=extras, beyond=beyond)
+    jobs = paper_jobs(plants, duration=duration, extras=extras, beyond=beyond, mpc=mpc)
     w = Windows.for_duration(duration)
     work = _Execution(jobs, out / "runs", processes=processes, progress=progress, figures=figures, formats=formats)
     parts: dict[str, _PlantPart] = {}
@@ -593,14 +597,14 @@ def plants_of(plant: str) -> tuple[str, ...]:
 
 
 def main_reproduce(out: str | Path, plant: str = "both", *, processes: int | None = None,
-                   duration: float | None = None, formats: Sequence[str] | str = ("png",)) -> int:
+                   duration: float | None = None, formats: Sequence[str] | str = ("png",), mpc: bool = False) -> int:
     """Entry point of ``aeroarm reproduce --out DIR [--plant decoupled|coupled|both]``.
 
     Prints where the report is and how many hard claims hold per plant; returns 0 when every run
     completed (claims that do not hold are results, reported on the page), 1 when a run ended early.
     ``formats``: the figure files, as :func:`reproduce` takes them.
     """
-    res = reproduce(out, plants=plants_of(plant), processes=processes, duration=duration, formats=formats)
+    res = reproduce(out, plants=plants_of(plant), processes=processes, duration=duration, formats=formats, mpc=mpc)
     print(f"report: {res.index_html}")
     for p, (held, total) in res.hard.items():
         failed = sorted({c.id for c in res.claims if c.plant == p and c.part == HARD and c.holds == "no"},
