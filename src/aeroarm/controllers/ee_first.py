@@ -80,6 +80,15 @@ def _floating_arm(arm) -> tuple[pin.Model, pin.Data]:
     return m, m.createData()
 
 
+def check_point_task_arm(arm, controller: str) -> None:
+    """Refuse (ConfigError naming ``controller.arm``) an arm that cannot move its end-effector point in three
+    directions, for the end-effector arm controller ``controller``."""
+    if arm.n < TASK_DIM:
+        raise ConfigError("controller.arm", controller,
+                          f"an arm of at least {TASK_DIM} joints for the end-effector point task (this arm "
+                          f"has {arm.n}); ndob, asmc, computed_torque or pd_gravity track joint references")
+
+
 class EEFirstArm(_ArmController):
     """End-effector-first arm controller (module docstring).
 
@@ -103,10 +112,7 @@ class EEFirstArm(_ArmController):
     @staticmethod
     def check_arm(arm) -> None:
         """Refuse an arm that cannot move its end-effector point in three directions."""
-        if arm.n < TASK_DIM:
-            raise ConfigError("controller.arm", "ee_first",
-                              f"an arm of at least {TASK_DIM} joints for the end-effector point task (this arm "
-                              f"has {arm.n}); ndob, asmc, computed_torque or pd_gravity track joint references")
+        check_point_task_arm(arm, "ee_first")
 
     def __init__(self, arm, gains: EEFirstGains | None = None, *, dt: float):
         gains = EEFirstGains() if gains is None else gains

@@ -37,10 +37,9 @@ import scipy.sparse as sp
 from pydantic import Field, PositiveFloat
 
 from ..config import Strict
-from ..errors import ConfigError
 from . import laws_ee
 from .base import Measurement, check_dt
-from .ee_first import TASK_DIM, EEFirstArm, EEFirstGains
+from .ee_first import EEFirstArm, EEFirstGains, check_point_task_arm
 from .laws_ndob import arm_observer_rate
 from .ndob_arm import _ArmController
 
@@ -158,10 +157,7 @@ class EEMPCArm(_ArmController):
     @staticmethod
     def check_arm(arm) -> None:
         """Refuse an arm that cannot move its end-effector point in three directions."""
-        if arm.n < TASK_DIM:
-            raise ConfigError("controller.arm", "ee_mpc",
-                              f"an arm of at least {TASK_DIM} joints for the end-effector point task (this arm "
-                              f"has {arm.n}); ndob, asmc, computed_torque or pd_gravity track joint references")
+        check_point_task_arm(arm, "ee_mpc")
 
     def __init__(self, arm, gains: EEMPCGains | None = None, *, dt: float):
         gains = EEMPCGains() if gains is None else gains
