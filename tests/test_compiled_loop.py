@@ -149,7 +149,7 @@ for name, sets in json.loads(sys.argv[1]):
     s0 = rtsys.get_allocation_stats()
     run_built(b)
     s1 = rtsys.get_allocation_stats()
-    out[name + " " + " ".join(sets)] = (s1.mi_alloc - s0.mi_alloc) / 1000.0  # (arrays: a meminfo each)
+    out[name + " " + " ".join(sets)] = (s1.alloc - s0.alloc) / 1000.0
 print(json.dumps(out))
 """
 
@@ -158,7 +158,8 @@ def test_the_compiled_loop_makes_no_array_per_step():
     # Numba's runtime counts the arrays a kernel makes (NUMBA_NRT_STATS). A step of the compiled loop makes
     # none (its laws, allocation, dynamics and end-effector kinematics work in arrays made once per chunk): a
     # 1 s run (1000 steps) makes a few dozen per chunk of logged rows, about 0.26 a step, far below one a step.
-    # Before the laws wrote into their buffers, NDOBC + NDOB made 44 arrays a step, ASMC 6, ee_first 113.
+    # Before the laws wrote into their buffers, NDOBC + NDOB made 44 arrays a step, ASMC 6, ee_first 113 (and 10
+    # more allocations: Numba's in-place add of two array views makes a temporary).
     import json
     import os
     import subprocess

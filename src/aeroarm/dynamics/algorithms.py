@@ -264,12 +264,14 @@ def _mat6_vec(I, x, out):
 def add_joint_motion(ji, jf, i, v, a, vel, acc, sc):
     """Joint ``i``'s own motion added to the velocity and acceleration it has from its parent (RNEA's forward
     pass): ``vel_i += S_i v_i``, ``acc_i += S_i a_i + vel_i x (S_i v_i)`` (``sc`` rows 0 and 1: scratch)."""
-    sc[0, :] = 0.0
+    for r in range(6):
+        sc[0, r] = 0.0
     _add_subspace(ji, jf, i, v, sc, 0)
     _add_subspace(ji, jf, i, v, vel, i)
     _add_subspace(ji, jf, i, a, acc, i)
     motion_cross(vel, i, sc, 0, sc, 1)
-    acc[i, :] += sc[1, :]
+    for r in range(6):  # (a loop: Numba's in-place add of two views allocates a temporary each time)
+        acc[i, r] += sc[1, r]
 
 
 @jitable
