@@ -198,19 +198,6 @@ def world_placements(ji, Rl, pl, oR, op):
 
 
 @jitable
-def _kinematics(ji, jf, q):
-    """The local and the world placements of every joint at ``q``: ``(Rl, pl, oR, op)``."""
-    nj = ji.shape[0]
-    Rl = np.empty((nj, 3, 3))
-    pl = np.empty((nj, 3))
-    placements(ji, jf, q, Rl, pl)
-    oR = np.empty((nj, 3, 3))
-    op = np.empty((nj, 3))
-    world_placements(ji, Rl, pl, oR, op)
-    return Rl, pl, oR, op
-
-
-@jitable
 def _add_subspace(ji, jf, i, x, out, oi):
     """``out[oi] += S_i x[iv : iv + nv]`` (a joint's motion from its rates)."""
     iv = ji[i, _IV]
